@@ -1,0 +1,48 @@
+"""fixturekit: fixture design for machined parts with an exact force-closure test.
+
+The public names are imported lazily, so that ``import fixturekit`` stays cheap (worker processes
+and the command line's ``--help`` do not pay for cvxpy, fcl and manifold3d until they need them).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "ray_shooting_test": "closure",
+    "ray_shooting_batch": "closure",
+    "ClosureResult": "closure",
+    "ClosureBatch": "closure",
+    "primitive_wrenches": "wrenches",
+    "load_part": "part",
+    "Part": "part",
+    "segment_faces": "faces",
+    "FaceSet": "faces",
+    "sample_candidates": "candidates",
+    "CandidateSet": "candidates",
+    "run_study": "study",
+    "StudyResult": "study",
+    "StudyConfig": "config",
+    "PartError": "errors",
+    "ConfigError": "errors",
+    "SolverFailed": "errors",
+    "FixturekitError": "errors",
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fixturekit' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

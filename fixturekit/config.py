@@ -1,0 +1,411 @@
+"""Study configuration: every tunable and tolerance, documented field by field.
+
+A :class:`StudyConfig` is frozen. What-if variants are made with :meth:`StudyConfig.replace`,
+which takes plain names (``mu=0.2``) or dotted names for the sections
+(``**{"fixel.tip_radius": 1.5}``). A TOML study file has the same shape: top-level keys, then one
+table per section (``[fixel]``, ``[search]``, ...) and an optional ``[sweep]`` table of lists.
+
+Lengths are in the part's units (``units``). A length left as ``None`` is *relative*: it is
+resolved against the part's size (the diagonal of its bounding box) by :func:`resolve_lengths`,
+with the factor given in the field's documentation, so one configuration suits a 0.2-inch pocket
+and a 300-mm plate alike. The resolved values are what ``summary.json`` records.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+__all__ = [
+    "UNITS",
+    "ClosureConfig",
+    "FaceConfig",
+    "CandidateConfig",
+    "FixelConfig",
+    "AccessConfig",
+    "SearchConfig",
+    "RankingConfig",
+    "StudyConfig",
+    "resolve_lengths",
+]
+
+#: length units a part can be given in, with their size in millimetres
+UNITS = {"mm": 1.0, "m": 1000.0, "in": 25.4}
+
+
+def _check(cond: bool, name: str, message: str) -> None:
+    if not cond:
+        raise ConfigError(f"{name} {message}")
+
+
+def _positive_or_none(value: Any, name: str) -> None:
+    if value is None:
+        return
+    _check(_is_number(value) and math.isfinite(value) and value > 0, name,
+           f"must be a positive length or omitted (relative default), got {value!r}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class ClosureConfig:
+    """The force-closure test (Zheng & Qian's enhanced ray shooting)."""
+
+    #: CVXPY solver name for the LP p(-w_c); "DAQP", "HIGHS", "CLARABEL", "ECOS" or "GLPK"
+    lp_solver: str = "DAQP"
+    #: solver tried per layout when the first one fails on it (None: no second solver)
+    fallback_solver: str | None = "HIGHS"
+    #: relative tolerance on singular values for rank(T): s_k > rank_rtol * s_max counts
+    rank_rtol: float = 1e-9
+    #: relative tolerance of the range test: ||w_c - T T^+ w_c|| <= range_rtol * ||w_c||
+    range_rtol: float = 1e-9
+    #: |p - 1| <= boundary_tol is "on the boundary", not force-closure (p < 1 - tol is closure)
+    boundary_tol: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("rank_rtol", "range_rtol", "boundary_tol"):
+            v = getattr(self, name)
+            _check(_is_number(v) and 0 < v < 1e-2, f"closure.{name}", f"must be in (0, 0.01), got {v!r}")
+        _check(isinstance(self.lp_solver, str) and self.lp_solver != "", "closure.lp_solver",
+               f"must be a solver name, got {self.lp_solver!r}")
+
+
+@dataclass(frozen=True)
+class FaceConfig:
+    """Segmentation of the mesh into smooth faces."""
+
+    #: an edge whose dihedral angle (between face normals) exceeds this, in degrees, is sharp
+    dihedral_deg: float = 30.0
+    #: a face fits a surface kind when the RMS fit error is below this fraction of the diagonal
+    fit_rtol: float = 1e-3
+    #: faces smaller than this fraction of the part's surface area get no candidates
+    min_area_fraction: float = 1e-3
+
+    def __post_init__(self) -> None:
+        _check(_is_number(self.dihedral_deg) and 0 < self.dihedral_deg < 180, "faces.dihedral_deg",
+               f"must be in (0, 180) degrees, got {self.dihedral_deg!r}")
+        _check(_is_number(self.fit_rtol) and 0 < self.fit_rtol < 0.1, "faces.fit_rtol",
+               f"must be in (0, 0.1), got {self.fit_rtol!r}")
+        _check(_is_number(self.min_area_fraction) and 0 <= self.min_area_fraction < 1,
+               "faces.min_area_fraction", f"must be in [0, 1), got {self.min_area_fraction!r}")
+
+
+@dataclass(frozen=True)
+class CandidateConfig:
+    """Candidate contact points on the usable faces."""
+
+    #: spacing of candidate points on a face (length; None: diagonal / 12)
+    spacing: float | None = None
+    #: inset from a face's boundary beyond the fixel tip radius (length; None: diagonal / 200)
+    inset_margin: float | None = None
+    #: at most this many candidates per face (evenly thinned, deterministic)
+    max_per_face: int = 24
+    #: faces kept free for machining: face ids ("12") or outward-normal selectors ("+z", "-x")
+    keep_free: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        _positive_or_none(self.spacing, "candidates.spacing")
+        _positive_or_none(self.inset_margin, "candidates.inset_margin")
+        _check(isinstance(self.max_per_face, int) and self.max_per_face >= 1,
+               "candidates.max_per_face", f"must be an integer >= 1, got {self.max_per_face!r}")
+        _check(isinstance(self.keep_free, tuple) and all(isinstance(s, str) for s in self.keep_free),
+               "candidates.keep_free", f"must be a list of face ids or selectors, got {self.keep_free!r}")
+
+
+@dataclass(frozen=True)
+class FixelConfig:
+    """The fixture elements' bodies (every contact gets one)."""
+
+    #: "pin" (locator pin), "rest" (support) or "clamp" (pad plus body along its approach)
+    kind: str = "pin"
+    #: tip shape: "sphere" or "flat"
+    tip: str = "sphere"
+    #: tip radius (length; None: diagonal / 100)
+    tip_radius: float | None = None
+    #: body radius behind the tip (length; None: diagonal / 50)
+    body_radius: float | None = None
+    #: body length along the approach axis, out from the contact (length; None: diagonal / 4)
+    length: float | None = None
+    #: insertion stroke along the axis that must be free of the part (length; None: diagonal / 4)
+    stroke: float | None = None
+
+    def __post_init__(self) -> None:
+        _check(self.kind in ("pin", "rest", "clamp"), "fixel.kind",
+               f"must be 'pin', 'rest' or 'clamp', got {self.kind!r}")
+        _check(self.tip in ("sphere", "flat"), "fixel.tip", f"must be 'sphere' or 'flat', got {self.tip!r}")
+        for name in ("tip_radius", "body_radius", "length", "stroke"):
+            _positive_or_none(getattr(self, name), f"fixel.{name}")
+
+
+@dataclass(frozen=True)
+class AccessConfig:
+    """Collision and access checks of the fixels."""
+
+    #: least distance between a fixel body and the part away from its tip (length; None: diag / 500)
+    part_clearance: float | None = None
+    #: least distance between two fixels (length; None: diagonal / 100)
+    fixel_clearance: float | None = None
+    #: place a baseplate plane under the part that fixels must not cross
+    baseplate: bool = False
+    #: the baseplate's outward normal direction as a selector ("-z": the plate is below the part)
+    baseplate_side: str = "-z"
+    #: length a machining tool sweeps out from a face kept free (length; None: diagonal / 2)
+    tool_length: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("part_clearance", "fixel_clearance", "tool_length"):
+            _positive_or_none(getattr(self, name), f"access.{name}")
+        _check(isinstance(self.baseplate, bool), "access.baseplate", f"must be true or false, got {self.baseplate!r}")
+        _check(self.baseplate_side in ("+x", "-x", "+y", "-y", "+z", "-z"), "access.baseplate_side",
+               f"must be one of +x -x +y -y +z -z, got {self.baseplate_side!r}")
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Layout search."""
+
+    #: "auto" (exhaustive when small enough, else budgeted), "exhaustive" or "budgeted"
+    strategy: str = "auto"
+    #: at most this many layouts are scored in all
+    max_layouts: int = 20000
+    #: wall-clock budget of the search, seconds
+    max_seconds: float = 20.0
+    #: exhaustive search is used by "auto" when the number of combinations is at most this
+    exhaustive_limit: int = 20000
+    #: local refinement rounds (moving contacts within their faces to lower p)
+    refine_rounds: int = 3
+
+    def __post_init__(self) -> None:
+        _check(self.strategy in ("auto", "exhaustive", "budgeted"), "search.strategy",
+               f"must be 'auto', 'exhaustive' or 'budgeted', got {self.strategy!r}")
+        for name in ("max_layouts", "exhaustive_limit"):
+            v = getattr(self, name)
+            _check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, f"search.{name}",
+                   f"must be an integer >= 1, got {v!r}")
+        _check(isinstance(self.refine_rounds, int) and self.refine_rounds >= 0, "search.refine_rounds",
+               f"must be an integer >= 0, got {self.refine_rounds!r}")
+        _check(_is_number(self.max_seconds) and self.max_seconds > 0, "search.max_seconds",
+               f"must be a positive number of seconds, got {self.max_seconds!r}")
+
+
+@dataclass(frozen=True)
+class RankingConfig:
+    """How accessible force-closure layouts are ranked."""
+
+    #: "p" (smaller is better), "accessibility", "fixels" (fewest) or "clearance" (largest)
+    rank_by: str = "p"
+    #: optional constraint p <= p_max; layouts above it get status ABOVE_P_MAX
+    p_max: float | None = None
+    #: the report shows this many ranked layouts in full (the CSV files hold all of them)
+    report_top: int = 50
+
+    def __post_init__(self) -> None:
+        _check(self.rank_by in ("p", "accessibility", "fixels", "clearance"), "ranking.rank_by",
+               f"must be 'p', 'accessibility', 'fixels' or 'clearance', got {self.rank_by!r}")
+        if self.p_max is not None:
+            _check(_is_number(self.p_max) and 0 < self.p_max <= 1, "ranking.p_max",
+                   f"must be in (0, 1], got {self.p_max!r}")
+        _check(isinstance(self.report_top, int) and self.report_top >= 1, "ranking.report_top",
+               f"must be an integer >= 1, got {self.report_top!r}")
+
+
+_SECTIONS = {
+    "closure": ClosureConfig,
+    "faces": FaceConfig,
+    "candidates": CandidateConfig,
+    "fixel": FixelConfig,
+    "access": AccessConfig,
+    "search": SearchConfig,
+    "ranking": RankingConfig,
+}
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Everything a study depends on. Frozen; make variants with :meth:`replace`.
+
+    Top-level fields are the ones a what-if study changes most; the rest sit in sections.
+    """
+
+    #: units of the part file's coordinates: "mm", "m" or "in"; all lengths here are in them
+    units: str = "mm"
+    #: number of contacts (fixels) per layout, 3 to 8 (frictionless form closure needs >= 7)
+    contacts: int = 4
+    #: Coulomb friction coefficient at every contact (0: frictionless)
+    mu: float = 0.3
+    #: sides of the polyhedral cone that replaces each friction cone (>= 3 when mu > 0)
+    cone_sides: int = 8
+    #: seed of every random choice (search order, sampling jitter)
+    seed: int = 0
+    closure: ClosureConfig = field(default_factory=ClosureConfig)
+    faces: FaceConfig = field(default_factory=FaceConfig)
+    candidates: CandidateConfig = field(default_factory=CandidateConfig)
+    fixel: FixelConfig = field(default_factory=FixelConfig)
+    access: AccessConfig = field(default_factory=AccessConfig)
+    search: SearchConfig = field(default_factory=SearchConfig)
+    ranking: RankingConfig = field(default_factory=RankingConfig)
+
+    def __post_init__(self) -> None:
+        _check(self.units in UNITS, "units", f"must be one of {', '.join(UNITS)}, got {self.units!r}")
+        _check(isinstance(self.contacts, int) and not isinstance(self.contacts, bool)
+               and 3 <= self.contacts <= 8, "contacts", f"must be an integer from 3 to 8, got {self.contacts!r}")
+        _check(_is_number(self.mu) and math.isfinite(self.mu) and 0 <= self.mu <= 2, "mu",
+               f"must be a friction coefficient in [0, 2], got {self.mu!r}")
+        _check(isinstance(self.cone_sides, int) and not isinstance(self.cone_sides, bool)
+               and 3 <= self.cone_sides <= 256, "cone_sides",
+               f"must be an integer from 3 to 256, got {self.cone_sides!r}")
+        _check(isinstance(self.seed, int) and not isinstance(self.seed, bool), "seed",
+               f"must be an integer, got {self.seed!r}")
+        for name, cls in _SECTIONS.items():
+            _check(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__}")
+
+    # -- construction -------------------------------------------------------------------------
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str = "configuration") -> StudyConfig:
+        """Build a configuration from nested dictionaries (the shape of a TOML study file).
+
+        A ``sweep`` table is ignored here (see :func:`fixturekit.sweep.sweep_grid`). Unknown keys
+        and bad values raise :class:`ConfigError` naming the key and ``source``.
+        """
+        if not isinstance(data, dict):
+            raise ConfigError(f"{source}: expected a table of settings, got {type(data).__name__}")
+        top: dict[str, Any] = {}
+        sections: dict[str, Any] = {}
+        top_names = {f.name for f in fields(cls)} - set(_SECTIONS)
+        for key, value in data.items():
+            if key == "sweep":
+                continue
+            if key in _SECTIONS:
+                if not isinstance(value, dict):
+                    raise ConfigError(f"{source}: [{key}] must be a table")
+                sec_cls = _SECTIONS[key]
+                known = {f.name for f in fields(sec_cls)}
+                for k in value:
+                    if k not in known:
+                        raise ConfigError(f"{source}: unknown key '{key}.{k}' (known: {', '.join(sorted(known))})")
+                sections[key] = sec_cls(**{k: _coerce(sec_cls, k, v) for k, v in value.items()})
+            elif key in top_names:
+                top[key] = value
+            else:
+                raise ConfigError(f"{source}: unknown key '{key}'")
+        try:
+            return cls(**top, **sections)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> StudyConfig:
+        """Read a TOML study file; a missing file or bad TOML is a :class:`ConfigError`."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: no such configuration file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{path}: cannot read configuration ({exc})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        return cls.from_dict(data, source=str(path))
+
+    def replace(self, **changes: Any) -> StudyConfig:
+        """A copy with some fields changed.
+
+        Names are top-level fields (``mu``), dotted section fields (``"fixel.tip_radius"``), or a
+        section field name that is unique across sections (``tip_radius``).
+        """
+        top: dict[str, Any] = {}
+        per_section: dict[str, dict[str, Any]] = {}
+        for name, value in changes.items():
+            section, key = _locate(name)
+            if section is None:
+                top[key] = value
+            else:
+                per_section.setdefault(section, {})[key] = _coerce(_SECTIONS[section], key, value)
+        for section, sub in per_section.items():
+            top[section] = dataclasses.replace(getattr(self, section), **sub)
+        return dataclasses.replace(self, **top)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dictionaries (JSON- and TOML-ready; tuples become lists)."""
+        def plain(v: Any) -> Any:
+            return list(v) if isinstance(v, tuple) else v
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name in _SECTIONS:
+                out[f.name] = {g.name: plain(getattr(v, g.name)) for g in fields(v)}
+            else:
+                out[f.name] = plain(v)
+        return out
+
+    def get(self, name: str) -> Any:
+        """The value of a top-level, dotted or unique section field name (as :meth:`replace`)."""
+        section, key = _locate(name)
+        return getattr(self if section is None else getattr(self, section), key)
+
+
+def _locate(name: str) -> tuple[str | None, str]:
+    top_names = {f.name for f in fields(StudyConfig)} - set(_SECTIONS)
+    if "." in name:
+        section, key = name.split(".", 1)
+        if section not in _SECTIONS or key not in {f.name for f in fields(_SECTIONS[section])}:
+            raise ConfigError(f"unknown configuration field '{name}'")
+        return section, key
+    if name in top_names:
+        return None, name
+    owners = [s for s, cls in _SECTIONS.items() if name in {f.name for f in fields(cls)}]
+    if len(owners) == 1:
+        return owners[0], name
+    if owners:
+        raise ConfigError(f"configuration field '{name}' is ambiguous: use one of "
+                          + ", ".join(f"{s}.{name}" for s in owners))
+    raise ConfigError(f"unknown configuration field '{name}'")
+
+
+def _coerce(cls: type, key: str, value: Any) -> Any:
+    """TOML and the command line give lists where the dataclasses keep tuples."""
+    if isinstance(value, list):
+        return tuple(value)
+    return value
+
+
+#: relative defaults of the length fields, as fractions of the part's bounding-box diagonal
+RELATIVE_LENGTHS = {
+    "candidates.spacing": 1 / 12,
+    "candidates.inset_margin": 1 / 200,
+    "fixel.tip_radius": 1 / 100,
+    "fixel.body_radius": 1 / 50,
+    "fixel.length": 1 / 4,
+    "fixel.stroke": 1 / 4,
+    "access.part_clearance": 1 / 500,
+    "access.fixel_clearance": 1 / 100,
+    "access.tool_length": 1 / 2,
+}
+
+
+def resolve_lengths(config: StudyConfig, diagonal: float) -> StudyConfig:
+    """Fill every length left as ``None`` from the part's bounding-box ``diagonal``.
+
+    Parameters
+    ----------
+    config : StudyConfig
+    diagonal : float
+        Diagonal of the part's bounding box, in the part's units.
+
+    Returns
+    -------
+    StudyConfig
+        A copy in which every length field of :data:`RELATIVE_LENGTHS` is a number.
+    """
+    changes = {name: factor * diagonal for name, factor in RELATIVE_LENGTHS.items()
+               if config.get(name) is None}
+    return config.replace(**changes) if changes else config
