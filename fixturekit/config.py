@@ -24,13 +24,13 @@ from .errors import ConfigError
 
 __all__ = [
     "UNITS",
+    "AccessConfig",
+    "CandidateConfig",
     "ClosureConfig",
     "FaceConfig",
-    "CandidateConfig",
     "FixelConfig",
-    "AccessConfig",
-    "SearchConfig",
     "RankingConfig",
+    "SearchConfig",
     "StudyConfig",
     "resolve_lengths",
 ]
@@ -65,17 +65,35 @@ class ClosureConfig:
     fallback_solver: str | None = "HIGHS"
     #: relative tolerance on singular values for rank(T): s_k > rank_rtol * s_max counts
     rank_rtol: float = 1e-9
-    #: relative tolerance of the range test: ||w_c - T T^+ w_c|| <= range_rtol * ||w_c||
+    #: relative tolerance of the range test: -w_c is in range(T) when ||w_c - T T^+ w_c|| is at most
+    #: range_rtol times the size of the data, max(||w_c||, RMS norm of the primitive wrenches)
     range_rtol: float = 1e-9
     #: |p - 1| <= boundary_tol is "on the boundary", not force-closure (p < 1 - tol is closure)
     boundary_tol: float = 1e-6
+    #: an LP solution is accepted only with a KKT certificate (primal and dual feasibility,
+    #: stationarity, duality gap) within this relative tolerance; otherwise it is retried
+    certificate_tol: float = 1e-8
+    #: relative tolerance with which the reason names why a hull is flat (shared normal direction,
+    #: collinear contacts); it changes only the words of the reason, never a verdict
+    diagnose_rtol: float = 1e-6
+
+    #: solvers whose 1e-6 to 5e-5 errors flip verdicts near p = 1 (first-order or loose methods)
+    INEXACT_SOLVERS = ("OSQP", "SCS", "CVXOPT")
 
     def __post_init__(self) -> None:
-        for name in ("rank_rtol", "range_rtol", "boundary_tol"):
+        for name in ("rank_rtol", "range_rtol", "boundary_tol", "certificate_tol", "diagnose_rtol"):
             v = getattr(self, name)
             _check(_is_number(v) and 0 < v < 1e-2, f"closure.{name}", f"must be in (0, 0.01), got {v!r}")
         _check(isinstance(self.lp_solver, str) and self.lp_solver != "", "closure.lp_solver",
                f"must be a solver name, got {self.lp_solver!r}")
+        _check(self.fallback_solver is None or (isinstance(self.fallback_solver, str)
+                                                and self.fallback_solver != ""),
+               "closure.fallback_solver", f"must be a solver name or omitted, got {self.fallback_solver!r}")
+        for name in ("lp_solver", "fallback_solver"):
+            v = getattr(self, name)
+            _check(v not in self.INEXACT_SOLVERS, f"closure.{name}",
+                   f"must be an exact LP solver (DAQP, HIGHS, CLARABEL, ECOS, GLPK), not {v}: its "
+                   "1e-6 to 5e-5 errors flip verdicts near p = 1")
 
 
 @dataclass(frozen=True)
@@ -88,6 +106,14 @@ class FaceConfig:
     fit_rtol: float = 1e-3
     #: faces smaller than this fraction of the part's surface area get no candidates
     min_area_fraction: float = 1e-3
+    #: in a face that fits no single surface (planes joined by tangent fillets), a planar patch
+    #: holding at least this fraction of the face's area becomes a planar face of its own
+    #: (0 < f <= 1; 1 disables the split)
+    split_fraction: float = 0.1
+    #: a cylinder, cone or sphere fits a face only if every triangle's normal is within this many
+    #: degrees of the fitted surface's normal at the triangle's centroid (facets of a tessellated
+    #: surface are exact there; a wall fused to a fillet is not)
+    normal_tol_deg: float = 10.0
 
     def __post_init__(self) -> None:
         _check(_is_number(self.dihedral_deg) and 0 < self.dihedral_deg < 180, "faces.dihedral_deg",
@@ -96,6 +122,10 @@ class FaceConfig:
                f"must be in (0, 0.1), got {self.fit_rtol!r}")
         _check(_is_number(self.min_area_fraction) and 0 <= self.min_area_fraction < 1,
                "faces.min_area_fraction", f"must be in [0, 1), got {self.min_area_fraction!r}")
+        _check(_is_number(self.split_fraction) and 0 < self.split_fraction <= 1, "faces.split_fraction",
+               f"must be in (0, 1], got {self.split_fraction!r}")
+        _check(_is_number(self.normal_tol_deg) and 0 < self.normal_tol_deg < 90, "faces.normal_tol_deg",
+               f"must be in (0, 90) degrees, got {self.normal_tol_deg!r}")
 
 
 @dataclass(frozen=True)
@@ -108,8 +138,12 @@ class CandidateConfig:
     inset_margin: float | None = None
     #: at most this many candidates per face (evenly thinned, deterministic)
     max_per_face: int = 24
-    #: faces kept free for machining: face ids ("12") or outward-normal selectors ("+z", "-x")
+    #: faces kept free for machining: face ids ("12") or outward-normal selectors ("+z", "-x"),
+    #: a selector naming every planar face whose outward normal is within 5 degrees of the axis
     keep_free: tuple[str, ...] = ()
+    #: also place candidates on smooth faces that fit no plane, cylinder, cone or sphere (kind
+    #: "other", e.g. the paper's jar); their normals come from the face's own vertex normals
+    other_faces: bool = True
 
     def __post_init__(self) -> None:
         _positive_or_none(self.spacing, "candidates.spacing")
@@ -118,6 +152,13 @@ class CandidateConfig:
                "candidates.max_per_face", f"must be an integer >= 1, got {self.max_per_face!r}")
         _check(isinstance(self.keep_free, tuple) and all(isinstance(s, str) for s in self.keep_free),
                "candidates.keep_free", f"must be a list of face ids or selectors, got {self.keep_free!r}")
+        for selector in self.keep_free:
+            text = selector.strip().lower()
+            _check(text.isdigit() or text in ("+x", "-x", "+y", "-y", "+z", "-z"), "candidates.keep_free",
+                   f"has an unknown selector {selector!r} (use face ids such as '12' or directions "
+                   "+x -x +y -y +z -z)")
+        _check(isinstance(self.other_faces, bool), "candidates.other_faces",
+               f"must be true or false, got {self.other_faces!r}")
 
 
 @dataclass(frozen=True)
@@ -136,13 +177,22 @@ class FixelConfig:
     length: float | None = None
     #: insertion stroke along the axis that must be free of the part (length; None: diagonal / 4)
     stroke: float | None = None
+    #: radius of the flat pad of a rest or clamp (length; None: diagonal / 30)
+    pad_radius: float | None = None
+    #: thickness of the pad of a rest or clamp along the axis (length; None: diagonal / 200)
+    pad_thickness: float | None = None
+    #: facets around the axis of the fixel's solid of revolution (model resolution)
+    segments: int = 32
 
     def __post_init__(self) -> None:
         _check(self.kind in ("pin", "rest", "clamp"), "fixel.kind",
                f"must be 'pin', 'rest' or 'clamp', got {self.kind!r}")
         _check(self.tip in ("sphere", "flat"), "fixel.tip", f"must be 'sphere' or 'flat', got {self.tip!r}")
-        for name in ("tip_radius", "body_radius", "length", "stroke"):
+        for name in ("tip_radius", "body_radius", "length", "stroke", "pad_radius", "pad_thickness"):
             _positive_or_none(getattr(self, name), f"fixel.{name}")
+        _check(isinstance(self.segments, int) and not isinstance(self.segments, bool)
+               and 8 <= self.segments <= 256, "fixel.segments",
+               f"must be an integer from 8 to 256, got {self.segments!r}")
 
 
 @dataclass(frozen=True)
@@ -159,10 +209,26 @@ class AccessConfig:
     baseplate_side: str = "-z"
     #: length a machining tool sweeps out from a face kept free (length; None: diagonal / 2)
     tool_length: float | None = None
+    #: the fixel's tip zone is lifted this far off its contact when tested for digging into the
+    #: part, and tool rays start this far off the surface (length; None: diagonal / 2000)
+    contact_allowance: float | None = None
+    #: a fixel stands on the baseplate when its outward contact normal is within this angle of the
+    #: baseplate side and its contact lies within contact_allowance of the plate (degrees)
+    standing_angle_deg: float = 5.0
+    #: points along a fixel's axis tested for lying inside the part (a buried fixel)
+    inside_samples: int = 16
+    #: area-weighted surface samples behind the accessibility figure (more: finer, slower)
+    accessibility_samples: int = 2048
 
     def __post_init__(self) -> None:
-        for name in ("part_clearance", "fixel_clearance", "tool_length"):
+        for name in ("part_clearance", "fixel_clearance", "tool_length", "contact_allowance"):
             _positive_or_none(getattr(self, name), f"access.{name}")
+        _check(_is_number(self.standing_angle_deg) and 0 <= self.standing_angle_deg < 90,
+               "access.standing_angle_deg", f"must be in [0, 90) degrees, got {self.standing_angle_deg!r}")
+        for name, low in (("inside_samples", 2), ("accessibility_samples", 8)):
+            v = getattr(self, name)
+            _check(isinstance(v, int) and not isinstance(v, bool) and low <= v <= 1_000_000,
+                   f"access.{name}", f"must be an integer from {low} to 1000000, got {v!r}")
         _check(isinstance(self.baseplate, bool), "access.baseplate", f"must be true or false, got {self.baseplate!r}")
         _check(self.baseplate_side in ("+x", "-x", "+y", "-y", "+z", "-z"), "access.baseplate_side",
                f"must be one of +x -x +y -y +z -z, got {self.baseplate_side!r}")
@@ -180,8 +246,9 @@ class SearchConfig:
     max_seconds: float = 20.0
     #: exhaustive search is used by "auto" when the number of combinations is at most this
     exhaustive_limit: int = 20000
-    #: local refinement rounds (moving contacts within their faces to lower p)
-    refine_rounds: int = 3
+    #: local refinement rounds (moving contacts within their faces to lower p); a round that does
+    #: not lower the best p ends the refinement early
+    refine_rounds: int = 6
 
     def __post_init__(self) -> None:
         _check(self.strategy in ("auto", "exhaustive", "budgeted"), "search.strategy",
@@ -292,7 +359,10 @@ class StudyConfig:
                 for k in value:
                     if k not in known:
                         raise ConfigError(f"{source}: unknown key '{key}.{k}' (known: {', '.join(sorted(known))})")
-                sections[key] = sec_cls(**{k: _coerce(sec_cls, k, v) for k, v in value.items()})
+                try:
+                    sections[key] = sec_cls(**{k: _coerce(sec_cls, k, v) for k, v in value.items()})
+                except ConfigError as exc:
+                    raise ConfigError(f"{source}: {exc}") from None
             elif key in top_names:
                 top[key] = value
             else:
@@ -389,6 +459,9 @@ RELATIVE_LENGTHS = {
     "access.part_clearance": 1 / 500,
     "access.fixel_clearance": 1 / 100,
     "access.tool_length": 1 / 2,
+    "fixel.pad_radius": 1 / 30,
+    "fixel.pad_thickness": 1 / 200,
+    "access.contact_allowance": 1 / 2000,
 }
 
 

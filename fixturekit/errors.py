@@ -7,7 +7,7 @@ tools, and every message is one line that names the file or argument at fault.
 
 from __future__ import annotations
 
-__all__ = ["FixturekitError", "PartError", "ConfigError", "SolverFailed"]
+__all__ = ["ConfigError", "FixturekitError", "PartError", "SolverFailed"]
 
 
 class FixturekitError(Exception):

@@ -15,22 +15,24 @@ import numpy as np
 import trimesh
 
 __all__ = [
-    "SolidError",
     "Solid",
+    "SolidError",
     "box",
-    "cylinder",
     "cone",
-    "sphere",
-    "union",
+    "convex_hull",
+    "cylinder",
     "difference",
-    "intersection",
-    "translate",
-    "rotate",
-    "transform",
-    "revolve",
     "extrude_polygon",
     "from_trimesh",
+    "frustum",
+    "intersection",
+    "revolve",
+    "rotate",
+    "sphere",
     "to_trimesh",
+    "transform",
+    "translate",
+    "union",
 ]
 
 Solid = m3d.Manifold
@@ -133,3 +135,20 @@ def to_trimesh(solid: m3d.Manifold) -> trimesh.Trimesh:
     vertices = np.asarray(data.vert_properties, dtype=np.float64)[:, :3]
     faces = np.asarray(data.tri_verts, dtype=np.int64)
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+
+
+def convex_hull(points: np.ndarray) -> m3d.Manifold:
+    """The convex hull of (n, 3) ``points`` as a solid."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    return _checked(m3d.Manifold.hull_points(pts), "convex hull")
+
+
+def frustum(bottom: Sequence[float], top: Sequence[float], height: float) -> m3d.Manifold:
+    """A rectangular frustum along +z: a ``bottom`` (x, y) rectangle at z = 0 and a ``top`` (x, y)
+    rectangle at z = ``height``, both centred on the z axis."""
+    corners = []
+    for (sx, sy), z in ((bottom, 0.0), (top, float(height))):
+        for cx in (-0.5, 0.5):
+            for cy in (-0.5, 0.5):
+                corners.append((cx * float(sx), cy * float(sy), z))
+    return convex_hull(np.array(corners))

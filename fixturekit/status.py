@@ -8,18 +8,18 @@ failing check names the status.
 from __future__ import annotations
 
 __all__ = [
-    "OK",
+    "ABOVE_P_MAX",
+    "BLOCKS_MACHINING",
+    "COLLIDES",
+    "CROSSES_BASEPLATE",
+    "DESCRIPTIONS",
     "NOT_CLOSED",
+    "NO_ACCESS",
+    "OK",
     "ON_BOUNDARY",
     "SOLVER_FAILED",
-    "COLLIDES",
-    "NO_ACCESS",
-    "TOO_CLOSE",
-    "CROSSES_BASEPLATE",
-    "BLOCKS_MACHINING",
-    "ABOVE_P_MAX",
     "STATUSES",
-    "DESCRIPTIONS",
+    "TOO_CLOSE",
 ]
 
 #: accessible, force-closure, within every constraint: the only status that is ranked

@@ -1,0 +1,618 @@
+"""Strict loading of workpiece meshes: :func:`load_part` and the :class:`Part` it returns.
+
+trimesh parses the formats (binary STL, OBJ, PLY, OFF, 3MF) but is lenient by design: it returns
+an empty scene for a truncated binary STL, triangulates quads without a word and lets many
+malformed files through as partial meshes. This module checks the file's structure before and
+after trimesh parses it (ASCII STL it scans and parses itself, strictly), so that a user gets
+either a complete, repaired mesh or a :class:`~fixturekit.errors.PartError` that names the file
+and the problem in one line.
+
+What is refused
+    empty files, missing files, folders, unknown extensions, files over ``max_bytes``, binary STL
+    whose size is not ``84 + 50 * count``, facets with other than 3 vertices (quads in OBJ, OFF,
+    PLY; ASCII STL facets with 2 or 4 vertices), non-finite or absurdly large coordinates, face
+    indices outside the vertex list, files in which no triangle has a non-zero area, and anything
+    the parser cannot read (garbage, text of another format under an ``.stl`` name, ...).
+
+What is repaired (and recorded in :attr:`Part.repairs`)
+    coincident vertices are merged, degenerate (zero-area) and duplicate triangles are dropped,
+    stored facet normals are ignored and recomputed from the winding (zero normals are common in
+    CAD exports), the winding is made consistent and outward for every body, and a closed body
+    that lies inside another is oriented as an internal cavity (normals into the void).
+
+What is a warning (:attr:`Part.warnings`, later in ``summary.json``)
+    a mesh that is not watertight, several bodies (they are treated as ONE rigid workpiece: the
+    fixture holds all of them together, as when a part and its inserts move as one), repaired
+    winding, and a size that looks implausible for the declared units (a 0.2 "mm" part was most
+    likely exported in inches or metres).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import logging
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .config import UNITS
+from .errors import ConfigError, PartError
+
+__all__ = ["DEFAULT_MAX_BYTES", "FORMATS", "Part", "load_part", "part_from_mesh"]
+
+log = logging.getLogger(__name__)
+
+#: files larger than this many bytes are refused unless ``max_bytes`` says otherwise (512 MiB:
+#: a 10-million-triangle binary STL)
+DEFAULT_MAX_BYTES = 512 * 2**20
+
+#: file extensions (lower case) and the trimesh format names they are parsed as
+FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off", ".3mf": "3mf"}
+
+#: a part whose bounding-box diagonal, converted to millimetres, lies outside this range gets a
+#: "units look wrong" warning: smaller than a 5 mm chip or larger than a 5 m casting
+PLAUSIBLE_DIAGONAL_MM = (5.0, 5000.0)
+
+#: coordinates larger than this (in the file's units) are refused as corrupt: no machined part is
+#: 1e12 units across, and such values overflow the geometry that follows
+MAX_COORDINATE = 1e12
+
+#: a triangle is degenerate when its area is below (DEGENERATE_RTOL * diagonal)^2
+DEGENERATE_RTOL = 1e-10
+
+#: several bodies are tested for nesting (a cavity inside a shell) only up to this many
+MAX_NESTING_BODIES = 64
+
+_BINARY_STL_HEADER = 84
+_BINARY_STL_RECORD = 50
+_STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attributes", "<u2")])
+
+
+@dataclass(frozen=True, eq=False)
+class Part:
+    """A validated, repaired workpiece mesh. Immutable by convention: never modify ``mesh``.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+        Merged vertices, no degenerate or duplicate triangles, consistent winding with outward
+        normals per body (cavities inward).
+    name : str
+        File name without folders (what reports show).
+    path : str or None
+        The file it was read from.
+    units : str
+        ``"mm"``, ``"m"`` or ``"in"``: the unit of every coordinate and of the study's lengths.
+    sha256 : str
+        Hash of the file's bytes (of the mesh's vertices and faces for :func:`part_from_mesh`).
+    n_bodies : int
+        Number of connected bodies (treated together as one rigid workpiece).
+    warnings : tuple of str
+        One sentence each, for the user ("mesh is not watertight: ...").
+    diagonal : float
+        Bounding-box diagonal, the part's characteristic length (units).
+    repairs : tuple of str
+        What the loader changed, one sentence each.
+    n_triangles : int
+        Triangles after repair.
+    area : float
+        Surface area (units^2).
+    volume : float
+        Enclosed volume (units^3); NaN when the mesh is not watertight.
+    extents : (3,) float
+        Bounding-box edge lengths (units).
+    watertight : bool
+        Every edge is shared by exactly two triangles.
+    """
+
+    mesh: trimesh.Trimesh
+    name: str
+    path: str | None
+    units: str
+    sha256: str
+    n_bodies: int
+    warnings: tuple[str, ...]
+    diagonal: float
+    repairs: tuple[str, ...] = ()
+    n_triangles: int = 0
+    area: float = 0.0
+    volume: float = float("nan")
+    extents: np.ndarray | None = None
+    watertight: bool = False
+
+    def summary(self) -> dict:
+        """Plain values for ``summary.json``."""
+        return {
+            "name": self.name, "path": self.path, "units": self.units, "sha256": self.sha256,
+            "n_triangles": self.n_triangles, "n_bodies": self.n_bodies, "watertight": self.watertight,
+            "area": self.area, "volume": None if np.isnan(self.volume) else self.volume,
+            "extents": [float(v) for v in self.extents], "diagonal": self.diagonal,
+            "warnings": list(self.warnings), "repairs": list(self.repairs),
+        }
+
+
+# -- public entry points ----------------------------------------------------------------------
+
+def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_MAX_BYTES) -> Part:
+    """Read, check and repair a workpiece mesh.
+
+    Parameters
+    ----------
+    path : str or Path
+        An STL (ASCII or binary), OBJ, PLY, OFF or 3MF file, chosen by its extension.
+    units : {"mm", "m", "in"}
+        Unit of the file's coordinates; recorded on the part and checked for plausibility.
+    max_bytes : int
+        Files larger than this are refused before they are read.
+
+    Returns
+    -------
+    Part
+
+    Raises
+    ------
+    PartError
+        The file cannot be used; the one-line message names the file and the problem.
+    ConfigError
+        ``units`` or ``max_bytes`` is invalid.
+    """
+    _check_units(units)
+    if not isinstance(max_bytes, int) or isinstance(max_bytes, bool) or max_bytes < 1:
+        raise ConfigError(f"max_bytes must be a positive integer, got {max_bytes!r}")
+    path = Path(path)
+    label = str(path)
+    if not path.exists():
+        raise PartError(f"{label}: no such file")
+    if path.is_dir():
+        raise PartError(f"{label}: is a folder, not a part file")
+    ext = path.suffix.lower()
+    if ext not in FORMATS:
+        known = ", ".join(FORMATS)
+        raise PartError(f"{label}: unknown file extension {path.suffix or '(none)'!r} (known: {known})")
+    try:
+        size = path.stat().st_size
+        if size > max_bytes:
+            raise PartError(f"{label}: file is {size} bytes, over the limit of {max_bytes} bytes (max_bytes)")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise PartError(f"{label}: cannot read the file ({exc.strerror or exc})") from None
+    if len(data) > max_bytes:  # the file grew between stat and read
+        raise PartError(f"{label}: file is over the limit of {max_bytes} bytes (max_bytes)")
+    if not data.strip():
+        raise PartError(f"{label}: the file is empty")
+
+    vertices, faces, stored_normals, notes = _parse(data, FORMATS[ext], label)
+    part = _assemble(vertices, faces, stored_normals, label=label, name=path.name, path=str(path),
+                     units=units, sha256=hashlib.sha256(data).hexdigest(), notes=notes)
+    log.info("loaded %s: %d triangles, %d bodies, %d warnings", path.name, part.n_triangles,
+             part.n_bodies, len(part.warnings))
+    return part
+
+
+def part_from_mesh(mesh: trimesh.Trimesh, *, name: str = "mesh", units: str = "mm") -> Part:
+    """Check and repair an in-memory mesh exactly as :func:`load_part` does a file.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Not modified; the part holds a repaired copy.
+    name : str
+        What reports call the part.
+    units : {"mm", "m", "in"}
+
+    Returns
+    -------
+    Part
+    """
+    _check_units(units)
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise ConfigError(f"mesh must be a trimesh.Trimesh, got {type(mesh).__name__}")
+    vertices = np.array(mesh.vertices, dtype=np.float64)
+    faces = np.array(mesh.faces, dtype=np.int64)
+    digest = hashlib.sha256(vertices.tobytes() + faces.tobytes()).hexdigest()
+    return _assemble(vertices, faces, None, label=name, name=name, path=None, units=units,
+                     sha256=digest, notes=[])
+
+
+def _check_units(units: str) -> None:
+    if units not in UNITS:
+        raise ConfigError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+
+
+# -- parsing -----------------------------------------------------------------------------------
+
+def _parse(data: bytes, fmt: str, label: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, list[str]]:
+    """Structural checks per format, then the parser, then a count cross-check.
+
+    ASCII STL is parsed here: the strict scan that checks it has every coordinate already, and
+    trimesh's own ASCII parser gives up on solid names that contain a keyword ("solid facet 3").
+    Every other format is parsed by trimesh.
+    """
+    notes: list[str] = []
+    declared: int | None
+    stored_normals = None
+    if fmt == "stl":
+        kind, declared, stored_normals, coordinates = _check_stl(data, label)
+        notes.append(f"read as {kind} STL")
+        if coordinates is not None:
+            faces = np.arange(len(coordinates), dtype=np.int64).reshape(-1, 3)
+            return coordinates, faces, stored_normals, notes
+    elif fmt == "obj":
+        declared = _check_obj(data, label)
+    elif fmt == "off":
+        declared = _check_off(data, label)
+    elif fmt == "ply":
+        declared = _check_ply(data, label)
+    else:
+        declared = None
+    vertices, faces = _trimesh_parse(data, fmt, label)
+    if declared is not None and len(faces) != declared:
+        raise PartError(f"{label}: the file declares {declared} triangles but {len(faces)} were read "
+                        "(corrupt, partial or non-triangular facets)")
+    if len(faces) == 0:
+        raise PartError(f"{label}: the file holds no triangles")
+    if stored_normals is not None and len(stored_normals) != len(faces):
+        stored_normals = None
+    return vertices, faces, stored_normals, notes
+
+
+def _trimesh_parse(data: bytes, fmt: str, label: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        # trimesh's parsers signal trouble in many ways: exceptions of any type (ValueError,
+        # KeyError, IndexError, struct.error, ModuleNotFoundError for some corrupt files, ...) and
+        # numpy warnings when text stops parsing half way. At this boundary every one of them means
+        # "this file cannot be read", so they are all converted to a PartError.
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with np.errstate(all="ignore"):
+                scene = trimesh.load_scene(io.BytesIO(data), file_type=fmt, process=False)
+                meshes = [g for g in scene.dump() if isinstance(g, trimesh.Trimesh)]
+    except Exception as exc:  # warnings too: they are raised as errors above
+        raise PartError(f"{label}: cannot be read as {fmt.upper()} ({_one_line(exc)})") from None
+    if not meshes:
+        raise PartError(f"{label}: the file holds no triangles")
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes])
+    vertices = np.concatenate([np.asarray(m.vertices, dtype=np.float64).reshape(-1, 3) for m in meshes])
+    faces = np.concatenate([np.asarray(m.faces, dtype=np.int64).reshape(-1, 3) + off
+                            for m, off in zip(meshes, offsets[:-1], strict=True)])
+    return vertices, faces
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    first = text[0] if text else ""
+    first = first if len(first) <= 160 else first[:157] + "..."
+    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
+
+
+def _check_stl(data: bytes, label: str) -> tuple[str, int, np.ndarray | None, np.ndarray | None]:
+    """Decide binary or ASCII by the size rule and check the structure.
+
+    Returns the kind, the declared triangle count, the stored facet normals (count, 3) and, for
+    ASCII, the vertex coordinates (3 count, 3) (None for binary: trimesh reads those).
+    """
+    if len(data) >= _BINARY_STL_HEADER:
+        count = int.from_bytes(data[80:84], "little")
+        if len(data) == _BINARY_STL_HEADER + _BINARY_STL_RECORD * count:
+            if count == 0:
+                raise PartError(f"{label}: binary STL declares 0 triangles")
+            records = np.frombuffer(data, dtype=_STL_RECORD, offset=_BINARY_STL_HEADER)
+            return "binary", count, records["normal"].astype(np.float64), None
+    if _looks_like_ascii_stl(data):
+        count, normals, coordinates = _check_ascii_stl(data, label)
+        return "ASCII", count, normals, coordinates
+    if _looks_like_text(data):
+        raise PartError(f"{label}: not an STL file: text that is not ASCII STL (no 'solid' ... 'facet' "
+                        "structure), and its size does not fit a binary STL")
+    if len(data) < _BINARY_STL_HEADER:
+        raise PartError(f"{label}: too short for a binary STL ({len(data)} bytes; the header alone "
+                        "is 84) and not ASCII STL")
+    count = int.from_bytes(data[80:84], "little")
+    expected = _BINARY_STL_HEADER + _BINARY_STL_RECORD * count
+    what = "truncated" if len(data) < expected else "over-counted or has trailing data"
+    raise PartError(f"{label}: binary STL declares {count} triangles ({expected} bytes) but the file "
+                    f"has {len(data)} bytes: {what}")
+
+
+def _looks_like_ascii_stl(data: bytes) -> bool:
+    head = data[:512].lstrip().lower()
+    return head.startswith(b"solid") and b"\x00" not in data[:4096] and (
+        b"facet" in data[:4096].lower() or b"endsolid" in data.lower())
+
+
+def _looks_like_text(data: bytes) -> bool:
+    head = data[:4096]
+    printable = sum(1 for c in head if 32 <= c < 127 or c in (9, 10, 13))
+    return b"\x00" not in head and printable >= 0.95 * len(head)
+
+
+_SOLID_LINE = re.compile(rb"^[ \t]*(?:end)?solid\b[^\n]*", re.M)
+_TOKEN = re.compile(rb"\b(facet|endfacet|outer|endloop|vertex)\b")
+_VERTEX = re.compile(rb"\bvertex\s+(\S+)\s+(\S+)\s+(\S+)")
+_NORMAL = re.compile(rb"\bfacet\s+normal\s+(\S+)\s+(\S+)\s+(\S+)")
+
+
+def _check_ascii_stl(data: bytes, label: str) -> tuple[int, np.ndarray | None, np.ndarray]:
+    """Every facet has exactly 3 vertices with 3 finite numbers each.
+
+    Returns the facet count, the stored normals (None when they do not parse) and the (3 count, 3)
+    vertex coordinates.
+    """
+    lower = data.lower()
+    if lower.rfind(b"endsolid") < lower.rfind(b"endfacet"):
+        raise PartError(f"{label}: ASCII STL ends without 'endsolid' after its last facet (truncated)")
+    # the names after 'solid' and 'endsolid' are free text: keep their words out of the count
+    text = _SOLID_LINE.sub(b"", lower)
+    tokens = np.array([m.group(1) for m in _TOKEN.finditer(text)], dtype=object)
+    n_facet = int(np.sum(tokens == b"facet"))
+    if n_facet == 0:
+        raise PartError(f"{label}: ASCII STL holds no facets")
+    n_end = int(np.sum(tokens == b"endfacet"))
+    if n_end != n_facet:
+        raise PartError(f"{label}: ASCII STL has {n_facet} 'facet' but {n_end} 'endfacet' lines "
+                        "(truncated or corrupt)")
+    # per facet, the number of 'vertex' tokens between its 'facet' and the next one
+    facet_index = np.cumsum(tokens == b"facet") - 1
+    is_vertex = tokens == b"vertex"
+    if np.any(facet_index[is_vertex] < 0):
+        raise PartError(f"{label}: ASCII STL has a vertex outside any facet")
+    per_facet = np.bincount(facet_index[is_vertex], minlength=n_facet)
+    bad = np.flatnonzero(per_facet != 3)
+    if len(bad):
+        raise PartError(f"{label}: ASCII STL facet {bad[0] + 1} has {per_facet[bad[0]]} vertices, not 3"
+                        + (f" ({len(bad)} such facets)" if len(bad) > 1 else ""))
+    coords = _VERTEX.findall(text)
+    if len(coords) != int(is_vertex.sum()):
+        raise PartError(f"{label}: ASCII STL has a vertex line without three coordinates")
+    try:
+        values = np.array(coords, dtype=np.float64)
+    except ValueError:
+        bad_token = next(t for row in coords for t in row if not _is_float(t))
+        raise PartError(f"{label}: ASCII STL has a coordinate that is not a number: "
+                        f"{bad_token[:40].decode('latin-1')!r}") from None
+    if not np.isfinite(values).all():
+        raise PartError(f"{label}: {int((~np.isfinite(values)).any(axis=1).sum())} vertices have "
+                        "non-finite coordinates (NaN or inf)")
+    try:
+        normals = np.array(_NORMAL.findall(text), dtype=np.float64).reshape(-1, 3)
+    except ValueError:
+        normals = None
+    if normals is not None and len(normals) != n_facet:
+        normals = None
+    return n_facet, normals, values
+
+
+def _is_float(token: bytes) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _text(data: bytes, label: str, fmt: str) -> str:
+    if b"\x00" in data:
+        raise PartError(f"{label}: binary data in a {fmt} file, which must be text")
+    return data.decode("utf-8", errors="replace")
+
+
+def _check_obj(data: bytes, label: str) -> int:
+    """Every 'f' line has exactly 3 vertex references; return the number of faces."""
+    text = _text(data, label, "OBJ")
+    n_faces = 0
+    for number, line in enumerate(text.splitlines(), start=1):
+        if line.startswith("f ") or line.startswith("f\t"):
+            k = len(line.split("#", 1)[0].split()) - 1
+            if k != 3:
+                raise PartError(f"{label}: OBJ face on line {number} has {k} vertices, not 3")
+            n_faces += 1
+    if n_faces == 0:
+        raise PartError(f"{label}: the OBJ file holds no faces")
+    return n_faces
+
+
+def _check_off(data: bytes, label: str) -> int:
+    """Header counts agree with the body and every face is a triangle; return the face count."""
+    text = _text(data, label, "OFF")
+    lines = [ln.split("#", 1)[0].strip() for ln in text.splitlines()]
+    lines = [ln for ln in lines if ln]
+    if not lines or not lines[0].upper().startswith(("OFF", "COFF", "NOFF", "CNOFF")):
+        raise PartError(f"{label}: not an OFF file (no OFF header)")
+    head = lines[0].split()[1:]
+    body = lines[1:]
+    if not head:
+        if not body:
+            raise PartError(f"{label}: OFF file has no vertex/face count line")
+        head, body = body[0].split(), body[1:]
+    try:
+        n_vertices, n_faces = int(head[0]), int(head[1])
+    except (ValueError, IndexError):
+        raise PartError(f"{label}: OFF count line is malformed: {' '.join(head)[:60]!r}") from None
+    if n_vertices < 3 or n_faces < 1:
+        raise PartError(f"{label}: OFF file declares {n_vertices} vertices and {n_faces} faces")
+    if n_vertices + n_faces > len(body):
+        raise PartError(f"{label}: OFF file declares {n_vertices} vertices and {n_faces} faces but has "
+                        f"{len(body)} data lines (truncated)")
+    for number, line in enumerate(body[n_vertices:n_vertices + n_faces], start=1):
+        first = line.split()[0]
+        if first != "3":
+            raise PartError(f"{label}: OFF face {number} has {first} vertices, not 3")
+    return n_faces
+
+
+_PLY_ELEMENT = re.compile(rb"^element\s+(\S+)\s+(\S+)", re.M)
+
+
+def _check_ply(data: bytes, label: str) -> int:
+    """Header sanity and face count; non-triangles are caught by the count cross-check."""
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise PartError(f"{label}: not a PLY file (no 'ply' ... 'end_header' header)")
+    header = data[:end]
+    counts: dict[bytes, int] = {}
+    for name, value in _PLY_ELEMENT.findall(header):
+        try:
+            counts[name] = int(value)
+        except ValueError:
+            raise PartError(f"{label}: PLY element {name.decode('latin-1')!r} has a bad count") from None
+    n_vertices, n_faces = counts.get(b"vertex", 0), counts.get(b"face", 0)
+    if n_faces < 1 or n_vertices < 3:
+        raise PartError(f"{label}: PLY file declares {n_vertices} vertices and {n_faces} faces")
+    # the smallest possible records (3 one-byte coordinates; a count byte and 3 one-byte indices)
+    # bound what a file of this size can hold: refuse absurd counts before allocating for them
+    body = len(data) - end
+    if b"format ascii" in header:
+        if n_vertices + n_faces > data.count(b"\n", end) + 1:
+            raise PartError(f"{label}: PLY file declares {n_vertices} vertices and {n_faces} faces but "
+                            "has fewer lines (truncated)")
+    elif 3 * n_vertices + 4 * n_faces > body:
+        raise PartError(f"{label}: PLY file declares {n_vertices} vertices and {n_faces} faces, more than "
+                        f"{body} bytes can hold (truncated)")
+    return n_faces
+
+
+# -- checks and repair -------------------------------------------------------------------------
+
+def _assemble(vertices: np.ndarray, faces: np.ndarray, stored_normals: np.ndarray | None, *,
+              label: str, name: str, path: str | None, units: str, sha256: str,
+              notes: list[str]) -> Part:
+    repairs: list[str] = []
+    warns: list[str] = []
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+        raise PartError(f"{label}: the mesh does not consist of 3D triangles")
+    if len(faces) == 0:
+        raise PartError(f"{label}: the file holds no triangles")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise PartError(f"{label}: a triangle refers to a vertex that does not exist")
+    finite = np.isfinite(vertices).all(axis=1)
+    if not finite.all():
+        raise PartError(f"{label}: {int((~finite).sum())} vertices have non-finite coordinates (NaN or inf)")
+    biggest = float(np.abs(vertices).max())
+    if biggest > MAX_COORDINATE:
+        raise PartError(f"{label}: a coordinate of magnitude {biggest:.3g} exceeds {MAX_COORDINATE:.0e} "
+                        "(corrupt file?)")
+    if stored_normals is not None:
+        zero = int(np.sum(np.abs(stored_normals).sum(axis=1) == 0))
+        if zero:
+            repairs.append(f"{zero} stored facet normals were zero: all normals are recomputed from the winding")
+
+    with np.errstate(all="ignore"):
+        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
+        n_v = len(mesh.vertices)
+        mesh.merge_vertices()
+        if len(mesh.vertices) < n_v:
+            repairs.append(f"merged {n_v - len(mesh.vertices)} coincident vertices")
+
+        diagonal0 = float(np.linalg.norm(mesh.extents))
+        f = mesh.faces
+        triangles = mesh.vertices[f]
+        doubled = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                          triangles[:, 2] - triangles[:, 0]), axis=1)
+        degenerate = ((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 0] == f[:, 2])
+                      | ~(doubled > 2 * (DEGENERATE_RTOL * diagonal0) ** 2))
+        if degenerate.all():
+            raise PartError(f"{label}: no triangle has a non-zero area")
+        keep = ~degenerate
+        unique = np.zeros(len(f), dtype=bool)
+        unique[trimesh.grouping.unique_rows(np.sort(f, axis=1))[0]] = True
+        duplicate = keep & ~unique
+        keep &= unique
+        if degenerate.any():
+            repairs.append(f"dropped {int(degenerate.sum())} degenerate (zero-area) triangles")
+        if duplicate.any():
+            repairs.append(f"dropped {int(duplicate.sum())} duplicate triangles")
+        if not keep.all():
+            mesh.update_faces(keep)
+            mesh.remove_unreferenced_vertices()
+
+        n_bodies, body_warnings, flipped = _orient(mesh)
+    repairs.extend(flipped)
+    warns.extend(body_warnings)
+
+    edge_counts = np.bincount(np.asarray(mesh.edges_unique_inverse).reshape(-1))
+    open_edges = int(np.sum(edge_counts == 1))
+    shared = int(np.sum(edge_counts > 2))
+    watertight = open_edges == 0 and shared == 0 and bool(mesh.is_winding_consistent)
+    if not watertight:
+        warns.append(f"mesh is not watertight ({open_edges} open edges, {shared} edges shared by more "
+                     "than two triangles): inside and outside, volume and contact normals are unreliable")
+    if n_bodies > 1:
+        warns.append(f"mesh has {n_bodies} separate bodies: they are treated as one rigid workpiece")
+
+    extents = np.asarray(mesh.extents, dtype=np.float64)
+    diagonal = float(np.linalg.norm(extents))
+    size_mm = diagonal * UNITS[units]
+    low, high = PLAUSIBLE_DIAGONAL_MM
+    if not low <= size_mm <= high:
+        hint = "larger" if size_mm < low else "smaller"
+        warns.append(f"units look wrong: the part is {diagonal:.4g} {units} across (bounding-box diagonal); "
+                     f"if it was exported in {hint} units, give them with --units")
+    extents.flags.writeable = False
+    log.debug("%s: %s", label, "; ".join(notes + repairs))
+    return Part(mesh=mesh, name=name, path=path, units=units, sha256=sha256, n_bodies=n_bodies,
+                warnings=tuple(warns), diagonal=diagonal, repairs=tuple(repairs),
+                n_triangles=len(mesh.faces), area=float(mesh.area),
+                volume=float(mesh.volume) if watertight else float("nan"), extents=extents,
+                watertight=watertight)
+
+
+def _orient(mesh: trimesh.Trimesh) -> tuple[int, list[str], list[str]]:
+    """Make the winding consistent and outward per body (in place on the loader's own copy).
+
+    Returns the number of bodies, warnings and repair notes.
+    """
+    before = mesh.face_normals.copy()
+    consistent = bool(mesh.is_winding_consistent)
+    labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
+    n_bodies = int(labels.max()) + 1
+    trimesh.repair.fix_winding(mesh)
+    trimesh.repair.fix_inversion(mesh, multibody=True)
+    cavity = _nest_cavities(mesh, labels, n_bodies) if n_bodies > 1 else np.zeros(0, dtype=np.int64)
+    # per body: the minority of flipped triangles were wound against their neighbours; a
+    # majority flipped means the body was inside out
+    flipped = np.einsum("ij,ij->i", before, mesh.face_normals) < 0
+    k = np.bincount(labels, weights=flipped, minlength=n_bodies)
+    size = np.bincount(labels, minlength=n_bodies)
+    rewound = int(np.minimum(k, size - k).sum()) if not consistent else 0
+    outward = np.ones(n_bodies, dtype=bool)
+    outward[cavity] = False
+    inverted = int(np.sum((k > size - k) & outward))
+    warns: list[str] = []
+    notes: list[str] = []
+    if rewound:
+        warns.append(f"repaired winding: {rewound} triangles were wound against their neighbours")
+    if inverted:
+        notes.append(f"turned {inverted} inside-out bodies outward")
+    if len(cavity):
+        notes.append(f"{len(cavity)} closed bodies lie inside another and are oriented as internal cavities")
+    return n_bodies, warns, notes
+
+
+def _nest_cavities(mesh: trimesh.Trimesh, labels: np.ndarray, n_bodies: int) -> np.ndarray:
+    """Orient closed bodies nested an odd number of times as cavities; return their labels."""
+    none = np.zeros(0, dtype=np.int64)
+    if n_bodies > MAX_NESTING_BODIES:
+        return none
+    bodies = [np.flatnonzero(labels == b) for b in range(n_bodies)]
+    shells = [mesh.submesh([idx], append=True, repair=False) for idx in bodies]
+    if not all(s.is_watertight for s in shells):
+        return none
+    probes = np.array([s.vertices[0] for s in shells])
+    depth = np.zeros(n_bodies, dtype=int)
+    for j, shell in enumerate(shells):
+        inside = shell.contains(probes)
+        inside[j] = False
+        depth += inside
+    cavity = np.flatnonzero(depth % 2 == 1)
+    if len(cavity):
+        flip = np.zeros(len(mesh.faces), dtype=bool)
+        flip[np.concatenate([bodies[b] for b in cavity])] = True
+        faces = mesh.faces.copy()
+        faces[flip] = faces[flip][:, ::-1]
+        mesh.faces = faces
+    return cavity
