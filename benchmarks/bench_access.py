@@ -1,0 +1,119 @@
+"""Benchmark of the access checks: per-candidate pass cost and layouts checked per second.
+
+On a real part, candidates are drawn area-weighted from its surface; the per-candidate pass
+(:func:`fixturekit.access.check_candidates`: fixel vs part, corridor, inside test, the pair table
+and the accessibility bit sets) is timed once, then :func:`fixturekit.access.check_layouts` on
+random 4-fixel layouts. The baseline, measured in the same run, checks each layout by itself
+with FCL (the layout's 6 fixel-fixel distances; the candidates' own verdicts are looked up),
+which is what a layout check costs without the pair table.
+
+Usage::
+
+    python benchmarks/bench_access.py [--part featuretype.STL ...] [--candidates 300] [--layouts 200000]
+
+Prints a summary and writes ``benchmarks/results/access.json`` (``{"runs": [one per part]}``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from fixturekit import collision
+from fixturekit.access import _fixel_models, check_candidates, check_layouts
+from fixturekit.config import StudyConfig, resolve_lengths
+
+HERE = Path(__file__).resolve().parent
+REALPARTS = (HERE.parent / ".." / "shared" / "realparts").resolve()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--part", action="append", help="a file of ../shared/realparts (repeatable; "
+                        "default featuretype.STL and plate_holes.STL)")
+    parser.add_argument("--candidates", type=int, default=300)
+    parser.add_argument("--layouts", type=int, default=200_000)
+    parser.add_argument("--baseline-layouts", type=int, default=300)
+    parser.add_argument("--out", default=str(HERE / "results" / "access.json"))
+    args = parser.parse_args()
+    runs = [run(part, args) for part in (args.part or ["featuretype.STL", "plate_holes.STL"])]
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({"runs": runs}, indent=2) + "\n")
+    os.replace(tmp, out)
+    print(f"wrote {out}")
+
+
+def run(part: str, args: argparse.Namespace) -> dict:
+    mesh = trimesh.load(REALPARTS / part, force="mesh")
+    mesh.merge_vertices()
+    diagonal = float(np.linalg.norm(mesh.extents))
+    config = resolve_lengths(StudyConfig(), diagonal)
+    points, tri = trimesh.sample.sample_surface(mesh, args.candidates, seed=1)
+    normals = -mesh.face_normals[tri]
+    _fixel_models(config.fixel)  # build the fixel's models outside the timing (cached per config)
+
+    t0 = time.perf_counter()
+    access = check_candidates(mesh, points, normals, config)
+    t_candidates = time.perf_counter() - t0
+
+    rng = np.random.default_rng(0)
+    n = args.candidates
+    layouts = np.argsort(rng.random((args.layouts, n)), axis=1)[:, :4] if n <= 64 else \
+        np.stack([rng.choice(n, 4, replace=False) for _ in range(args.layouts)])
+    check_layouts(access, layouts[:1000], config)  # warm-up
+    t0 = time.perf_counter()
+    result = check_layouts(access, layouts, config)
+    t_layouts = time.perf_counter() - t0
+
+    # baseline: each layout on its own with FCL (6 pair distances per layout)
+    full = _fixel_models(config.fixel).full
+    sample = layouts[: args.baseline_layouts]
+    iu, ju = np.triu_indices(4, 1)
+    t0 = time.perf_counter()
+    for layout in sample:
+        collision.distance_pairs(full, access.transforms[layout], np.stack([iu, ju], axis=1))
+    t_baseline = time.perf_counter() - t0
+
+    i, j = np.triu_indices(n, 1)
+    exact = int(np.sum(access.pair_clearance[i, j] < access.pair_exact_below))
+    statuses, counts = np.unique(result.status, return_counts=True)
+    report = {
+        "part": part,
+        "part_triangles": len(mesh.faces),
+        "candidates": n,
+        "accessibility_samples": config.access.accessibility_samples,
+        "candidate_pass_s": t_candidates,
+        "ms_per_candidate": 1e3 * t_candidates / n,
+        "pairs": len(i),
+        "pairs_needing_fcl": exact,
+        "layouts": len(layouts),
+        "layouts_per_s": len(layouts) / t_layouts,
+        "baseline_layouts_per_s": len(sample) / t_baseline,
+        "speedup_vs_per_layout_fcl": (len(layouts) / t_layouts) / (len(sample) / t_baseline),
+        "target_layouts_per_s": 20_000,
+        "layout_statuses": dict(zip(statuses.tolist(), counts.tolist(), strict=True)),
+        "candidate_statuses": dict(zip(*[a.tolist() for a in np.unique(access.status, return_counts=True)],
+                                       strict=True)),
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+    }
+    print(f"part {part}: {len(mesh.faces)} triangles, {n} candidates")
+    print(f"per-candidate pass: {t_candidates:.2f} s = {report['ms_per_candidate']:.2f} ms/candidate "
+          f"(pair table: {exact} of {len(i)} pairs needed FCL)")
+    print(f"check_layouts: {report['layouts_per_s']:,.0f} 4-fixel layouts/s (target 20,000/s); "
+          f"per-layout FCL baseline {report['baseline_layouts_per_s']:,.0f}/s; "
+          f"speed-up x{report['speedup_vs_per_layout_fcl']:,.0f}")
+    return report
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,603 @@
+"""Access checks of the fixels: per candidate once, then per layout by table look-ups.
+
+:func:`check_candidates` places a fixel (:mod:`fixturekit.fixels`) on every candidate contact,
+standing along the outward normal, and checks it against the part with FCL (the part's BVH is
+built once per call). The checks decide in this order; the first that fails names the status:
+
+1. buried (``COLLIDES``): a point of the fixel's axis above the tip zone lies inside the part
+   (FCL's mesh queries see surfaces only, so a fixel entirely inside the part needs this test);
+2. tip (``COLLIDES``): the tip zone, lifted off its contact by ``access.contact_allowance``, still
+   meets the part (a flat pad on a concave face, a tip wedged in a fillet);
+3. corridor (``NO_ACCESS``): the approach corridor, the fixel body swept out along its axis to
+   ``length + stroke`` (:class:`~fixturekit.fixels.FixelSolids`), meets the part: the contact
+   is at the bottom of a pocket narrower than the fixel, under an overhang, or beside a wall;
+4. clearance (``COLLIDES``): the body (the fixel above its tip zone) passes closer than
+   ``access.part_clearance`` to the part;
+5. baseplate (``CROSSES_BASEPLATE``, with ``access.baseplate``): the fixel reaches past the plane
+   touching the part's bounding box on ``access.baseplate_side``; fixels standing on the plate
+   (outward normal within ``access.standing_angle_deg`` of the side, contact on the plane) are
+   exempt;
+6. machining (``BLOCKS_MACHINING``): the fixel meets the tool corridor of a face kept free, the
+   union of that face's triangles extruded along their outward normals by ``access.tool_length``.
+
+It also tabulates what a layout needs: the fixel-fixel distance of every candidate pair (FCL,
+with a bounding-capsule broad phase) and, per candidate, bit-packed sets of the surface samples
+its fixel blocks and covers. :func:`check_layouts` then costs only numpy gathers and bit
+operations over the ``(K, m)`` layouts.
+
+Accessibility of a layout
+-------------------------
+``S = access.accessibility_samples`` points are drawn on the part's surface with probability
+proportional to area (each stands for ``area / S``). A sample is *reachable* when the ray from it
+(started ``contact_allowance`` off the surface) along its face's outward normal leaves the part
+without meeting it: a tool coming straight down the normal can touch it. A fixel *covers* the
+samples within its largest radius of its contact (the contact's footprint) and *blocks* a sample
+when that sample's ray passes through the fixel's bounding cylinder (largest radius, from the
+contact out to ``length``). For a layout L::
+
+    accessibility(L) = |reachable - covered(L) - blocked(L)| / |reachable - covered(L)|
+
+the area share of the reachable surface outside the contacts that the layout's fixels leave
+reachable (NaN if nothing outside the contacts is reachable).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from . import collision
+from .config import FixelConfig, StudyConfig
+from .errors import ConfigError
+from .fixels import FixelSolids, fixel_solids, fixel_transforms
+from .status import (
+    BLOCKS_MACHINING,
+    COLLIDES,
+    CROSSES_BASEPLATE,
+    NO_ACCESS,
+    OK,
+    STATUSES,
+    TOO_CLOSE,
+)
+
+__all__ = ["CandidateAccess", "LayoutAccess", "check_candidates", "check_layouts", "tool_corridor"]
+
+logger = logging.getLogger(__name__)
+
+_SIDES = {"+x": (1.0, 0, 0), "-x": (-1.0, 0, 0), "+y": (0, 1.0, 0), "-y": (0, -1.0, 0),
+          "+z": (0, 0, 1.0), "-z": (0, 0, -1.0)}
+#: contact points kept per corridor collision, enough to locate the blockage along the axis
+_CORRIDOR_CONTACTS = 64
+#: one fixed-width string type for every status array (wide enough for the longest status)
+_STATUS_DTYPE = f"<U{max(len(code) for code in STATUSES)}"
+#: layouts handled per block in check_layouts (bounds the memory of the gathers)
+_LAYOUT_BLOCK = 8192
+
+
+@dataclass(frozen=True)
+class CandidateAccess:
+    """Per-candidate access verdicts and the tables the layout check looks up.
+
+    Attributes
+    ----------
+    status : (n,) str
+        ``OK``, ``COLLIDES``, ``NO_ACCESS``, ``CROSSES_BASEPLATE`` or ``BLOCKS_MACHINING``.
+    reason : (n,) object
+        One human sentence per rejected candidate, ``""`` for OK ones.
+    clearance : (n,) float
+        Least distance between the fixel body (above the tip zone) and the part, part units;
+        0 where they meet or where the body lies (partly) inside the part.
+    points : (n, 3) float
+        The contacts checked.
+    normals : (n, 3) float
+        Their unit inward normals.
+    transforms : (n, 4, 4) float
+        Fixel poses (:func:`~fixturekit.fixels.fixel_transforms`).
+    pair_clearance : (n, n) float
+        Least distance between the fixels of two candidates (symmetric, 0 on the diagonal).
+        Exact (FCL) where below ``pair_exact_below``; elsewhere a lower bound (bounding
+        capsules) that is at least ``pair_exact_below``.
+    pair_exact_below : float
+        See ``pair_clearance``: ``max(access.fixel_clearance, max(clearance))``, so the bound
+        never decides a layout's ``min_clearance`` or ``TOO_CLOSE``.
+    reachable : (w,) uint64
+        Bit set of the surface samples a tool can reach with no fixel in place.
+    covered : (n, w) uint64
+        Bit sets of the samples in each candidate's footprint.
+    blocked : (n, w) uint64
+        Bit sets of the samples whose tool ray each candidate's fixel blocks.
+    sample_points : (S, 3) float
+        The area-weighted surface samples behind the bit sets.
+    sample_normals : (S, 3) float
+        Their outward unit normals.
+    units : str
+        Units of every length (for reasons).
+    """
+
+    status: np.ndarray
+    reason: np.ndarray
+    clearance: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    transforms: np.ndarray
+    pair_clearance: np.ndarray
+    pair_exact_below: float
+    reachable: np.ndarray
+    covered: np.ndarray
+    blocked: np.ndarray
+    sample_points: np.ndarray
+    sample_normals: np.ndarray
+    units: str
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+
+@dataclass(frozen=True)
+class LayoutAccess:
+    """Per-layout access verdicts.
+
+    Attributes
+    ----------
+    status : (K,) str
+        The first failing candidate's status (in :data:`~fixturekit.status.STATUSES` order),
+        else ``TOO_CLOSE`` when two fixels are closer than ``access.fixel_clearance``, else ``OK``.
+    reason : (K,) object
+        One human sentence naming the candidate(s) at fault, ``""`` for OK layouts.
+    min_clearance : (K,) float
+        Least of the layout's candidates' part clearances and fixel-fixel distances.
+    fixel_clearance : (K,) float
+        Least fixel-fixel distance of the layout (inf for one fixel).
+    accessibility : (K,) float
+        Area share of the reachable surface outside the contacts that a tool can still reach
+        with the layout's fixels in place (see the module's documentation), in [0, 1].
+    """
+
+    status: np.ndarray
+    reason: np.ndarray
+    min_clearance: np.ndarray
+    fixel_clearance: np.ndarray
+    accessibility: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+
+@dataclass(frozen=True)
+class _FixelModels:
+    solids: FixelSolids
+    full: collision.Model
+    tip: collision.Model
+    body: collision.Model
+    corridor: collision.Model
+
+
+@functools.lru_cache(maxsize=16)
+def _fixel_models(fixel: FixelConfig) -> _FixelModels:
+    s = fixel_solids(fixel)
+    return _FixelModels(solids=s, full=collision.bvh_model(s.full), tip=collision.bvh_model(s.tip),
+                        body=collision.bvh_model(s.body), corridor=collision.bvh_model(s.corridor))
+
+
+def _check_config(config: StudyConfig) -> None:
+    if not isinstance(config, StudyConfig):
+        raise TypeError(f"config must be a StudyConfig, got {type(config).__name__}")
+    for name in ("fixel.tip_radius", "fixel.body_radius", "fixel.length", "fixel.stroke", "fixel.pad_radius",
+                 "fixel.pad_thickness", "access.part_clearance", "access.fixel_clearance",
+                 "access.tool_length", "access.contact_allowance"):
+        if config.get(name) is None:
+            raise ConfigError(f"{name} is unresolved: pass the configuration through "
+                              "resolve_lengths(config, diagonal) first")
+
+
+def _unit_rows(values: np.ndarray, name: str, n: int | None = None) -> np.ndarray:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3 or (n is not None and len(arr) != n):
+        want = "(n, 3)" if n is None else f"({n}, 3)"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return arr
+
+
+def _fmt(value: float, units: str) -> str:
+    return f"{value:.3g} {units}"
+
+
+def tool_corridor(mesh: trimesh.Trimesh, triangles: np.ndarray, tool_length: float,
+                  offset: float = 0.0) -> trimesh.Trimesh:
+    """The tool corridor of some faces: their triangles extruded along the outward normal.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        The part.
+    triangles : (t,) int
+        Indices of the triangles of the faces kept free.
+    tool_length : float
+        How far the tool sweeps out from the face, part units.
+    offset : float
+        The prisms start this far off the face (so a fixel merely touching the face's rim is
+        not counted as standing in the corridor).
+
+    Returns
+    -------
+    trimesh.Trimesh
+        A triangle soup of ``t`` closed triangular prisms (8 triangles each), outward winding.
+    """
+    tri = np.asarray(mesh.triangles, dtype=np.float64)[triangles]
+    nrm = np.asarray(mesh.face_normals, dtype=np.float64)[triangles]
+    low = tri + offset * nrm[:, None, :]
+    high = tri + tool_length * nrm[:, None, :]
+    vertices = np.concatenate([low, high], axis=1).reshape(-1, 3)
+    # prism with bottom (0, 1, 2) and top (3, 4, 5); bottom faces inward (away from the sweep)
+    local = np.array([[0, 2, 1], [3, 4, 5], [0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4], [2, 0, 3], [2, 3, 5]])
+    faces = (local[None, :, :] + 6 * np.arange(len(tri))[:, None, None]).reshape(-1, 3)
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+
+
+def _points_in_prisms(points: np.ndarray, mesh: trimesh.Trimesh, triangles: np.ndarray,
+                      low: float, high: float) -> np.ndarray:
+    """(N,) bool: whether each point lies in some prism of :func:`tool_corridor`."""
+    tri = np.asarray(mesh.triangles, dtype=np.float64)[triangles]
+    nrm = np.asarray(mesh.face_normals, dtype=np.float64)[triangles]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    e0, e1 = b - a, c - a
+    d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+    denom = d00 * d11 - d01 ** 2
+    ok = denom > 0
+    inside = np.zeros(len(points), dtype=bool)
+    block = max(1, 2_000_000 // max(len(tri), 1))
+    for start in range(0, len(points), block):
+        q = points[start:start + block, None, :] - a[None]
+        h = (q * nrm[None]).sum(2)
+        d20, d21 = (q * e0[None]).sum(2), (q * e1[None]).sum(2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v = (d11 * d20 - d01 * d21) / denom
+            w = (d00 * d21 - d01 * d20) / denom
+        hit = ok & (h >= low) & (h <= high) & (v >= 0) & (w >= 0) & (v + w <= 1)
+        inside[start:start + block] = hit.any(1)
+    return inside
+
+
+def _segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Least distance between segments [p0, p1] and [q0, q1], row by row (Ericson, 5.1.9)."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, f = (d1 * d1).sum(1), (d2 * d2).sum(1), (d2 * r).sum(1)
+    c, b = (d1 * r).sum(1), (d1 * d2).sum(1)
+    denom = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(denom > 1e-12 * a * e, np.clip((b * f - c * e) / denom, 0, 1), 0.0)
+        t = (b * s + f) / e
+        s = np.where(t < 0, np.clip(-c / a, 0, 1), np.where(t > 1, np.clip((b - c) / a, 0, 1), s))
+    t = np.clip(t, 0, 1)
+    return np.linalg.norm(p0 + d1 * s[:, None] - q0 - d2 * t[:, None], axis=1)
+
+
+def _rays_meet_cylinders(origins: np.ndarray, directions: np.ndarray, poses: np.ndarray,
+                         radius: float, length: float) -> np.ndarray:
+    """(n, S) bool: whether each ray meets each fixel's bounding cylinder (slab test)."""
+    n, s = len(poses), len(origins)
+    out = np.zeros((n, s), dtype=bool)
+    block = max(1, 1_000_000 // max(s, 1))
+    for start in range(0, n, block):
+        pose = poses[start:start + block]
+        rot, centre = pose[:, :3, :3], pose[:, :3, 3]
+        # local coordinates are dot products with the pose's axes (its rotation's columns)
+        o = np.matmul(origins[None], rot) - np.matmul(centre[:, None, :], rot)
+        d = np.matmul(directions[None], rot)
+        # radial interval: |o_xy + t d_xy| <= radius
+        qa = d[..., 0] ** 2 + d[..., 1] ** 2
+        qb = o[..., 0] * d[..., 0] + o[..., 1] * d[..., 1]
+        qc = o[..., 0] ** 2 + o[..., 1] ** 2 - radius ** 2
+        disc = qb ** 2 - qa * qc
+        flat = qa < 1e-15
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = np.sqrt(np.maximum(disc, 0.0))
+            r_lo = np.where(flat, np.where(qc <= 0, -np.inf, np.inf), (-qb - root) / qa)
+            r_hi = np.where(flat, np.where(qc <= 0, np.inf, -np.inf), (-qb + root) / qa)
+            r_hi = np.where(~flat & (disc < 0), -np.inf, r_hi)
+            # axial interval: 0 <= o_z + t d_z <= length
+            dz, oz = d[..., 2], o[..., 2]
+            still = np.abs(dz) < 1e-15
+            z_a, z_b = (0.0 - oz) / dz, (length - oz) / dz
+            z_lo = np.where(still, np.where((oz >= 0) & (oz <= length), -np.inf, np.inf), np.minimum(z_a, z_b))
+            z_hi = np.where(still, np.where((oz >= 0) & (oz <= length), np.inf, -np.inf), np.maximum(z_a, z_b))
+        lo = np.maximum(np.maximum(r_lo, z_lo), 0.0)
+        hi = np.minimum(r_hi, z_hi)
+        out[start:start + block] = lo <= hi
+    return out
+
+
+def _pack(bits: np.ndarray) -> np.ndarray:
+    """Pack (..., S) bool into (..., w) uint64, zero-padded."""
+    s = bits.shape[-1]
+    pad = (-s) % 64
+    if pad:
+        bits = np.concatenate([bits, np.zeros((*bits.shape[:-1], pad), dtype=bool)], axis=-1)
+    packed = np.packbits(bits, axis=-1)
+    return np.ascontiguousarray(packed).view(np.uint64)
+
+
+def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, config: StudyConfig,
+                     *, keep_free_triangles: np.ndarray | None = None) -> CandidateAccess:
+    """Check a fixel on every candidate contact, once, and tabulate what layouts need.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        The part: closed, outward winding (not modified).
+    points : (n, 3) float
+        Candidate contact points on the surface, part units.
+    normals : (n, 3) float
+        Unit INWARD normals at the candidates.
+    config : StudyConfig
+        Passed through :func:`~fixturekit.config.resolve_lengths` (no length is None); uses
+        ``config.fixel``, ``config.access``, ``config.units`` and ``config.seed`` (samples).
+    keep_free_triangles : (t,) int, optional
+        Triangles of the faces kept free for machining; their tool corridor must stay clear.
+
+    Returns
+    -------
+    CandidateAccess
+        Statuses, reasons, clearances, and the pair and sample tables for :func:`check_layouts`.
+    """
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise TypeError(f"mesh must be a trimesh.Trimesh, got {type(mesh).__name__}")
+    if len(mesh.faces) == 0:
+        raise ValueError("mesh must have at least one triangle")
+    _check_config(config)
+    # copies: the result keeps them read-only, and the caller's arrays must stay as they were
+    points = _unit_rows(points, "points").copy()
+    normals = _unit_rows(normals, "normals", len(points)).copy()
+    if len(normals) and np.max(np.abs(np.linalg.norm(normals, axis=1) - 1.0)) > 1e-6:
+        raise ValueError("normals must be unit vectors")
+    keep = np.zeros(0, dtype=np.int64)
+    if keep_free_triangles is not None:
+        keep = np.unique(np.asarray(keep_free_triangles).ravel())
+        if keep.size and (not np.issubdtype(keep.dtype, np.integer) or keep.min() < 0
+                          or keep.max() >= len(mesh.faces)):
+            raise ValueError(f"keep_free_triangles must be triangle indices in [0, {len(mesh.faces)})")
+        keep = keep.astype(np.int64)
+
+    fx, ac, units = config.fixel, config.access, config.units
+    models = _fixel_models(fx)
+    sol = models.solids
+    n = len(points)
+    allowance = float(ac.contact_allowance)
+    part = collision.bvh_model(mesh)
+    poses = fixel_transforms(points, normals) if n else np.zeros((0, 4, 4))
+    axis = poses[:, :3, 2]
+
+    status = np.full(n, OK, dtype=object)
+    reason = np.full(n, "", dtype=object)
+
+    def decide(mask: np.ndarray, code: str, texts) -> None:
+        todo = mask & (status == OK)
+        for i in np.flatnonzero(todo):
+            status[i] = code
+            reason[i] = texts(i)
+
+    # 1. buried: the fixel's axis above the tip zone inside the part
+    z_axis = np.linspace(sol.tip_height, sol.length, ac.inside_samples)
+    axis_points = points[:, None, :] + axis[:, None, :] * z_axis[None, :, None]
+    inside = mesh.contains(axis_points.reshape(-1, 3)).reshape(n, -1) if n else np.zeros((0, 1), bool)
+    first_inside = _first_inside(mesh, points, axis, inside, z_axis)
+    decide(inside.any(axis=1), COLLIDES,
+           lambda i: f"fixel body hits the part {_fmt(first_inside[i], units)} from its tip "
+                     "(its axis runs inside the material)")
+
+    # 2. the tip zone, lifted off its contact, must not meet the part
+    lift = np.eye(4)
+    lift[2, 3] = allowance
+    tip_hit, _ = collision.collide_many(models.tip, poses @ lift, part)
+    decide(tip_hit, COLLIDES,
+           lambda i: f"fixel tip digs into the part beside its contact (lifted by {_fmt(allowance, units)})")
+
+    # 3. approach corridor
+    corridor_hit, corridor_pts = collision.collide_many(models.corridor, poses, part,
+                                                        max_contacts=_CORRIDOR_CONTACTS)
+
+    def corridor_text(i: int) -> str:
+        if len(corridor_pts[i]):
+            z = float(np.min((corridor_pts[i] - points[i]) @ axis[i]))
+            where = f"{_fmt(max(z, 0.0), units)} out"
+        else:
+            where = "on its way in"
+        return f"no straight approach: the part blocks the fixel's corridor {where} (pocket, wall or overhang)"
+
+    decide(corridor_hit, NO_ACCESS, corridor_text)
+
+    # 4. body clearance
+    clearance, nearest = collision.distance_many(models.body, poses, part)
+    clearance[inside.any(axis=1)] = 0.0  # surfaces apart, but the body is (partly) in the material
+    z_near = np.einsum("ij,ij->i", nearest[:, 0] - points, axis) if n else np.zeros(0)
+    decide(clearance < ac.part_clearance, COLLIDES,
+           lambda i: (f"fixel body hits the part {_fmt(z_near[i], units)} from its tip" if clearance[i] == 0
+                      else f"fixel body passes {_fmt(clearance[i], units)} from the part "
+                           f"{_fmt(z_near[i], units)} from its tip (clearance {_fmt(ac.part_clearance, units)})"))
+
+    # 5. baseplate
+    if ac.baseplate and n:
+        side = np.array(_SIDES[ac.baseplate_side])
+        plane = float(np.max(np.asarray(mesh.vertices) @ side))
+        standing = ((axis @ side) >= np.cos(np.radians(ac.standing_angle_deg))) & \
+                   (points @ side >= plane - allowance)
+        local_side = np.einsum("kji,j->ki", poses[:, :3, :3], side)
+        reach = points @ side + np.max(np.asarray(sol.full.vertices) @ local_side.T, axis=0) - plane
+        decide((reach > allowance) & ~standing, CROSSES_BASEPLATE,
+               lambda i: f"fixel crosses the baseplate on the {ac.baseplate_side} side by {_fmt(reach[i], units)}")
+
+    # 6. tool corridors of the faces kept free
+    if keep.size and n:
+        corridor_mesh = tool_corridor(mesh, keep, float(ac.tool_length), allowance)
+        tool_hit, _ = collision.collide_many(models.full, poses, collision.bvh_model(corridor_mesh))
+        # a fixel meeting no prism surface is inside one prism or outside all: test one point
+        mid = points + axis * (0.5 * sol.length)
+        tool_hit |= _points_in_prisms(mid, mesh, keep, allowance, float(ac.tool_length))
+        decide(tool_hit, BLOCKS_MACHINING,
+               lambda i: "fixel stands in the tool corridor of a face kept free for machining "
+                         f"(tool length {_fmt(ac.tool_length, units)})")
+
+    pair, exact_below = _pair_table(models, poses, clearance, float(ac.fixel_clearance))
+    reachable, covered, blocked, s_pts, s_nrm = _sample_tables(mesh, points, poses, sol, config)
+
+    status_arr = np.array(list(status), dtype=_STATUS_DTYPE)
+    for arr in (status_arr, reason, clearance, points, normals, poses, pair, reachable, covered, blocked):
+        arr.flags.writeable = False
+    counts = {code: int(np.sum(status_arr == code)) for code in STATUSES if np.any(status_arr == code)}
+    logger.debug("checked %d candidates: %s", n, counts)
+    return CandidateAccess(status=status_arr, reason=reason, clearance=clearance, points=points,
+                           normals=normals, transforms=poses, pair_clearance=pair,
+                           pair_exact_below=exact_below, reachable=reachable, covered=covered,
+                           blocked=blocked, sample_points=s_pts, sample_normals=s_nrm, units=units)
+
+
+def _first_inside(mesh: trimesh.Trimesh, points: np.ndarray, axis: np.ndarray, inside: np.ndarray,
+                  z_axis: np.ndarray, rounds: int = 12) -> np.ndarray:
+    """(n,) height along each axis where it first enters the part: the sampled bracket, bisected."""
+    n = len(points)
+    first = np.argmax(inside, axis=1) if n else np.zeros(0, np.intp)
+    hi = z_axis[first]
+    lo = np.where(first > 0, z_axis[np.maximum(first - 1, 0)], hi)
+    todo = np.flatnonzero(inside.any(axis=1) & (first > 0)) if n else np.zeros(0, np.intp)
+    for _ in range(rounds if todo.size else 0):
+        mid = 0.5 * (lo[todo] + hi[todo])
+        now_inside = mesh.contains(points[todo] + axis[todo] * mid[:, None])
+        hi[todo] = np.where(now_inside, mid, hi[todo])
+        lo[todo] = np.where(now_inside, lo[todo], mid)
+    return hi
+
+
+def _pair_table(models: _FixelModels, poses: np.ndarray, clearance: np.ndarray,
+                fixel_clearance: float) -> tuple[np.ndarray, float]:
+    n = len(poses)
+    threshold = max(fixel_clearance, float(clearance.max()) if n else 0.0)
+    pair = np.zeros((n, n))
+    if n < 2:
+        return pair, threshold
+    i, j = np.triu_indices(n, 1)
+    base = poses[:, :3, 3]
+    top = base + poses[:, :3, 2] * models.solids.length
+    # broad phase: each fixel lies in the capsule of its axis segment and largest radius
+    bound = np.maximum(_segment_distances(base[i], top[i], base[j], top[j]) - 2 * models.solids.max_radius, 0.0)
+    near = bound < threshold
+    d = bound.copy()
+    d[near] = collision.distance_pairs(models.full, poses, np.stack([i[near], j[near]], axis=1))
+    pair[i, j] = d
+    pair[j, i] = d
+    logger.debug("pair table: %d of %d pairs needed FCL", int(near.sum()), len(i))
+    return pair, threshold
+
+
+def _sample_tables(mesh: trimesh.Trimesh, points: np.ndarray, poses: np.ndarray, sol: FixelSolids,
+                   config: StudyConfig) -> tuple[np.ndarray, ...]:
+    count = config.access.accessibility_samples
+    s_pts, face = trimesh.sample.sample_surface(mesh, count, seed=config.seed)
+    s_pts = np.asarray(s_pts, dtype=np.float64)
+    s_nrm = np.asarray(mesh.face_normals, dtype=np.float64)[face]
+    origins = s_pts + config.access.contact_allowance * s_nrm
+    reachable = ~np.asarray(mesh.ray.intersects_any(origins, s_nrm), dtype=bool)
+    covered = np.linalg.norm(s_pts[None, :, :] - points[:, None, :], axis=2) <= sol.max_radius
+    blocked = _rays_meet_cylinders(origins, s_nrm, poses, sol.max_radius, sol.length)
+    for arr in (s_pts, s_nrm):
+        arr.flags.writeable = False
+    return _pack(reachable), _pack(covered), _pack(blocked), s_pts, s_nrm
+
+
+def check_layouts(access: CandidateAccess, layouts: np.ndarray, config: StudyConfig) -> LayoutAccess:
+    """Verdicts for many layouts from the per-candidate tables (numpy only, no geometry).
+
+    Parameters
+    ----------
+    access : CandidateAccess
+        From :func:`check_candidates` on the same candidates.
+    layouts : (K, m) int
+        Candidate indices of each layout's contacts.
+    config : StudyConfig
+        Resolved; ``access.fixel_clearance`` is the least fixel-fixel distance.
+
+    Returns
+    -------
+    LayoutAccess
+        A layout with a rejected candidate takes that candidate's status and reason (the first
+        in :data:`~fixturekit.status.STATUSES` order, then by contact position); otherwise it is
+        ``TOO_CLOSE`` when its closest pair of fixels is nearer than ``fixel_clearance``.
+    """
+    if not isinstance(access, CandidateAccess):
+        raise TypeError(f"access must be a CandidateAccess, got {type(access).__name__}")
+    _check_config(config)
+    layouts = np.asarray(layouts)
+    if layouts.ndim != 2 or layouts.shape[1] < 1:
+        raise ValueError(f"layouts must have shape (K, m) with m >= 1, got {layouts.shape}")
+    if layouts.size and not np.issubdtype(layouts.dtype, np.integer):
+        raise ValueError(f"layouts must hold integer candidate indices, got dtype {layouts.dtype}")
+    n = len(access)
+    if layouts.size and (layouts.min() < 0 or layouts.max() >= n):
+        raise ValueError(f"layouts must hold candidate indices in [0, {n})")
+    layouts = layouts.astype(np.intp, copy=False)
+    k_count, m = layouts.shape
+    if k_count == 0:
+        empty = np.zeros(0)
+        return LayoutAccess(status=np.zeros(0, _STATUS_DTYPE), reason=np.zeros(0, object),
+                            min_clearance=empty, fixel_clearance=empty.copy(), accessibility=empty.copy())
+    units = access.units
+    rows = np.arange(k_count)
+
+    # rejected candidates, first in STATUSES order
+    order = {code: i for i, code in enumerate(STATUSES)}
+    rank = np.array([order[s] if s != OK else len(STATUSES) for s in access.status], dtype=np.intp)
+    cand_rank = rank[layouts]
+    worst_pos = np.argmin(cand_rank, axis=1)
+    worst = layouts[rows, worst_pos]
+    failed = cand_rank[rows, worst_pos] < len(STATUSES)
+    prefixed = np.array([f"candidate {i}: {r}" for i, r in enumerate(access.reason)] + [""], dtype=object)
+
+    # closest pair
+    if m > 1:
+        iu, ju = np.triu_indices(m, 1)
+        a, b = layouts[:, iu], layouts[:, ju]
+        d = access.pair_clearance[a, b]
+        closest = np.argmin(d, axis=1)
+        pair_min = d[rows, closest]
+        pa, pb = a[rows, closest], b[rows, closest]
+    else:
+        pair_min = np.full(k_count, np.inf)
+        pa = pb = np.zeros(k_count, np.intp)
+    too_close = ~failed & (pair_min < config.access.fixel_clearance)
+
+    status = np.where(failed, access.status[worst], OK).astype(_STATUS_DTYPE)
+    status[too_close] = TOO_CLOSE
+    reason = np.full(k_count, "", dtype=object)
+    reason[failed] = prefixed[worst[failed]]
+    if too_close.any():
+        keys, inverse = np.unique(np.stack([pa[too_close], pb[too_close]], axis=1), axis=0, return_inverse=True)
+        texts = np.array([f"fixels on candidates {p} and {q} are {_fmt(access.pair_clearance[p, q], units)} apart, "
+                          f"less than the clearance {_fmt(config.access.fixel_clearance, units)}"
+                          for p, q in keys], dtype=object)
+        reason[too_close] = texts[inverse.ravel()]
+
+    part_min = access.clearance[layouts].min(axis=1)
+    min_clearance = np.minimum(part_min, pair_min)
+    accessibility = _accessibility(access, layouts)
+    return LayoutAccess(status=status, reason=reason, min_clearance=min_clearance, fixel_clearance=pair_min,
+                        accessibility=accessibility)
+
+
+def _accessibility(access: CandidateAccess, layouts: np.ndarray) -> np.ndarray:
+    out = np.empty(len(layouts))
+    reach = access.reachable
+    for start in range(0, len(layouts), _LAYOUT_BLOCK):
+        block = layouts[start:start + _LAYOUT_BLOCK]
+        covered = np.bitwise_or.reduce(access.covered[block], axis=1)
+        blocked = np.bitwise_or.reduce(access.blocked[block], axis=1)
+        outside = reach & ~covered
+        total = np.bitwise_count(outside).sum(axis=1, dtype=np.int64)
+        free = np.bitwise_count(outside & ~blocked).sum(axis=1, dtype=np.int64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[start:start + _LAYOUT_BLOCK] = np.where(total > 0, free / np.maximum(total, 1), np.nan)
+    return out

@@ -1,0 +1,355 @@
+"""Fixel models (locator pin, rest, clamp), their poses, and the fixture assembly export.
+
+Every fixel is a solid of revolution about its approach axis, built with manifold3d (through
+:mod:`fixturekit.solids`) from a radius profile ``r(z)``. In its own frame the tip touches the
+origin and the body runs along +z, out of the material. The profile has a *tip zone*
+``0 <= z <= tip_height`` (the spherical or flat tip of a pin, the pad of a rest or clamp), the
+part of the fixel that is allowed to touch the part, and a *body* above it.
+
+Shapes (lengths from :class:`~fixturekit.config.FixelConfig`):
+
+- pin, ``tip="sphere"``: a hemisphere of ``tip_radius`` (tip zone), a 45-degree chamfer out to
+  ``body_radius`` (or a step in, when the body is the narrower), then the cylindrical body up to
+  ``length``;
+- pin, ``tip="flat"``: a flat-ended cylinder of ``tip_radius``, ``tip_radius`` high, then as above;
+- rest: a flat pad of ``pad_radius`` and ``pad_thickness`` on a post of ``body_radius``;
+- clamp: the pad, a spindle of ``body_radius`` over the first half of the length, then the
+  clamp's housing of twice the body radius out to ``length``.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from . import solids
+from .config import FixelConfig, StudyConfig
+from .errors import ConfigError
+
+__all__ = [
+    "FixelSolids",
+    "export_assembly",
+    "fixel_mesh",
+    "fixel_profile",
+    "fixel_solids",
+    "fixel_transforms",
+    "fixture_assembly",
+]
+
+logger = logging.getLogger(__name__)
+
+#: colours (RGBA) of the assembly's part, fixels and normal arrows
+_PART_COLOR = (170, 178, 189, 255)
+_FIXEL_COLOR = (230, 126, 34, 255)
+_ARROW_COLOR = (41, 128, 185, 255)
+
+
+def _resolved(fixel: FixelConfig) -> None:
+    if not isinstance(fixel, FixelConfig):
+        raise TypeError(f"fixel must be a FixelConfig, got {type(fixel).__name__}")
+    for name in ("tip_radius", "body_radius", "length", "stroke", "pad_radius", "pad_thickness"):
+        if getattr(fixel, name) is None:
+            raise ConfigError(f"fixel.{name} is unresolved: pass the configuration through "
+                              "resolve_lengths(config, diagonal) first")
+
+
+def fixel_profile(fixel: FixelConfig) -> tuple[np.ndarray, int]:
+    """The fixel's outer radius profile in its own frame.
+
+    Parameters
+    ----------
+    fixel : FixelConfig
+        Resolved fixel dimensions (no length is None).
+
+    Returns
+    -------
+    profile : (p, 2) float
+        ``(r, z)`` vertices from the tip (``z = 0``) to the top (``z = length``), ``z``
+        non-decreasing; the first vertex lies on the axis or at the tip's rim at ``z = 0``.
+    i_tip : int
+        Index of the vertex that closes the tip zone: ``profile[i_tip] = (r_tip, tip_height)``.
+    """
+    _resolved(fixel)
+    length = float(fixel.length)
+    body = float(fixel.body_radius)
+    if fixel.kind == "pin":
+        tip = float(fixel.tip_radius)
+        if fixel.tip == "sphere":
+            theta = np.linspace(0.0, np.pi / 2, max(fixel.segments // 4, 4) + 1)
+            pts = [(tip * np.sin(t), tip * (1.0 - np.cos(t))) for t in theta]
+        else:
+            pts = [(0.0, 0.0), (tip, 0.0), (tip, tip)]
+    else:
+        pad, thick = float(fixel.pad_radius), float(fixel.pad_thickness)
+        pts = [(0.0, 0.0), (pad, 0.0), (pad, thick)]
+    i_tip = len(pts) - 1
+    r0, h = pts[-1]
+    # out to the body with a 45-degree chamfer, or in with a step
+    z_body = h + max(body - r0, 0.0)
+    if body > r0:
+        pts.append((body, z_body))
+    elif body < r0:
+        pts.append((body, h))
+    if fixel.kind == "clamp":
+        z_mid = max(z_body, length / 2)
+        pts += [(body, z_mid), (2 * body, z_mid)]
+        body = 2 * body
+    if length <= z_body + 1e-9 * length:
+        raise ConfigError(f"fixel.length must exceed the tip and chamfer height {z_body:g}, got {length:g}")
+    pts.append((body, length))
+    return np.array(pts, dtype=np.float64), i_tip
+
+
+@dataclass(frozen=True)
+class FixelSolids:
+    """The pieces of one fixel model the access checks use, in the fixel's own frame.
+
+    Attributes
+    ----------
+    full : trimesh.Trimesh
+        The whole fixel.
+    tip : trimesh.Trimesh
+        The tip zone, ``0 <= z <= tip_height``: the part of the fixel allowed to touch the part.
+    body : trimesh.Trimesh
+        The rest, ``tip_height <= z <= length``.
+    corridor : trimesh.Trimesh
+        The approach corridor: the solid of revolution of the running maximum of the body's
+        radius (a conservative envelope of the body swept along +z), from ``tip_height`` out
+        to ``length + stroke``.
+    tip_height : float
+    max_radius : float
+        Largest radius of the fixel (its bounding cylinder is ``max_radius`` by ``length``).
+    length : float
+    """
+
+    full: trimesh.Trimesh
+    tip: trimesh.Trimesh
+    body: trimesh.Trimesh
+    corridor: trimesh.Trimesh
+    tip_height: float
+    max_radius: float
+    length: float
+
+
+def _revolve(polygon: list[tuple[float, float]] | np.ndarray, segments: int) -> trimesh.Trimesh:
+    poly = np.asarray(polygon, dtype=np.float64)
+    keep = np.ones(len(poly), dtype=bool)
+    keep[1:] = np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)
+    return solids.to_trimesh(solids.revolve(poly[keep], segments=segments))
+
+
+@functools.lru_cache(maxsize=32)
+def _solids_cached(fixel: FixelConfig) -> FixelSolids:
+    profile, i_tip = fixel_profile(fixel)
+    seg = fixel.segments
+    h = float(profile[i_tip, 1])
+    length = float(fixel.length)
+    start = [] if profile[0, 0] == 0.0 else [(0.0, 0.0)]
+    full = _revolve([*start, *map(tuple, profile), (0.0, length)], seg)
+    tip = _revolve([*start, *map(tuple, profile[: i_tip + 1]), (0.0, h)], seg)
+    upper = profile[i_tip:]
+    body = _revolve([(0.0, h), *map(tuple, upper), (0.0, length)], seg)
+    envelope = upper.copy()
+    envelope[:, 0] = np.maximum.accumulate(upper[:, 0])
+    top = length + float(fixel.stroke)
+    corridor = _revolve([(0.0, h), *map(tuple, envelope), (envelope[-1, 0], top), (0.0, top)], seg)
+    for mesh in (full, tip, body, corridor):
+        mesh.vertices.flags.writeable = False
+        mesh.faces.flags.writeable = False
+    return FixelSolids(full=full, tip=tip, body=body, corridor=corridor, tip_height=h,
+                       max_radius=float(profile[:, 0].max()), length=length)
+
+
+def fixel_solids(fixel: FixelConfig) -> FixelSolids:
+    """The fixel's full solid, tip zone, body and approach corridor (cached per configuration).
+
+    Parameters
+    ----------
+    fixel : FixelConfig
+        Resolved fixel dimensions.
+
+    Returns
+    -------
+    FixelSolids
+        Read-only meshes; copy one before changing it.
+    """
+    _resolved(fixel)
+    return _solids_cached(fixel)
+
+
+def fixel_mesh(fixel: FixelConfig) -> trimesh.Trimesh:
+    """The fixel as a closed triangle mesh in its own frame.
+
+    Parameters
+    ----------
+    fixel : FixelConfig
+        Resolved fixel dimensions (pass the study configuration through
+        :func:`~fixturekit.config.resolve_lengths` first).
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Watertight, outward winding; the tip touches the origin and the body runs along +z (the
+        approach axis, out of the material) up to ``z = fixel.length``. A fresh copy.
+    """
+    return fixel_solids(fixel).full.copy()
+
+
+def fixel_transforms(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Poses standing each fixel on its contact along the outward normal.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Contact points on the part's surface.
+    normals : (n, 3) float
+        Unit INWARD normals at the contacts (into the material).
+
+    Returns
+    -------
+    (n, 4, 4) float
+        Rigid transforms taking the fixel frame to the part frame: the origin goes to the
+        contact and +z to the outward normal ``-normals``. The fixel's x axis is the unit
+        vector orthogonal to the axis closest to the world axis least aligned with it
+        (deterministic).
+    """
+    points = _as_points(points, "points")
+    normals = _as_points(normals, "normals")
+    if normals.shape != points.shape:
+        raise ValueError(f"normals must have the shape of points {points.shape}, got {normals.shape}")
+    norm = np.linalg.norm(normals, axis=1)
+    if np.any(norm < 1e-12):
+        raise ValueError("normals must be non-zero vectors")
+    axis = -normals / norm[:, None]
+    helper = np.eye(3)[np.argmin(np.abs(axis), axis=1)]
+    x = helper - np.sum(helper * axis, axis=1, keepdims=True) * axis
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(axis, x)
+    out = np.zeros((len(points), 4, 4))
+    out[:, :3, 0] = x
+    out[:, :3, 1] = y
+    out[:, :3, 2] = axis
+    out[:, :3, 3] = points
+    out[:, 3, 3] = 1.0
+    return out
+
+
+def _as_points(values: np.ndarray, name: str) -> np.ndarray:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return arr
+
+
+def _arrow(length: float, radius: float) -> trimesh.Trimesh:
+    shaft = solids.cylinder(0.7 * length, radius, segments=16)
+    head = solids.translate(solids.cone(0.3 * length, 2.5 * radius, 0.0, segments=16), (0, 0, 0.7 * length))
+    return solids.to_trimesh(solids.union(shaft, head))
+
+
+def fixture_assembly(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, config: StudyConfig,
+                     *, face_colors: np.ndarray | None = None, normal_arrows: bool = False) -> trimesh.Scene:
+    """The part and one layout's fixels as one scene, for CAD (STL) and the report's 3-D view (GLB).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        The part (not modified; a copy goes into the scene).
+    points : (m, 3) float
+        The layout's contact points.
+    normals : (m, 3) float
+        Unit inward normals at the contacts.
+    config : StudyConfig
+        Resolved configuration; ``config.fixel`` gives the fixels' shape.
+    face_colors : (n_tri, 3) or (n_tri, 4) uint8, optional
+        Per-triangle colours of the part (e.g. by face id); a uniform grey otherwise.
+    normal_arrows : bool
+        Add a short arrow at each contact pointing along the inward normal (into the part).
+
+    Returns
+    -------
+    trimesh.Scene
+        Geometry ``part``, ``fixel_0`` ... ``fixel_{m-1}`` (already placed, identity node
+        transforms) and, with ``normal_arrows``, ``normal_0`` ...; export it with
+        :func:`export_assembly`.
+    """
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise TypeError(f"mesh must be a trimesh.Trimesh, got {type(mesh).__name__}")
+    if not isinstance(config, StudyConfig):
+        raise TypeError(f"config must be a StudyConfig, got {type(config).__name__}")
+    poses = fixel_transforms(points, normals)
+    part = mesh.copy()
+    if face_colors is not None:
+        colors = np.asarray(face_colors)
+        if colors.ndim != 2 or colors.shape[0] != len(part.faces) or colors.shape[1] not in (3, 4):
+            raise ValueError(f"face_colors must have shape ({len(part.faces)}, 3 or 4), got {colors.shape}")
+        part.visual.face_colors = colors
+    else:
+        part.visual.face_colors = _PART_COLOR
+    scene = trimesh.Scene()
+    scene.add_geometry(part, geom_name="part", node_name="part")
+    fixel = fixel_solids(config.fixel).full
+    for i, pose in enumerate(poses):
+        body = fixel.copy()
+        body.apply_transform(pose)
+        body.visual.face_colors = _FIXEL_COLOR
+        scene.add_geometry(body, geom_name=f"fixel_{i}", node_name=f"fixel_{i}")
+    if normal_arrows and len(poses):
+        arrow = _arrow(2.0 * config.fixel.body_radius * 2, config.fixel.tip_radius / 4)
+        flip = np.diag([1.0, -1.0, -1.0, 1.0])  # the arrow points along -z of the fixel: inward
+        for i, pose in enumerate(poses):
+            a = arrow.copy()
+            lift = np.eye(4)
+            lift[2, 3] = a.bounds[1, 2]  # the arrow's head ends at the contact
+            a.apply_transform(pose @ flip @ lift)
+            a.visual.face_colors = _ARROW_COLOR
+            scene.add_geometry(a, geom_name=f"normal_{i}", node_name=f"normal_{i}")
+    return scene
+
+
+_FORMATS = {".stl": "stl", ".glb": "glb"}
+
+
+def export_assembly(scene: trimesh.Scene, path: str | os.PathLike) -> Path:
+    """Write a fixture assembly, choosing the format by the file's suffix, atomically.
+
+    Parameters
+    ----------
+    scene : trimesh.Scene
+        From :func:`fixture_assembly`.
+    path : str or path-like
+        ``*.stl`` (one binary STL mesh of everything) or ``*.glb`` (binary glTF keeping the
+        part and each fixel as separate, coloured meshes).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written. The file is written to a temporary file in the same folder and moved
+        into place with ``os.replace``, so a reader never sees a half-written file.
+    """
+    if not isinstance(scene, trimesh.Scene):
+        raise TypeError(f"scene must be a trimesh.Scene, got {type(scene).__name__}")
+    path = Path(path)
+    file_type = _FORMATS.get(path.suffix.lower())
+    if file_type is None:
+        raise ValueError(f"path must end in .stl or .glb, got {str(path)!r}")
+    data = scene.to_mesh().export(file_type="stl") if file_type == "stl" else scene.export(file_type="glb")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    logger.debug("wrote fixture assembly %s (%d bytes)", path, len(data))
+    return path

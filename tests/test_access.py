@@ -1,0 +1,284 @@
+"""Access checks on constructed parts with known answers, and the layout check against brute force."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+import trimesh
+from trimesh.ray.ray_triangle import RayMeshIntersector
+
+from fixturekit import collision, solids
+from fixturekit.access import check_candidates, check_layouts
+from fixturekit.config import StudyConfig, resolve_lengths
+from fixturekit.errors import ConfigError
+from fixturekit.fixels import fixel_solids
+from fixturekit.status import (
+    BLOCKS_MACHINING,
+    COLLIDES,
+    CROSSES_BASEPLATE,
+    NO_ACCESS,
+    OK,
+    STATUSES,
+    TOO_CLOSE,
+)
+
+#: explicit fixel and access dimensions, so the constructed parts have known answers
+DIMS = {
+    "fixel.tip_radius": 0.5, "fixel.body_radius": 1.0, "fixel.length": 10.0, "fixel.stroke": 10.0,
+    "fixel.pad_radius": 2.0, "fixel.pad_thickness": 0.3, "access.part_clearance": 0.1,
+    "access.fixel_clearance": 0.5, "access.tool_length": 20.0, "access.contact_allowance": 0.02,
+}
+UP, DOWN, PLUS_X, MINUS_X = (0, 0, 1.0), (0, 0, -1.0), (1.0, 0, 0), (-1.0, 0, 0)
+
+
+def _config(**changes) -> StudyConfig:
+    return resolve_lengths(StudyConfig().replace(**DIMS, **changes), 100.0)
+
+
+def _mesh(solid) -> trimesh.Trimesh:
+    mesh = solids.to_trimesh(solid)
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    return mesh
+
+
+def _check(mesh, points, inward, config=None, **kw):
+    return check_candidates(mesh, np.array(points, float), np.array(inward, float), config or _config(), **kw)
+
+
+@pytest.fixture(scope="module")
+def pocket_block() -> trimesh.Trimesh:
+    """40 x 40 x 20 block with a narrow pocket (1.6 wide) and a wide one (6 wide), both 8 deep."""
+    block = solids.box((40, 40, 20))
+    narrow = solids.translate(solids.box((1.6, 1.6, 9)), (19.2, 19.2, 12))
+    wide = solids.translate(solids.box((6, 6, 9)), (7, 27, 12))
+    return _mesh(solids.difference(block, narrow, wide))
+
+
+@pytest.fixture(scope="module")
+def slotted_l() -> trimesh.Trimesh:
+    """The L below with a narrow slot (1.6 wide, 3 deep) in its ledge and a wide pocket in its tower."""
+    ell = solids.union(solids.box((40, 20, 5)), solids.translate(solids.box((15, 20, 15)), (0, 0, 5)))
+    slot = solids.translate(solids.box((10, 1.6, 4)), (25, 9.2, 2))
+    pocket = solids.translate(solids.box((8, 8, 6)), (3, 6, 15))
+    return _mesh(solids.difference(ell, slot, pocket))
+
+
+@pytest.fixture(scope="module")
+def l_block() -> trimesh.Trimesh:
+    """An L: a slab 40 x 20 x 5 with a tower 15 x 20 x 15 on its left end (ledge at z = 5, x > 15)."""
+    return _mesh(solids.union(solids.box((40, 20, 5)), solids.translate(solids.box((15, 20, 15)), (0, 0, 5))))
+
+
+def test_pin_at_the_bottom_of_a_narrow_pocket_has_no_access(pocket_block):
+    acc = _check(pocket_block, [[20, 20, 12], [10, 30, 12]], [DOWN, DOWN])
+    assert acc.status.tolist() == [NO_ACCESS, OK]
+    assert "no straight approach" in acc.reason[0] and acc.reason[1] == ""
+
+
+def test_pin_from_below_a_block_is_clear_by_its_tip_height(pocket_block):
+    acc = _check(pocket_block, [[20, 20, 0], [5, 5, 0]], [UP, UP])
+    assert acc.status.tolist() == [OK, OK]
+    # the body starts at the top of the hemispherical tip: that far above the flat face
+    assert acc.clearance == pytest.approx([0.5, 0.5], rel=1e-9)
+
+
+@pytest.mark.parametrize(("roof", "expected"), [(13.0, NO_ACCESS), (6.0, COLLIDES), (25.0, OK)])
+def test_pin_under_an_overhang(roof, expected):
+    """A bracket: base plate, back wall, roof ``roof`` above the base's top face."""
+    base = solids.box((40, 20, 4))
+    wall = solids.translate(solids.box((40, 4, roof)), (0, 16, 4))
+    top = solids.translate(solids.box((40, 20, 3)), (0, 0, 4 + roof))
+    mesh = _mesh(solids.union(base, wall, top))
+    acc = _check(mesh, [[20, 8, 4]], [DOWN])
+    assert acc.status[0] == expected
+    if expected == COLLIDES:  # the reason says where the axis enters the roof: 6 above the contact
+        entry = float(re.match(r"fixel body hits the part ([0-9.]+) mm from its tip", acc.reason[0]).group(1))
+        assert entry == pytest.approx(6.0, abs=0.01)
+
+
+def test_two_pins_closer_than_the_clearance_are_too_close(pocket_block):
+    gaps = [0.3, 1.0]  # between the two bodies; clearance 0.5
+    points = [[10, 10, 0], [10 + 2 + gaps[0], 10, 0], [30, 5, 0], [30 + 2 + gaps[1], 5, 0]]
+    acc = _check(pocket_block, points, [UP] * 4)
+    assert (acc.status == OK).all()
+    la = check_layouts(acc, np.array([[0, 1], [2, 3], [0, 2]]), _config())
+    assert la.status.tolist() == [TOO_CLOSE, OK, OK]
+    assert "candidates 0 and 1" in la.reason[0] and "0.3" in la.reason[0]
+    # polygonal bodies: the distance is the gap up to the facets' sagitta
+    sagitta = 1.0 * (1 - np.cos(np.pi / _config().fixel.segments))
+    assert la.fixel_clearance[:2] == pytest.approx(gaps, abs=2 * sagitta)
+    assert la.min_clearance[0] == pytest.approx(la.fixel_clearance[0])
+    assert la.min_clearance[1] == pytest.approx(0.5)  # the tip height beats the 1.0 gap
+
+
+def test_a_fixel_buried_inside_the_part_is_caught():
+    mesh = _mesh(solids.box((100, 100, 100)))
+    points, inward = np.array([[50, 50, 50.0]]), np.array([DOWN])
+    acc = _check(mesh, points, inward)
+    assert acc.status[0] == COLLIDES and "inside the material" in acc.reason[0]
+    assert acc.clearance[0] == 0.0
+    # FCL alone, seeing only surfaces, finds nothing: the inside test is what caught it
+    s = fixel_solids(_config().fixel)
+    hit, _ = collision.collide_many(collision.bvh_model(s.corridor), acc.transforms, collision.bvh_model(mesh))
+    assert not hit[0]
+
+
+def test_flat_pad_digs_into_a_bore_but_a_sphere_tip_does_not():
+    bore = solids.rotate(solids.cylinder(60, 8.0, segments=64, center=True), (0, 90, 0))
+    mesh = _mesh(solids.difference(solids.box((40, 40, 40)), solids.translate(bore, (20, 20, 20))))
+    loc, _, tri = mesh.ray.intersects_location([[20.3, 20.1, 20.0]], [[0, 0, -1.0]])
+    point, inward = loc[:1], -mesh.face_normals[tri[:1]]
+    rest = _check(mesh, point, inward, _config(**{"fixel.kind": "rest"}))
+    assert rest.status[0] == COLLIDES and "tip digs" in rest.reason[0]
+    pin = _check(mesh, point, inward)
+    assert pin.status[0] == NO_ACCESS  # its tip fits; it cannot come in across the 16 mm bore
+
+
+def _ledge_triangles(mesh: trimesh.Trimesh) -> np.ndarray:
+    c = mesh.triangles_center
+    return np.flatnonzero((mesh.face_normals[:, 2] > 0.999) & np.isclose(c[:, 2], 5.0) & (c[:, 0] > 15))
+
+
+def test_fixel_in_the_tool_corridor_of_a_kept_free_face_blocks_machining(l_block):
+    keep = _ledge_triangles(l_block)
+    assert keep.size
+    # a pin on the tower's wall standing out over the ledge, one on the tower's top, one on the ledge
+    points = [[15, 10, 12], [7, 10, 20], [30, 10, 5], [30, 10, 0]]
+    inward = [MINUS_X, DOWN, DOWN, UP]
+    free = _check(l_block, points, inward)
+    kept = _check(l_block, points, inward, keep_free_triangles=keep)
+    assert free.status.tolist() == [OK, OK, OK, OK]
+    assert kept.status.tolist() == [BLOCKS_MACHINING, OK, BLOCKS_MACHINING, OK]
+    assert "tool corridor" in kept.reason[0]
+    la = check_layouts(kept, np.array([[1, 3], [0, 1]]), _config())
+    assert la.status.tolist() == [OK, BLOCKS_MACHINING]
+    assert la.reason[1].startswith("candidate 0: ")
+
+
+def test_baseplate_crossing(pocket_block):
+    points = [[40, 20, 0.5], [40, 20, 10], [20, 20, 0], [0, 20, 0.9], [40, 20, 19.5]]
+    inward = [MINUS_X, MINUS_X, UP, PLUS_X, MINUS_X]
+    plate = _config(**{"access.baseplate": True})
+    on = _check(pocket_block, points, inward, plate)
+    off = _check(pocket_block, points, inward)
+    assert off.status.tolist() == [OK] * 5
+    assert on.status.tolist() == [CROSSES_BASEPLATE, OK, OK, CROSSES_BASEPLATE, OK]
+    assert "by 0.5" in on.reason[0] and "by 0.1" in on.reason[3]
+    # a plate on the top instead: now only the pin just under the top face crosses it
+    top = _check(pocket_block, points, inward, _config(**{"access.baseplate": True,
+                                                          "access.baseplate_side": "+z"}))
+    assert top.status.tolist() == [OK, OK, OK, OK, CROSSES_BASEPLATE]
+
+
+def test_checks_do_not_depend_on_where_the_part_sits(slotted_l):
+    pts, fi = trimesh.sample.sample_surface(slotted_l, 80, seed=5)
+    inward = -slotted_l.face_normals[fi]
+    shift = np.array([123.4567, -89.01, 42.42])
+    moved = slotted_l.copy()
+    moved.apply_translation(shift)
+    a = check_candidates(slotted_l, pts, inward, _config())
+    b = check_candidates(moved, pts + shift, inward, _config())
+    assert a.status.tolist() == b.status.tolist()
+    assert b.clearance == pytest.approx(a.clearance, abs=1e-9)
+    assert b.pair_clearance == pytest.approx(a.pair_clearance, abs=1e-9)
+    assert {OK, COLLIDES, NO_ACCESS} <= set(a.status.tolist())
+
+
+def test_accessibility_of_a_pin_over_a_ledge_matches_the_area_it_shades(l_block):
+    """A wall pin over the ledge shades a 10 x 2 strip of it; everything else stays reachable."""
+    cfg = _config(**{"access.accessibility_samples": 20000})
+    acc = _check(l_block, [[15, 10, 12], [30, 10, 0]], [MINUS_X, UP], cfg)
+    la = check_layouts(acc, np.array([[0], [1]]), cfg)
+    footprint = np.pi * 1.0 ** 2  # the disc of largest radius around the contact on the wall
+    expected = 1 - 20.0 / (l_block.area - footprint)
+    sigma = np.sqrt(expected * (1 - expected) / 20000)
+    assert la.accessibility[0] == pytest.approx(expected, abs=4 * sigma)
+    assert la.accessibility[1] == 1.0  # a pin under the slab shades nothing
+
+
+def _brute_force(mesh, acc, layouts, config):
+    """Per layout, independently: FCL through trimesh's CollisionManager, rays through trimesh."""
+    fixel = fixel_solids(config.fixel)
+    order = {code: i for i, code in enumerate(STATUSES)}
+    cylinder = trimesh.creation.cylinder(radius=fixel.max_radius, height=fixel.length, sections=256)
+    cylinder.apply_translation([0, 0, fixel.length / 2])
+    origins = acc.sample_points + config.access.contact_allowance * acc.sample_normals
+    reach = ~RayMeshIntersector(mesh).intersects_any(origins, acc.sample_normals)
+    out = []
+    for layout in layouts:
+        manager = trimesh.collision.CollisionManager()
+        for k, c in enumerate(layout):
+            manager.add_object(f"f{k}", fixel.full, transform=acc.transforms[c])
+        pair = manager.min_distance_internal() if len(layout) > 1 else np.inf
+        bad = [c for c in layout if acc.status[c] != OK]
+        if bad:
+            status = acc.status[min(bad, key=lambda c: order[acc.status[c]])]
+        else:
+            status = TOO_CLOSE if pair < config.access.fixel_clearance else OK
+        shade = trimesh.util.concatenate([cylinder.copy().apply_transform(acc.transforms[c]) for c in layout])
+        blocked = RayMeshIntersector(shade).intersects_any(origins, acc.sample_normals)
+        covered = np.any(np.linalg.norm(acc.sample_points[:, None] - acc.points[layout][None], axis=2)
+                         <= fixel.max_radius, axis=1)
+        outside = reach & ~covered
+        out.append((status, pair, min(acc.clearance[layout].min(), pair), (outside & ~blocked).sum() / outside.sum()))
+    return out
+
+
+def test_check_layouts_agrees_with_brute_force(slotted_l, rng):
+    cfg = _config(**{"access.accessibility_samples": 1024})
+    pts, fi = trimesh.sample.sample_surface(slotted_l, 80, seed=11)
+    acc = check_candidates(slotted_l, pts, -slotted_l.face_normals[fi], cfg)
+    # half the layouts pair a candidate with its nearest neighbour, so that some are too close
+    near = np.argsort(np.linalg.norm(pts[:, None] - pts[None], axis=2), axis=1)[:, 1]
+    layouts = np.array([rng.choice(80, 4, replace=False) for _ in range(60)])
+    layouts[::2, 1] = near[layouts[::2, 0]]
+    layouts = layouts[[len(set(row)) == 4 for row in layouts]]
+    la = check_layouts(acc, layouts, cfg)
+    brute = _brute_force(slotted_l, acc, layouts, cfg)
+    statuses = [b[0] for b in brute]
+    assert la.status.tolist() == statuses
+    assert {OK, TOO_CLOSE, NO_ACCESS} <= set(statuses)
+    for k, (_, pair, least, accessible) in enumerate(brute):
+        if pair < acc.pair_exact_below:
+            assert la.fixel_clearance[k] == pytest.approx(pair, abs=1e-6)
+        else:  # a culled pair holds a lower bound above every value that could decide
+            assert acc.pair_exact_below <= la.fixel_clearance[k] <= pair + 1e-6
+        assert la.min_clearance[k] == pytest.approx(least, abs=1e-6)
+        assert la.accessibility[k] == pytest.approx(accessible, abs=0.01)
+
+
+def test_layout_with_a_rejected_candidate_takes_its_status_and_reason(pocket_block):
+    acc = _check(pocket_block, [[20, 20, 12], [5, 5, 0], [35, 35, 0]], [DOWN, UP, UP])
+    la = check_layouts(acc, np.array([[1, 2, 0], [1, 2, 2]]), _config())
+    assert la.status.tolist() == [NO_ACCESS, TOO_CLOSE]
+    assert la.reason[0] == f"candidate 0: {acc.reason[0]}"
+    assert la.min_clearance[0] == 0.0
+
+
+def test_inputs_are_not_modified(pocket_block):
+    points, inward = np.array([[5.0, 5, 0]]), np.array([UP])
+    before = pocket_block.copy()
+    acc = check_candidates(pocket_block, points, inward, _config())
+    assert points.flags.writeable and inward.flags.writeable
+    assert not acc.points.flags.writeable
+    assert np.array_equal(pocket_block.vertices, before.vertices)
+    assert np.array_equal(pocket_block.faces, before.faces)
+
+
+def test_inputs_are_validated(pocket_block):
+    cfg = _config()
+    with pytest.raises(ConfigError, match="resolve_lengths"):
+        check_candidates(pocket_block, np.zeros((1, 3)), np.array([UP]), StudyConfig())
+    with pytest.raises(ValueError, match="normals must be unit"):
+        check_candidates(pocket_block, np.zeros((1, 3)), np.array([[0, 0, 2.0]]), cfg)
+    with pytest.raises(ValueError, match=r"normals must have shape \(2, 3\)"):
+        check_candidates(pocket_block, np.zeros((2, 3)), np.array([UP]), cfg)
+    with pytest.raises(ValueError, match="keep_free_triangles"):
+        check_candidates(pocket_block, np.zeros((1, 3)), np.array([UP]), cfg, keep_free_triangles=[10**6])
+    acc = _check(pocket_block, [[5, 5, 0]], [UP])
+    with pytest.raises(ValueError, match="layouts must hold candidate indices"):
+        check_layouts(acc, np.array([[0, 1]]), cfg)
+    with pytest.raises(ValueError, match="layouts must have shape"):
+        check_layouts(acc, np.array([0]), cfg)
