@@ -1,0 +1,106 @@
+"""Reports of a study: layouts.csv, contacts.csv, faces.csv, summary.json and report.html.
+
+Writers only write: :func:`write_report` takes a finished study result and puts its tables on
+disk, each file atomically (temporary file in the same folder, fsync, rename), so an interrupted
+run leaves the previous file or the new one, never a half-written one.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from .html import VIEWER_FILE, asset_relative, render_report, viewer_asset_bytes
+from .writers import (
+    CONTACT_COLUMNS,
+    FACE_COLUMNS,
+    LAYOUT_COLUMNS,
+    atomic_write_bytes,
+    atomic_write_text,
+    faces_for_csv,
+    read_contacts,
+    read_faces,
+    read_layouts,
+    write_json,
+    write_table,
+)
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "CONTACT_COLUMNS",
+    "FACE_COLUMNS",
+    "LAYOUT_COLUMNS",
+    "REPORT_FILES",
+    "read_contacts",
+    "read_faces",
+    "read_layouts",
+    "write_report",
+]
+
+#: the files a report folder holds, by key of :func:`write_report`'s result
+REPORT_FILES = {
+    "layouts": "layouts.csv",
+    "contacts": "contacts.csv",
+    "faces": "faces.csv",
+    "summary": "summary.json",
+    "report": "report.html",
+}
+
+_NEEDED = ("part", "faces", "config", "layouts", "contacts", "faces_table", "summary")
+
+
+def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline") -> dict[str, Path]:
+    """Write a study's report files into ``out_dir``.
+
+    Parameters
+    ----------
+    result : StudyResult
+        A finished study (``part``, ``faces``, ``config``, ``layouts``, ``contacts``,
+        ``faces_table``, ``summary``).
+    out_dir : str or Path
+        Created if missing. Existing report files are replaced atomically.
+    assets : "inline" or path
+        ``"inline"`` (default) puts the 3-D viewer's script inside report.html. A folder (for a
+        batch whose reports share it) receives ``model-viewer-umd.min.js`` once, and the page
+        refers to it by a relative URL; the page then works offline as long as the folder stays
+        beside it.
+
+    Returns
+    -------
+    dict of str to Path
+        ``{"layouts", "contacts", "faces", "summary", "report"}`` to the files written.
+
+    Raises
+    ------
+    ValueError
+        ``result`` lacks a table or a table lacks a documented column, or ``assets`` is neither
+        "inline" nor a folder path.
+    """
+    missing = [name for name in _NEEDED if not hasattr(result, name)]
+    if missing:
+        raise ValueError(f"result must be a StudyResult; it lacks {', '.join(missing)}")
+    if not (assets == "inline" or isinstance(assets, Path) or (isinstance(assets, str) and assets)):
+        raise ValueError(f"assets must be 'inline' or a folder path, got {assets!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {key: out / name for key, name in REPORT_FILES.items()}
+
+    viewer_src = None
+    if assets != "inline":
+        assets_dir = Path(assets)
+        assets_dir.mkdir(parents=True, exist_ok=True)
+        bundle = viewer_asset_bytes()
+        target = assets_dir / VIEWER_FILE
+        if not target.is_file() or target.read_bytes() != bundle:
+            atomic_write_bytes(target, bundle)
+        viewer_src = asset_relative(out.resolve(), assets_dir.resolve())
+
+    write_table(result.layouts, paths["layouts"], LAYOUT_COLUMNS, name="layouts")
+    write_table(result.contacts, paths["contacts"], CONTACT_COLUMNS, name="contacts")
+    write_table(faces_for_csv(result.faces_table), paths["faces"], FACE_COLUMNS, name="faces_table")
+    write_json(result.summary, paths["summary"])
+    # the page last: a folder whose report.html is new has new tables too
+    atomic_write_text(paths["report"], render_report(result, viewer_src=viewer_src))
+    logger.info("report written to %s", out)
+    return paths

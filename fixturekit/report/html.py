@@ -1,0 +1,559 @@
+"""report.html: one self-contained page an engineer reads offline.
+
+Everything is inline (styles, the vendored model-viewer, the page's own script, the GLB as a
+``data:`` URI, the charts as SVG), so the file works from ``file://`` with no network request.
+The tables are rendered here, in Python, so they read without script; the script only sorts
+them, fills the details panel and switches the 3-D view. Every string that comes from the user
+or the part file goes through :func:`html.escape`, and embedded JSON has ``<``, ``>`` and ``&``
+escaped so that nothing in it can close the ``<script>`` element.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import logging
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .. import status as st
+from . import plots
+from .scene import MAX_SCENE_LAYOUTS, SceneInfo, scene_glb
+from .writers import json_text
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["CATEGORY_TEXT", "VIEWER_FILE", "VIEWER_VERSION", "render_report", "viewer_script"]
+
+#: the vendored viewer (fixturekit/report/assets/)
+VIEWER_FILE = "model-viewer-umd.min.js"
+VIEWER_VERSION = "@google/model-viewer 4.4.0"
+#: rejected layouts listed per status in the page (layouts.csv holds all of them)
+MAX_REJECTED_ROWS = 100
+
+#: the ray-shooting categories in words (Zheng & Qian 2006, section 4.3)
+CATEGORY_TEXT = {
+    "a": "category a: rank(T) < 6 and the centroid wrench is outside range(T); the contacts "
+         "cannot balance some loads at all (the LP would be unbounded)",
+    "b": "category b: rank(T) < 6 but the centroid wrench is in range(T); partial closure at "
+         "best, not force-closure (whatever the LP value)",
+    "c": "category c: full rank but p >= 1; the origin lies outside the convex hull of the "
+         "primitive wrenches, so some load cannot be resisted",
+    "d": "category d: force closure (full rank and p < 1); the safety factor is 1/p",
+    "": "not scored (rejected before the force-closure test)",
+}
+
+
+def _e(value: Any) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if value is None or value is pd.NA:
+        return "–"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    if not np.isfinite(v):
+        return "–" if np.isnan(v) else ("∞" if v > 0 else "−∞")
+    return f"{v:.{digits}g}"
+
+
+def _sort_value(value: Any) -> str:
+    """The cell's data-v: a number JavaScript parses, '' for missing."""
+    if value is None or value is pd.NA:
+        return ""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    return repr(v) if np.isfinite(v) else ""
+
+
+def script_json(value: Any) -> str:
+    """JSON safe inside ``<script type="application/json">``: no ``<``, ``>``, ``&`` characters."""
+    text = json_text(value, indent=None)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def viewer_script() -> str:
+    """The vendored model-viewer bundle, checked against assets/SHA256SUMS.
+
+    Raises
+    ------
+    RuntimeError
+        The bundle does not match its recorded checksum, or could close an inline script.
+    """
+    assets = resources.files(__package__) / "assets"
+    data = (assets / VIEWER_FILE).read_bytes()
+    sums = dict(line.split()[::-1] for line in (assets / "SHA256SUMS").read_text().splitlines() if line.strip())
+    if hashlib.sha256(data).hexdigest() != sums.get(VIEWER_FILE):
+        raise RuntimeError(f"{VIEWER_FILE} does not match its checksum in assets/SHA256SUMS")
+    text = data.decode("utf-8")
+    lowered = text.lower()
+    if "</script" in lowered or "<script" in lowered:
+        raise RuntimeError(f"{VIEWER_FILE} contains a <script tag and cannot be inlined")
+    return text
+
+
+# -- pieces of the page ----------------------------------------------------------------------------
+
+
+def _definition_list(items: list[tuple[str, str]], cls: str = "facts") -> str:
+    return f'<dl class="{cls}">' + "".join(f"<div><dt>{_e(k)}</dt><dd>{v}</dd></div>"
+                                           for k, v in items) + "</dl>"
+
+
+def _counts_table(counts: dict, caption: str) -> str:
+    rows = []
+    for key, value in counts.items():
+        if isinstance(value, dict):
+            inner = ", ".join(f"{_e(k)}: {_e(_fmt(v))}" for k, v in value.items()) or "–"
+            rows.append(f"<tr><th scope=row>{_e(key.replace('_', ' '))}</th><td>{inner}</td></tr>")
+        else:
+            rows.append(f"<tr><th scope=row>{_e(str(key).replace('_', ' '))}</th>"
+                        f"<td class=num>{_e(_fmt(value))}</td></tr>")
+    return f'<table class="counts"><caption>{_e(caption)}</caption><tbody>{"".join(rows)}</tbody></table>'
+
+
+#: ranked table: (column, header, tooltip, kind)
+_RANKED_COLUMNS = [
+    ("rank", "rank", "1 is the best by the configured ranking", "num"),
+    ("layout_id", "layout", "layout id in layouts.csv and contacts.csv", "num"),
+    ("p", "p", "stability index; smaller is better; force closure iff p < 1", "num"),
+    ("safety_factor", "safety factor", "1/p: how far the loads can grow before closure is lost", "num"),
+    ("sigma", "σ", "least total normal force that balances the centroid wrench, 1/(1/p - 1)", "num"),
+    ("accessibility", "accessibility", "fraction of the remaining surface a tool can still reach", "num"),
+    ("min_clearance", "clearance", "least distance fixel to part or fixel to fixel (part units)", "num"),
+    ("n_contacts", "fixels", "number of contacts (fixels)", "num"),
+    ("faces", "faces", "face ids touched (faces.csv)", "text"),
+]
+
+
+def _ranked_table(ranked: pd.DataFrame, in_scene: set[int]) -> str:
+    head = "".join(
+        f'<th scope=col data-key="{c}" data-kind="{k}" title="{_e(tip)}" tabindex=0>'
+        f'<span>{_e(h)}</span><span class="arrow" aria-hidden="true"></span></th>'
+        for c, h, tip, k in _RANKED_COLUMNS)
+    body = []
+    for row in ranked.itertuples(index=False):
+        rec = row._asdict()
+        lid = int(rec["layout_id"])
+        cells = []
+        for c, _h, _tip, kind in _RANKED_COLUMNS:
+            v = rec[c]
+            text = _e(v) if kind == "text" else _e(_fmt(v))
+            dv = _e(v) if kind == "text" else _e(_sort_value(v))
+            cells.append(f'<td data-v="{dv}" class="{kind}">{text}</td>')
+        flag = "" if lid in in_scene else ' data-no-3d="1"'
+        body.append(f'<tr data-layout="{lid}" tabindex=0{flag}>{"".join(cells)}</tr>')
+    return (f'<table id="ranked" class="layouts"><thead><tr>{head}</tr></thead>'
+            f'<tbody>{"".join(body)}</tbody></table>')
+
+
+def _rejected_section(layouts: pd.DataFrame) -> str:
+    rejected = layouts[layouts["status"] != st.OK]
+    if rejected.empty:
+        return ""
+    order = [s for s in st.STATUSES if s in set(rejected["status"])]
+    order += sorted(set(rejected["status"]) - set(order))
+    parts = []
+    for status in order:
+        group = rejected[rejected["status"] == status]
+        reasons = group["reason"].replace("", "(no reason given)").value_counts().head(5)
+        reason_list = "".join(f"<li>{_e(r)} <span class=muted>({int(n)})</span></li>"
+                              for r, n in reasons.items())
+        shown = group.head(MAX_REJECTED_ROWS)
+        rows = "".join(
+            f'<tr data-layout="{int(r.layout_id)}"><td class=num>{int(r.layout_id)}</td>'
+            f"<td>{_e(r.category or '–')}</td><td class=num>{_e(_fmt(r.p))}</td>"
+            f"<td class=num>{_e(_fmt(r.min_clearance))}</td><td>{_e(r.faces)}</td><td>{_e(r.reason)}</td></tr>"
+            for r in shown.itertuples(index=False))
+        more = (f"<p class=muted>… and {len(group) - len(shown)} more of this status in layouts.csv.</p>"
+                if len(group) > len(shown) else "")
+        parts.append(
+            f'<section class="status-group" data-status="{_e(status)}"><h3>{_e(status)} '
+            f'<span class=muted>({len(group)}): {_e(st.DESCRIPTIONS.get(status, ""))}</span></h3>'
+            f"<p>Most common reasons:</p><ul>{reason_list}</ul>"
+            f'<table class="layouts rejected"><thead><tr><th>layout</th><th>category</th><th>p</th>'
+            f"<th>clearance</th><th>faces</th><th>reason</th></tr></thead><tbody>{rows}</tbody></table>{more}"
+            f"</section>")
+    return (f'<details id="rejected"><summary><h2>Rejected layouts ({len(rejected)})</h2></summary>'
+            + "".join(parts) + "</details>")
+
+
+def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
+    best = summary.get("best")
+    if best:
+        return (f'<div class="verdict good" id="verdict"><strong>Best layout #{int(best["layout_id"])}</strong>: '
+                f'p = {_e(_fmt(best["p"]))}, safety factor {_e(_fmt(best["safety_factor"]))}'
+                + (f', accessibility {_e(_fmt(best["accessibility"], 3))}' if "accessibility" in best else "")
+                + (f', clearance {_e(_fmt(best["min_clearance"], 3))} {_e(units)}' if "min_clearance" in best else "")
+                + "</div>")
+    rejected = layouts[layouts["status"] != st.OK]
+    items = []
+    for status, n in rejected["status"].value_counts().head(4).items():
+        reasons = rejected.loc[rejected["status"] == status, "reason"]
+        reasons = reasons[reasons != ""]
+        common = f": most often “{_e(reasons.value_counts().index[0])}”" if len(reasons) else ""
+        items.append(f"<li><strong>{_e(status)}</strong> ({int(n)}) – "
+                     f"{_e(st.DESCRIPTIONS.get(status, ''))}{common}</li>")
+    evaluated = len(layouts)
+    return ('<div class="verdict bad" id="verdict"><strong>No accessible force-closure layout found.</strong> '
+            f"{evaluated} layout{'s' if evaluated != 1 else ''} evaluated"
+            + (f"; the main rejection reasons:<ul>{''.join(items)}</ul>" if items else ".") + "</div>")
+
+
+def _layout_details(ranked: pd.DataFrame, contacts: pd.DataFrame) -> dict[str, Any]:
+    """Per ranked layout: its figures and contacts, for the details panel."""
+    cols = ["contact", "role", "face_id", "x", "y", "z", "nx", "ny", "nz", "normal_force", "xi_bound"]
+    mine = contacts[contacts["layout_id"].isin(ranked["layout_id"])].sort_values(["layout_id", "contact"])
+    grouped = {int(k): g[cols].to_numpy(dtype=object).tolist() for k, g in mine.groupby("layout_id")}
+    out = {}
+    for row in ranked.itertuples(index=False):
+        lid = int(row.layout_id)
+        out[str(lid)] = {
+            "rank": None if pd.isna(row.rank) else int(row.rank),
+            "status": str(row.status), "category": str(row.category),
+            "category_text": CATEGORY_TEXT.get(str(row.category), str(row.category)),
+            "reason": str(row.reason), "p": row.p, "safety_factor": row.safety_factor,
+            "sigma": row.sigma, "accessibility": row.accessibility, "min_clearance": row.min_clearance,
+            "wrench_rank": int(row.wrench_rank), "residual": row.residual, "faces": str(row.faces),
+            "contacts": grouped.get(lid, []),
+        }
+    return out
+
+
+def _charts(layouts: pd.DataFrame, summary: dict) -> str:
+    # only full-rank layouts: for them p < 1 is force closure; category b's LP value is a trap
+    full_rank = layouts[layouts["category"].isin(["c", "d"])]
+    n_b = int((layouts["category"] == "b").sum())
+    statuses = layouts["status"].value_counts()
+    order = [s for s in st.STATUSES if s in statuses.index] + sorted(set(statuses.index) - set(st.STATUSES))
+    cats = summary.get("categories") or {c: int((layouts["category"] == c).sum()) for c in "abcd"}
+    cat_labels = [c for c in ("a", "b", "c", "d") if c in cats]
+    cat_colors = {"a": "#9b59b6", "b": "#e67e22", "c": "#c0392b", "d": "#2e8b57"}
+    return ('<div class="charts">'
+            + f"<figure>{plots.p_histogram(full_rank['p'].to_numpy(dtype=float))}"
+              "<figcaption>p of the full-rank layouts (categories c and d); left of the line is force "
+              "closure." + (f" The {n_b} rank-deficient layouts of category b are left out: their LP "
+                            "value is not a closure measure." if n_b else "") + "</figcaption></figure>"
+            + "<figure>" + plots.bar_chart(
+                [s.replace("_", " ").lower() for s in order], [int(statuses[s]) for s in order],
+                title="layouts by status", x_label="status",
+                colors=["#2e8b57" if s == st.OK else "#c0392b" for s in order])
+            + "<figcaption>Layouts by status (ok: accessible force closure)</figcaption></figure>"
+            + "<figure>" + plots.bar_chart(
+                cat_labels, [int(cats[c]) for c in cat_labels], title="layouts by category",
+                x_label="ray-shooting category", colors=[cat_colors[c] for c in cat_labels])
+            + "<figcaption>Categories of the force-closure test (d: force closure)</figcaption></figure>"
+            + "</div>")
+
+
+def render_report(result, *, viewer_src: str | None = None) -> str:
+    """The text of report.html for ``result``.
+
+    Parameters
+    ----------
+    result : StudyResult
+    viewer_src : str, optional
+        A relative URL of the model-viewer bundle (a batch's shared assets folder); by default
+        the bundle is inlined.
+
+    Returns
+    -------
+    str
+    """
+    part, config, layouts, contacts = result.part, result.config, result.layouts, result.contacts
+    summary = result.summary or {}
+    units = str(part.units)
+    top = int(config.ranking.report_top)
+    ranked = layouts[layouts["rank"].notna()].sort_values("rank", kind="mergesort").head(top)
+    selected = int(ranked["layout_id"].iloc[0]) if len(ranked) else None
+    scene: SceneInfo = scene_glb(result, ranked["layout_id"].to_numpy(), selected=selected)
+    glb_uri = "data:model/gltf-binary;base64," + base64.b64encode(scene.glb).decode("ascii")
+
+    extents = np.asarray(part.mesh.extents, dtype=float)
+    size = " × ".join(_fmt(v, 5) for v in extents) + f" {units}"
+    facts = [
+        ("part", f'<span id="part-name">{_e(part.name)}</span>'),
+        ("units", _e(units)),
+        ("size", _e(size)),
+        ("triangles", _e(len(part.mesh.faces))),
+        ("smooth faces", _e(len(result.faces.kind))),
+        ("contacts per layout", _e(config.contacts)),
+        ("friction μ", _e(_fmt(config.mu))),
+        ("cone sides", _e(config.cone_sides)),
+        ("ranked by", _e(config.ranking.rank_by)),
+        ("fixturekit", _e(summary.get("version", ""))),
+    ]
+    warnings = list(summary.get("warnings", part.warnings))
+    warn_html = ('<ul class="warnings" id="warnings">' + "".join(f"<li>{_e(w)}</li>" for w in warnings) + "</ul>"
+                 if warnings else "")
+    counts = summary.get("counts", {})
+    categories = summary.get("categories", {})
+    timings = summary.get("timings", {})
+    config_dict = summary.get("config") or config.to_dict()
+    n_ranked = int(layouts["rank"].notna().sum())
+
+    if len(ranked):
+        shown = (f"the top {len(ranked)} of {n_ranked}" if n_ranked > len(ranked) else f"all {n_ranked}")
+        ranked_html = (
+            f"<p class=muted>Showing {shown} accessible force-closure layouts (layouts.csv has every "
+            "evaluated layout). Click a column header to sort, a row to show its fixels and contacts.</p>"
+            + _ranked_table(ranked, set(scene.layout_ids)))
+    else:
+        ranked_html = "<p>No accessible force-closure layout to show.</p>"
+    scene_note = []
+    if scene.simplified:
+        scene_note.append(f"The part mesh is simplified for display: {scene.part_triangles} of "
+                          f"{scene.source_triangles} triangles.")
+    if len(ranked) > len(scene.layout_ids):
+        scene_note.append(f"Fixels are drawn for the top {MAX_SCENE_LAYOUTS} layouts.")
+    data = {"layouts": _layout_details(ranked, contacts), "selected": selected, "units": units,
+            "scene_layouts": list(scene.layout_ids)}
+    viewer = (f'<script src="{_e(viewer_src)}"></script>' if viewer_src
+              else f"<script>{viewer_script()}</script>")
+    title = f"fixturekit report: {part.name}"
+    return "".join([
+        "<!doctype html>\n<html lang=en><head><meta charset=utf-8>",
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        # the page is offline by construction: forbid every network fetch, allow inline and data:
+        '<meta http-equiv="Content-Security-Policy" content="default-src \'none\'; '
+        "script-src 'unsafe-inline' 'wasm-unsafe-eval'" + ("" if not viewer_src else " file:") + "; "
+        "style-src 'unsafe-inline'; img-src data: blob:; connect-src data: blob:; "
+        "worker-src blob:; media-src data: blob:\">",
+        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>",
+        f'<header><h1>Fixture study <span class="name">{_e(part.name)}</span></h1>',
+        _definition_list(facts), warn_html, _verdict(summary, layouts, units), "</header><main>",
+        '<section id="layouts-section"><h2>Ranked layouts</h2><div class="split">',
+        f'<div class="table-wrap">{ranked_html}</div>',
+        '<div class="side"><model-viewer id="viewer" camera-controls interaction-prompt="none" camera-orbit="-35deg 65deg auto" '
+        'shadow-intensity="0.4" exposure="1.05" tone-mapping="neutral" '
+        f'alt="{_e(part.name)} with the fixels of the selected layout" src="{glb_uri}"></model-viewer>',
+        '<div class="viewer-tools"><label><input type="checkbox" id="see-through" checked> see-through '
+        'part</label> <span class=muted>drag to turn, scroll to zoom; faces coloured by face id; '
+        'red arrows: contact normals (longer = larger normal force)</span></div>',
+        "".join(f"<p class=note>{_e(n)}</p>" for n in scene_note),
+        '<div id="details" aria-live="polite"></div></div></div></section>',
+        '<section id="overview"><h2>Overview</h2>', _charts(layouts, summary),
+        '<div class="count-tables">',
+        _counts_table(counts, "counts per stage") if counts else "",
+        _counts_table(categories, "layouts per category") if categories else "",
+        _counts_table(summary.get("statuses", {}), "layouts per status") if summary.get("statuses") else "",
+        _counts_table({k: f"{float(v):.3f} s" for k, v in timings.items()}, "time per stage") if timings else "",
+        "</div></section>",
+        _rejected_section(layouts),
+        f'<details id="config"><summary><h2>Configuration</h2></summary><pre>{_e(json_text(config_dict))}</pre>'
+        "</details>",
+        f"<footer>fixturekit {_e(summary.get('version', ''))} · 3-D view: {_e(VIEWER_VERSION)} (Apache-2.0) "
+        "· force-closure test: Zheng &amp; Qian 2006</footer></main>",
+        f'<script type="application/json" id="fk-data">{script_json(data)}</script>',
+        viewer,
+        f"<script>{_JS}</script></body></html>\n",
+    ])
+
+
+def viewer_asset_bytes() -> bytes:
+    """The vendored bundle's bytes (for a batch's shared assets folder), checksum-verified."""
+    return viewer_script().encode("utf-8")
+
+
+def asset_relative(out_dir: Path, assets_dir: Path) -> str:
+    """URL of the viewer in ``assets_dir`` relative to a report in ``out_dir``."""
+    import os
+
+    rel = os.path.relpath(assets_dir / VIEWER_FILE, out_dir)
+    return Path(rel).as_posix()
+
+
+_CSS = """
+:root{--fg:#1d2330;--muted:#5f6b7a;--line:#d8dee6;--bg:#f6f8fa;--good:#2e8b57;--bad:#c0392b;--sel:#fff4c2}
+*{box-sizing:border-box}
+body{margin:0;font:14px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;color:var(--fg);background:#fff}
+header{padding:16px 24px 12px;background:var(--bg);border-bottom:1px solid var(--line)}
+h1{margin:0 0 8px;font-size:20px}h1 .name{font-family:ui-monospace,monospace;font-weight:600}
+h2{font-size:17px;margin:18px 0 8px}h3{font-size:15px;margin:14px 0 4px}
+main{padding:0 24px 24px}
+dl.facts{display:flex;flex-wrap:wrap;gap:4px 20px;margin:0 0 8px}
+dl.facts div{display:flex;gap:6px}dt{color:var(--muted)}dd{margin:0;font-weight:600}
+.warnings{margin:4px 0 8px;padding:6px 10px 6px 28px;background:#fff8e1;border:1px solid #f0d58c;border-radius:4px}
+.verdict{padding:8px 12px;border-radius:4px;margin-top:6px}
+.verdict.good{background:#e8f5ee;border:1px solid #a8d5ba}.verdict.bad{background:#fdecea;border:1px solid #f1b0a8}
+.verdict ul{margin:4px 0 0}
+.split{display:grid;grid-template-columns:minmax(0,1.25fr) minmax(320px,1fr);gap:18px;align-items:start}
+@media (max-width:1000px){.split{grid-template-columns:1fr}}
+.table-wrap{max-height:78vh;overflow:auto;border:1px solid var(--line);border-radius:4px}
+.table-wrap p{margin:6px 8px}
+table{border-collapse:collapse;font-variant-numeric:tabular-nums}
+table.layouts{width:100%}
+.layouts th,.layouts td{padding:4px 8px;border-bottom:1px solid var(--line);text-align:right;white-space:nowrap}
+.layouts td.text,.rejected td:last-child,.rejected td:nth-child(5){text-align:left;white-space:normal}
+.layouts thead th{position:sticky;top:0;background:var(--bg);cursor:pointer;user-select:none}
+#ranked thead th:hover{background:#e9eef4}
+th .arrow::after{content:"";padding-left:3px;color:var(--muted)}
+th[aria-sort=ascending] .arrow::after{content:"▲"}th[aria-sort=descending] .arrow::after{content:"▼"}
+#ranked tbody tr{cursor:pointer}#ranked tbody tr:hover{background:#f2f6fb}
+#ranked tbody tr[aria-selected=true]{background:var(--sel)}
+.side{position:sticky;top:8px}
+model-viewer::part(default-progress-bar){display:none}
+model-viewer{width:100%;height:440px;background:linear-gradient(#fdfdfd,#e9edf2);border:1px solid var(--line);border-radius:4px}
+.viewer-tools{margin:4px 0 8px;font-size:13px}
+.muted{color:var(--muted);font-weight:normal}.note{color:#8a5a00;margin:4px 0}
+#details table{font-size:12.5px;width:100%}#details th,#details td{padding:2px 6px;border-bottom:1px solid var(--line);text-align:right}
+#details th:nth-child(2),#details td:nth-child(2){text-align:left}
+#details .cat{margin:4px 0}
+.charts{display:flex;flex-wrap:wrap;gap:16px}
+.charts figure{margin:0;flex:1 1 360px;max-width:460px}
+figcaption{font-size:12.5px;color:var(--muted)}
+svg.chart{width:100%;height:auto;font-size:10px;fill:var(--fg)}
+svg.chart .grid{stroke:#eceff3}svg.chart .axis{stroke:#888}
+svg.chart .threshold{stroke:#1d2330;stroke-dasharray:4 3;stroke-width:1.5}
+svg.chart .threshold-label{font-size:10px;font-weight:600}svg.chart .label{fill:var(--muted)}
+.count-tables{display:flex;flex-wrap:wrap;gap:18px;margin-top:12px;align-items:flex-start}
+table.counts caption{white-space:nowrap;text-align:left;font-weight:600;padding-bottom:4px}
+table.counts th{text-align:left;font-weight:normal;color:var(--muted);padding:2px 12px 2px 0}
+table.counts td{padding:2px 0}td.num{text-align:right}
+details{margin-top:14px;border-top:1px solid var(--line)}
+details>summary{cursor:pointer;list-style:revert}details>summary h2{display:inline}
+pre{background:var(--bg);padding:10px;overflow:auto;font-size:12px;border-radius:4px}
+footer{margin-top:24px;color:var(--muted);font-size:12px}
+"""
+
+_JS = r"""
+(function () {
+  'use strict';
+  const data = JSON.parse(document.getElementById('fk-data').textContent);
+  const root = document.documentElement;
+  const table = document.getElementById('ranked');
+  const viewer = document.getElementById('viewer');
+  const details = document.getElementById('details');
+  const seeThrough = document.getElementById('see-through');
+  const inScene = new Set(data.scene_layouts.map(String));
+  let selected = data.selected === null ? null : String(data.selected);
+
+  function fmt(v, digits) {
+    if (v === null || v === undefined || (typeof v === 'number' && !isFinite(v))) return '–';
+    if (typeof v !== 'number') return String(v);
+    return Number(v.toPrecision(digits || 4)).toString();
+  }
+  function el(tag, text, cls) {
+    const e = document.createElement(tag);
+    if (text !== undefined) e.textContent = text;
+    if (cls) e.className = cls;
+    return e;
+  }
+
+  // -- sorting: numbers numerically (missing last), text by locale; click again to reverse --
+  function sortBy(th) {
+    const tbody = table.tBodies[0];
+    const idx = th.cellIndex;
+    const numeric = th.dataset.kind === 'num';
+    const dir = th.getAttribute('aria-sort') === 'ascending' ? -1 : 1;
+    const rows = Array.from(tbody.rows);
+    const key = (r) => r.cells[idx].dataset.v;
+    rows.sort((a, b) => {
+      const x = key(a), y = key(b);
+      if (numeric) {
+        const xm = x === '', ym = y === '';
+        if (xm || ym) return xm === ym ? 0 : (xm ? 1 : -1);
+        return dir * (parseFloat(x) - parseFloat(y));
+      }
+      return dir * x.localeCompare(y, undefined, {numeric: true});
+    });
+    for (const other of table.tHead.rows[0].cells) other.removeAttribute('aria-sort');
+    th.setAttribute('aria-sort', dir === 1 ? 'ascending' : 'descending');
+    tbody.append(...rows);
+    root.dataset.sortedBy = th.dataset.key;
+  }
+
+  // -- the details panel of the selected layout --
+  function renderDetails(id) {
+    details.replaceChildren();
+    const d = data.layouts[id];
+    if (!d) return;
+    details.append(el('h3', 'Layout ' + id + (d.rank ? ' (rank ' + d.rank + ')' : '')));
+    const facts = el('p');
+    facts.textContent = 'p = ' + fmt(d.p) + ', safety factor ' + fmt(d.safety_factor) +
+      ', σ = ' + fmt(d.sigma) + ', accessibility ' + fmt(d.accessibility, 3) +
+      ', clearance ' + fmt(d.min_clearance, 3) + ' ' + data.units + ', wrench rank ' + d.wrench_rank +
+      ', faces ' + d.faces;
+    details.append(facts, el('p', d.category_text, 'cat'));
+    if (d.reason) details.append(el('p', d.reason, 'muted'));
+    if (!inScene.has(id)) details.append(el('p', 'This layout is not drawn in the 3-D view.', 'note'));
+    const t = el('table');
+    const head = ['#', 'role', 'face', 'x', 'y', 'z', 'nx', 'ny', 'nz', 'normal force', 'ξ bound'];
+    const tr = el('tr');
+    for (const h of head) tr.append(el('th', h));
+    t.append(el('thead')); t.tHead.append(tr);
+    const tb = el('tbody');
+    for (const c of d.contacts) {
+      const row = el('tr');
+      c.forEach((v, i) => row.append(el('td', i < 3 ? String(v) : fmt(v, i >= 9 ? 3 : 5))));
+      tb.append(row);
+    }
+    t.append(tb);
+    details.append(t, el('p', 'Normals (nx, ny, nz) point into the material. Normal forces come from ' +
+      "the LP's dual solution; ξ bound is the inclination bound of eq. (36) of Zheng & Qian (2006).", 'muted'));
+  }
+
+  // -- the 3-D view: only the selected layout's fixels and normals are opaque --
+  function applyView() {
+    if (!viewer.loaded || !viewer.model) return;
+    for (const m of viewer.model.materials) {
+      const match = /^(layout|normals)-(.+)$/.exec(m.name || '');
+      const pbr = m.pbrMetallicRoughness;
+      const c = pbr.baseColorFactor;
+      if (match) {
+        pbr.setBaseColorFactor([c[0], c[1], c[2], match[2] === selected ? 1 : 0]);
+      } else if (m.name === 'part') {
+        m.setAlphaMode(seeThrough.checked ? 'BLEND' : 'OPAQUE');
+        pbr.setBaseColorFactor([c[0], c[1], c[2], seeThrough.checked ? 0.7 : 1]);
+      }
+    }
+    viewer.dataset.shownLayout = selected !== null && inScene.has(selected) ? selected : '';
+    root.dataset.viewUpdates = String(Number(root.dataset.viewUpdates || 0) + 1);
+  }
+
+  function select(id) {
+    selected = String(id);
+    if (table) for (const r of table.tBodies[0].rows) r.setAttribute('aria-selected', String(r.dataset.layout === selected));
+    root.dataset.selectedLayout = selected;
+    renderDetails(selected);
+    applyView();
+  }
+
+  if (table) {
+    for (const th of table.tHead.rows[0].cells) {
+      th.addEventListener('click', () => sortBy(th));
+      th.addEventListener('keydown', (e) => { if (e.key === 'Enter' || e.key === ' ') { e.preventDefault(); sortBy(th); } });
+    }
+    table.tBodies[0].addEventListener('click', (e) => {
+      const tr = e.target.closest('tr[data-layout]');
+      if (tr) select(tr.dataset.layout);
+    });
+    table.tBodies[0].addEventListener('keydown', (e) => {
+      const tr = e.target.closest('tr[data-layout]');
+      if (tr && (e.key === 'Enter' || e.key === ' ')) { e.preventDefault(); select(tr.dataset.layout); }
+    });
+  }
+  seeThrough.addEventListener('change', applyView);
+  viewer.addEventListener('load', () => { viewer.dataset.loaded = 'true'; applyView(); });
+  viewer.addEventListener('error', (e) => {
+    viewer.dataset.loaded = 'error';
+    details.prepend(el('p', 'The 3-D view could not load: ' + ((e.detail && e.detail.type) || 'error'), 'note'));
+  });
+  if (selected !== null) select(selected);
+  root.dataset.ready = 'true';
+})();
+"""

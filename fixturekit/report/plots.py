@@ -1,0 +1,165 @@
+"""Small inline SVG charts for the HTML report (no plotting library, no script).
+
+Each function returns one ``<svg>`` element as a string; every label passes through
+``html.escape``. Bars carry a ``<title>`` so hovering shows the exact count.
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["bar_chart", "p_histogram"]
+
+_W, _H = 420, 220
+_PAD_L, _PAD_R, _PAD_T, _PAD_B = 44, 12, 14, 46
+_GOOD, _BAD, _NEUTRAL = "#2e8b57", "#c0392b", "#4a6fa5"
+
+
+def _e(text: object) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _axis(value: float) -> tuple[float, float]:
+    """A y range (top, step) for counts up to ``value``: steps of 1, 2 or 5 x 10^k, <= 5 ticks."""
+    if value <= 0:
+        return 1.0, 1.0
+    mag = 10.0 ** max(np.floor(np.log10(value)) - 1, 0)
+    for step in (1, 2, 5, 10, 20, 50, 100):
+        if np.ceil(value / (step * mag)) <= 5:
+            return float(np.ceil(value / (step * mag)) * step * mag), float(step * mag)
+    return float(np.ceil(value / (100 * mag)) * 100 * mag), float(100 * mag)
+
+
+def _nice_max(value: float) -> float:
+    """The least of 1, 2, 2.5, 5 x 10^k that is >= ``value`` (an x range)."""
+    if value <= 0:
+        return 1.0
+    mag = 10 ** np.floor(np.log10(value))
+    for step in (1, 2, 2.5, 5, 10):
+        if step * mag >= value:
+            return float(step * mag)
+    return float(10 * mag)
+
+
+def _frame(title: str, body: list[str], y_axis: tuple[float, float], *, x_label: str, y_label: str) -> str:
+    plot_h = _H - _PAD_T - _PAD_B
+    y_max, step = y_axis
+    ticks = []
+    for k in range(round(y_max / step) + 1):
+        v = k * step
+        y = _PAD_T + plot_h - plot_h * v / y_max
+        label = f"{v:g}"
+        ticks.append(f'<line x1="{_PAD_L}" x2="{_W - _PAD_R}" y1="{y:.1f}" y2="{y:.1f}" class="grid"/>'
+                     f'<text x="{_PAD_L - 4}" y="{y + 4:.1f}" text-anchor="end">{label}</text>')
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_W} {_H}" role="img" '
+        f'aria-label="{_e(title)}" class="chart"><title>{_e(title)}</title>'
+        + "".join(ticks) + "".join(body)
+        + f'<line x1="{_PAD_L}" x2="{_W - _PAD_R}" y1="{_PAD_T + plot_h}" y2="{_PAD_T + plot_h}" class="axis"/>'
+        f'<text x="{(_PAD_L + _W - _PAD_R) / 2}" y="{_H - 6}" text-anchor="middle" class="label">{_e(x_label)}</text>'
+        f'<text x="12" y="{_PAD_T + plot_h / 2}" text-anchor="middle" class="label" '
+        f'transform="rotate(-90 12 {_PAD_T + plot_h / 2})">{_e(y_label)}</text></svg>'
+    )
+
+
+def bar_chart(labels: Sequence[str], counts: Sequence[int], *, title: str, x_label: str = "",
+              y_label: str = "layouts", colors: Sequence[str] | None = None) -> str:
+    """A vertical bar chart of ``counts`` (one bar per label).
+
+    Parameters
+    ----------
+    labels : (k,) sequence of str
+    counts : (k,) sequence of int
+    title : str
+        Accessible name of the chart.
+    colors : (k,) sequence of CSS colours, optional
+
+    Returns
+    -------
+    str
+        One ``<svg>`` element.
+    """
+    counts = np.asarray(counts, dtype=float)
+    if len(labels) != len(counts):
+        raise ValueError(f"labels and counts must have the same length, got {len(labels)} and {len(counts)}")
+    y_axis = _axis(float(counts.max()) if len(counts) else 0.0)
+    y_max = y_axis[0]
+    plot_w = _W - _PAD_L - _PAD_R
+    plot_h = _H - _PAD_T - _PAD_B
+    slot = plot_w / max(len(labels), 1)
+    body = []
+    for i, (label, count) in enumerate(zip(labels, counts, strict=True)):
+        h = plot_h * count / y_max
+        x = _PAD_L + i * slot + slot * 0.15
+        y = _PAD_T + plot_h - h
+        color = colors[i] if colors is not None else _NEUTRAL
+        body.append(
+            f'<rect x="{x:.1f}" y="{y:.1f}" width="{slot * 0.7:.1f}" height="{h:.1f}" fill="{_e(color)}">'
+            f"<title>{_e(label)}: {int(count)}</title></rect>"
+            f'<text x="{x + slot * 0.35:.1f}" y="{y - 3:.1f}" text-anchor="middle" class="value">{int(count)}</text>'
+            f'<text x="{x + slot * 0.35:.1f}" y="{_PAD_T + plot_h + 13}" text-anchor="middle" '
+            f'class="tick">{_e(label)}</text>'
+        )
+    return _frame(title, body, y_axis, x_label=x_label, y_label=y_label)
+
+
+def p_histogram(p: np.ndarray, *, title: str = "distribution of p among full-rank layouts",
+                bins: int = 24) -> str:
+    """Histogram of the stability index p with the force-closure threshold p = 1 marked.
+
+    Parameters
+    ----------
+    p : (k,) float
+        p of the full-rank layouts (categories c and d; NaN entries are ignored), for which
+        p < 1 is force closure: bars left of 1 are green, the others red. (A rank-deficient
+        layout's LP value is no closure measure and does not belong here.) Values beyond the plotted range (the 95th percentile, at least
+        1.5) fall into the last bar, whose label says so.
+    bins : int
+        About this many bars over the plotted range (bar width 1/k, so p = 1 is a bar edge).
+
+    Returns
+    -------
+    str
+        One ``<svg>`` element.
+    """
+    p = np.asarray(p, dtype=float)
+    p = p[np.isfinite(p)]
+    if p.size == 0:
+        return _frame(title, ['<text x="50%" y="50%" text-anchor="middle">no scored layout</text>'],
+                      (1.0, 1.0), x_label="p", y_label="layouts")
+    hi = float(max(1.5, np.percentile(p, 95)))
+    hi = _nice_max(hi) if hi > 1.5 else hi
+    # bins of width 1/k so that p = 1 is a bin edge: no bar straddles the threshold
+    per_unit = max(1, round(bins / hi))
+    edges = np.arange(int(np.ceil(hi * per_unit)) + 1) / per_unit
+    hi = float(edges[-1])
+    counts, _ = np.histogram(np.clip(p, 0.0, hi), bins=edges)
+    y_axis = _axis(float(counts.max()))
+    y_max = y_axis[0]
+    plot_w = _W - _PAD_L - _PAD_R
+    plot_h = _H - _PAD_T - _PAD_B
+    sx = plot_w / hi
+    body = []
+    for lo, up, count in zip(edges[:-1], edges[1:], counts, strict=True):
+        if count == 0:
+            continue
+        h = plot_h * count / y_max
+        color = _GOOD if up <= 1.0 else _BAD
+        last = up == edges[-1] and p.max() > hi
+        span = f"{lo:.3g}–{up:.3g}" + (" and above" if last else "")
+        body.append(f'<rect x="{_PAD_L + lo * sx + 0.5:.1f}" y="{_PAD_T + plot_h - h:.1f}" '
+                    f'width="{max((up - lo) * sx - 1, 0.5):.1f}" height="{h:.1f}" fill="{color}">'
+                    f"<title>p in {_e(span)}: {int(count)}</title></rect>")
+    for k in range(6):
+        v = hi * k / 5
+        x = _PAD_L + v * sx
+        body.append(f'<text x="{x:.1f}" y="{_PAD_T + plot_h + 13}" text-anchor="middle" class="tick">'
+                    f"{v:.3g}{'+' if k == 5 and p.max() > hi else ''}</text>")
+    x1 = _PAD_L + 1.0 * sx
+    body.append(f'<line x1="{x1:.1f}" x2="{x1:.1f}" y1="{_PAD_T}" y2="{_PAD_T + plot_h}" class="threshold"/>'
+                f'<text x="{x1 + 3:.1f}" y="{_PAD_T + 10}" class="threshold-label">p = 1</text>')
+    return _frame(title, body, y_axis, x_label="p  (force closure: p < 1; smaller is better)",
+                  y_label="layouts")

@@ -1,0 +1,261 @@
+"""The report's 3-D scene: one GLB with the part's faces coloured and the top layouts' fixels.
+
+The GLB holds
+- the part (material ``part``), one colour per smooth face id (``COLOR_0`` vertex colours; the
+  mesh's vertices are split where faces meet so each face keeps its own colour and smooth
+  shading stops at face boundaries);
+- per shown layout, its fixel bodies under the material ``layout-<id>`` and arrows along its
+  contacts' inward normals (length grows with the contact's normal force) under
+  ``normals-<id>``.
+
+Layout materials use alpha mode MASK, so the page hides a layout by setting its base colour's
+alpha to 0. The scene is turned from the part's z-up frame to glTF's y-up frame for display.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from trimesh.visual import TextureVisuals
+from trimesh.visual.material import PBRMaterial
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["SceneInfo", "face_palette", "scene_glb"]
+
+#: the part mesh is simplified (vertex clustering) above this many triangles
+MAX_PART_TRIANGLES = 200_000
+#: fixels in the 3-D view for at most this many layouts (the tables show report_top)
+MAX_SCENE_LAYOUTS = 60
+
+_FIXEL_RGBA = (96, 108, 128, 255)
+_NORMAL_RGBA = (220, 60, 30, 255)
+# z-up (CAD) to y-up (glTF): (x, y, z) -> (x, z, -y)
+_Z_UP_TO_Y_UP = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=float)
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    """The GLB and what it holds."""
+
+    #: the binary glTF
+    glb: bytes
+    #: layout ids whose fixels are in the scene (materials ``layout-<id>``, ``normals-<id>``)
+    layout_ids: tuple[int, ...]
+    #: triangles of the part as embedded / in the part's mesh
+    part_triangles: int
+    source_triangles: int
+
+    @property
+    def simplified(self) -> bool:
+        return self.part_triangles < self.source_triangles
+
+
+def face_palette(n_faces: int) -> np.ndarray:
+    """Distinct soft colours, one per face id (golden-ratio hue steps).
+
+    Returns
+    -------
+    (n_faces, 4) uint8
+        RGBA.
+    """
+    hue = (np.arange(n_faces) * 0.61803398875 + 0.08) % 1.0
+    sat = np.where(np.arange(n_faces) % 2 == 0, 0.62, 0.45)
+    val = np.where(np.arange(n_faces) % 3 == 0, 0.95, 0.85)
+    h6 = hue * 6.0
+    i = np.floor(h6).astype(int) % 6
+    f = h6 - np.floor(h6)
+    p, q, t = val * (1 - sat), val * (1 - sat * f), val * (1 - sat * (1 - f))
+    table = np.stack([np.stack(c, axis=-1) for c in (
+        (val, t, p), (q, val, p), (p, val, t), (p, q, val), (t, p, val), (val, p, q))])
+    rgb = table[i, np.arange(n_faces)]
+    rgba = np.concatenate([rgb, np.ones((n_faces, 1))], axis=1)
+    return np.round(rgba * 255).astype(np.uint8)
+
+
+def _cluster_vertices(vertices: np.ndarray, triangles: np.ndarray, tri_face: np.ndarray,
+                      target: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertex-clustering simplification to at most ``target`` triangles (each keeps its face id)."""
+    extent = float(np.ptp(vertices, axis=0).max()) or 1.0
+    cell = extent / np.sqrt(target / 4.0)
+    while True:
+        key = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+        _, vmap = np.unique(key, axis=0, return_inverse=True)
+        vmap = vmap.ravel()
+        tri = vmap[triangles]
+        keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+        if keep.sum() <= target:
+            break
+        cell *= 1.3
+    n_new = int(vmap.max()) + 1
+    sums = np.zeros((n_new, 3))
+    np.add.at(sums, vmap, vertices)
+    counts = np.bincount(vmap, minlength=n_new)[:, None]
+    return sums / counts, tri[keep], tri_face[keep]
+
+
+def _part_mesh(mesh: trimesh.Trimesh, tri_face: np.ndarray, max_triangles: int
+               ) -> trimesh.Trimesh:
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    triangles = np.asarray(mesh.faces, dtype=np.int64)
+    tri_face = np.asarray(tri_face, dtype=np.int64)
+    if len(triangles) > max_triangles:
+        vertices, triangles, tri_face = _cluster_vertices(vertices, triangles, tri_face, max_triangles)
+        logger.info("part mesh simplified for the report: %d -> %d triangles", len(mesh.faces),
+                    len(triangles))
+    n_faces = int(tri_face.max()) + 1 if len(tri_face) else 1
+    # split vertices where faces meet: one vertex per (mesh vertex, face id)
+    key = triangles.ravel() * n_faces + np.repeat(tri_face, 3)
+    uniq, inverse = np.unique(key, return_inverse=True)
+    split = trimesh.Trimesh(vertices[uniq // n_faces], inverse.reshape(-1, 3), process=False)
+    material = PBRMaterial(name="part", baseColorFactor=[255, 255, 255, 255], metallicFactor=0.0,
+                           roughnessFactor=0.75, doubleSided=True)
+    split.visual = TextureVisuals(material=material)
+    split.visual.vertex_attributes["color"] = face_palette(n_faces)[uniq % n_faces]
+    return split
+
+
+def _poses(axes: np.ndarray, origins: np.ndarray, stretch: np.ndarray | None = None) -> np.ndarray:
+    """Poses (k, 4, 4) whose z axis is each unit vector of ``axes`` (k, 3), at ``origins`` (k, 3).
+
+    ``stretch`` (k,) scales each pose along its z axis.
+    """
+    z = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    helper = np.where(np.abs(z[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(z, x)
+    poses = np.zeros((len(z), 4, 4))
+    poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2] = x, y, z
+    if stretch is not None:
+        poses[:, :3, 2] *= stretch[:, None]
+    poses[:, :3, 3] = origins
+    poses[:, 3, 3] = 1.0
+    return poses
+
+
+def _fixel_geometry(fixel_config, points: np.ndarray, normals: np.ndarray
+                    ) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """The fixel body and its poses standing on each contact of one layout.
+
+    Parameters
+    ----------
+    fixel_config : FixelConfig
+        Resolved (no None lengths).
+    points : (m, 3) float
+        Contact points, in the part's frame.
+    normals : (m, 3) float
+        Unit inward normals; the fixels stand along the outward normal.
+
+    Returns
+    -------
+    body : trimesh.Trimesh
+        One fixel in its own frame (tip at the origin, body along +z).
+    poses : (m, 4, 4) float
+        Its pose on each contact.
+
+    Notes
+    -----
+    Uses ``fixturekit.fixels.fixel_mesh`` and ``fixel_transforms`` (the same bodies the access
+    checks use) when that module provides them; otherwise a sphere tip on a cylinder body of
+    the configured sizes.
+    """
+    try:
+        from .. import fixels
+    except ImportError:
+        fixels = None
+    if fixels is not None and hasattr(fixels, "fixel_mesh") and hasattr(fixels, "fixel_transforms"):
+        return fixels.fixel_mesh(fixel_config), np.asarray(fixels.fixel_transforms(points, normals), dtype=float)
+    tip, radius, length = fixel_config.tip_radius, fixel_config.body_radius, fixel_config.length
+    shank = max(length - tip, tip)
+    sphere = trimesh.creation.icosphere(subdivisions=1, radius=tip)
+    sphere.apply_translation([0.0, 0.0, tip])
+    cylinder = trimesh.creation.cylinder(radius=radius, height=shank, sections=16)
+    cylinder.apply_translation([0.0, 0.0, tip + shank / 2])
+    return trimesh.util.concatenate([sphere, cylinder]), _poses(-normals, points)
+
+
+def _normal_arrows(points: np.ndarray, normals: np.ndarray, forces: np.ndarray,
+                   length: float) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """A unit arrow along +z and its poses: from each contact along its inward normal.
+
+    The arrow's length is ``length`` times 0.4 + 0.6 * (force / largest force of the layout),
+    or 0.7 where the normal force is undefined.
+    """
+    shaft_r = length / 22
+    shaft = trimesh.creation.cylinder(radius=shaft_r, height=0.8 * length, sections=8)
+    shaft.apply_translation([0, 0, 0.4 * length])
+    head = trimesh.creation.cone(radius=shaft_r * 3, height=0.2 * length, sections=12)
+    head.apply_translation([0, 0, 0.8 * length])
+    arrow = trimesh.util.concatenate([shaft, head])
+    forces = np.asarray(forces, dtype=float)
+    finite = np.isfinite(forces)
+    top = forces[finite].max() if finite.any() else np.nan
+    scale = np.where(finite & (top > 0), 0.4 + 0.6 * np.divide(forces, top, where=finite & (top > 0),
+                                                               out=np.zeros_like(forces)), 0.7)
+    return arrow, _poses(normals, points, stretch=scale)
+
+
+def _material(name: str, rgba: tuple[int, int, int, int], visible: bool) -> PBRMaterial:
+    r, g, b, _ = rgba
+    return PBRMaterial(name=name, baseColorFactor=[r, g, b, 255 if visible else 0],
+                       metallicFactor=0.3, roughnessFactor=0.5, alphaMode="MASK", alphaCutoff=0.5)
+
+
+def scene_glb(result, layout_ids, *, selected: int | None = None,
+              max_triangles: int = MAX_PART_TRIANGLES) -> SceneInfo:
+    """Build the report's GLB.
+
+    Parameters
+    ----------
+    result : StudyResult
+        Uses ``part.mesh``, ``part.diagonal``, ``faces.triangle_face``, ``config.fixel`` and
+        the ``contacts`` table.
+    layout_ids : (k,) int
+        Layouts whose fixels to include (at most :data:`MAX_SCENE_LAYOUTS` are kept).
+    selected : int, optional
+        The layout visible when the file opens (the others start hidden).
+    max_triangles : int
+        The part mesh is simplified above this many triangles.
+
+    Returns
+    -------
+    SceneInfo
+    """
+    mesh = result.part.mesh
+    tri_face = np.asarray(result.faces.triangle_face)
+    if len(tri_face) != len(mesh.faces):
+        raise ValueError(f"faces.triangle_face must have one entry per triangle ({len(mesh.faces)}), "
+                         f"got {len(tri_face)}")
+    scene = trimesh.Scene()
+    part = _part_mesh(mesh, tri_face, max_triangles)
+    scene.add_geometry(part, geom_name="part", node_name="part", transform=_Z_UP_TO_Y_UP)
+
+    ids = tuple(int(i) for i in list(layout_ids)[:MAX_SCENE_LAYOUTS])
+    contacts = result.contacts
+    contacts = contacts[contacts["layout_id"].isin(ids)].sort_values(["layout_id", "contact"])
+    arrow_length = float(result.part.diagonal) / 8
+    for layout_id, rows in contacts.groupby("layout_id", sort=False):
+        layout_id = int(layout_id)
+        points = rows[["x", "y", "z"]].to_numpy(dtype=float)
+        normals = rows[["nx", "ny", "nz"]].to_numpy(dtype=float)
+        visible = layout_id == selected
+        forces = rows["normal_force"].to_numpy(dtype=float)
+        for kind, (mesh_k, poses), rgba in (
+                ("layout", _fixel_geometry(result.config.fixel, points, normals), _FIXEL_RGBA),
+                ("normals", _normal_arrows(points, normals, forces, arrow_length), _NORMAL_RGBA)):
+            # one mesh per layout (its own material), instanced by one node per contact
+            name = f"{kind}-{layout_id}"
+            mesh_k = mesh_k.copy()
+            mesh_k.visual = TextureVisuals(material=_material(name, rgba, visible))
+            scene.add_geometry(mesh_k, geom_name=name, node_name=f"{name}-0",
+                               transform=_Z_UP_TO_Y_UP @ poses[0])
+            for i in range(1, len(poses)):
+                scene.graph.update(frame_to=f"{name}-{i}", frame_from=scene.graph.base_frame,
+                                   matrix=_Z_UP_TO_Y_UP @ poses[i], geometry=name)
+    glb = scene.export(file_type="glb", include_normals=True)
+    return SceneInfo(glb=glb, layout_ids=ids, part_triangles=len(part.faces),
+                     source_triangles=len(mesh.faces))

@@ -1,0 +1,512 @@
+"""Report files: CSV round trips, atomic writes, strict JSON, escaping, the embedded 3-D scene."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+import os
+import re
+import struct
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pytest
+import trimesh
+
+from fixturekit import status
+from fixturekit.config import StudyConfig, resolve_lengths
+from fixturekit.faces import segment_faces
+from fixturekit.part import load_part, part_from_mesh
+from fixturekit.report import (
+    CONTACT_COLUMNS,
+    FACE_COLUMNS,
+    LAYOUT_COLUMNS,
+    read_contacts,
+    read_faces,
+    read_layouts,
+    write_report,
+    writers,
+)
+from fixturekit.report import html as report_html
+from fixturekit.report.scene import face_palette, scene_glb
+from fixturekit.study import StudyResult
+
+ASSETS = Path(__file__).resolve().parents[1] / "fixturekit" / "report" / "assets"
+
+#: a file name with markup in it (a file name cannot hold '/', so no closing tag here)
+#: glTF's y-up display frame back to the part's z-up frame
+_Y_UP_TO_Z_UP = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
+
+HTML_FILE_NAME = '<img src=x onerror="alert(1)"><b>x.stl'
+
+
+# -- a study result built from real pieces ---------------------------------------------------------
+
+
+def bracket_mesh() -> trimesh.Trimesh:
+    """An L-shaped bracket (two boxes), z up: planar faces of several sizes."""
+    base = trimesh.creation.box([60.0, 40.0, 10.0])
+    upright = trimesh.creation.box([10.0, 40.0, 30.0])
+    upright.apply_translation([25.0, 0.0, 20.0])
+    from fixturekit import solids
+
+    return solids.to_trimesh(solids.union(solids.from_trimesh(base), solids.from_trimesh(upright)))
+
+
+def make_study(part, rng: np.random.Generator, *, n_layouts: int = 40, m: int = 4,
+               closure: bool = True, report_top: int = 50) -> StudyResult:
+    """A StudyResult whose tables have the documented columns and plausible, varied values.
+
+    Faces are segmented for real; candidates are the triangle centres with inward normals; the
+    layouts' scores are drawn at random (the report only has to show them faithfully).
+    ``closure=False`` rejects every layout.
+    """
+    config = resolve_lengths(StudyConfig(contacts=m).replace(report_top=report_top), part.diagonal)
+    faces = segment_faces(part, config)
+    mesh = part.mesh
+    candidates = SimpleNamespace(points=mesh.triangles_center, normals=-mesh.face_normals,
+                                 face_id=np.asarray(faces.triangle_face))
+    layouts = np.stack([rng.choice(len(mesh.faces), size=m, replace=False) for _ in range(n_layouts)])
+    K = n_layouts
+    kind = rng.choice(["ok", "collides", "no_access", "a", "b", "c", "boundary"], size=K,
+                      p=[0.45, 0.1, 0.1, 0.1, 0.1, 0.1, 0.05])
+    if not closure:
+        kind[kind == "ok"] = "c"
+    category = np.select([kind == "ok", kind == "a", kind == "b", kind == "c", kind == "boundary"],
+                         ["d", "a", "b", "c", "c"], "")
+    p = np.where(kind == "ok", rng.uniform(0.05, 0.95, K),
+                 np.where(kind == "c", rng.uniform(1.05, 4.0, K),
+                          np.where(kind == "b", rng.uniform(0.1, 0.9, K),
+                                   np.where(kind == "boundary", 1.0, np.nan))))
+    st = np.select([kind == "ok", kind == "collides", kind == "no_access", kind == "boundary"],
+                   [status.OK, status.COLLIDES, status.NO_ACCESS, status.ON_BOUNDARY], status.NOT_CLOSED)
+    reason = np.select(
+        [kind == "ok", kind == "collides", kind == "no_access", kind == "a", kind == "b", kind == "c"],
+        ["", "fixel 2 body hits face 3 <edge & corner>", "fixel 1 cannot be inserted: overhang",
+         "rank(T) = 5 and -w_c is outside range(T)", "rank(T) = 5: partial closure only",
+         "p >= 1: some load cannot be resisted"], "p = 1 within tolerance")
+    fc = kind == "ok"
+    table = pd.DataFrame({
+        "layout_id": np.arange(1, K + 1, dtype=np.int64),
+        "status": pd.array(st, dtype="str"),
+        "category": pd.array(category, dtype="str"),
+        "force_closure": fc,
+        "on_boundary": kind == "boundary",
+        "accessible": ~np.isin(kind, ["collides", "no_access"]),
+        "p": p,
+        "safety_factor": 1.0 / p,
+        "sigma": np.where(fc, p / (1.0 - np.where(fc, p, 0.5)), np.nan),
+        "residual": np.where(kind == "a", 1.0, 0.0),
+        "wrench_rank": np.where(np.isin(kind, ["a", "b"]), 5, np.where(category == "", -1, 6)).astype(np.int64),
+        "min_clearance": rng.uniform(0.1, 5.0, K),
+        "accessibility": rng.uniform(0.2, 1.0, K),
+        "n_contacts": np.full(K, m, dtype=np.int64),
+        "faces": [";".join(str(f) for f in row) for row in candidates.face_id[layouts]],
+        "reason": pd.array(reason, dtype="str"),
+    })
+    rank = pd.Series(pd.NA, index=table.index, dtype="Int64")
+    ok = table.index[table["status"] == status.OK]
+    order = table.loc[ok].sort_values(["p", "layout_id"]).index
+    rank.loc[order] = np.arange(1, len(order) + 1)
+    table.insert(0, "rank", rank)
+    table = table.assign(_r=rank.fillna(K + 1)).sort_values(["_r", "layout_id"]).drop(columns="_r")
+    table = table.reset_index(drop=True)
+
+    pts = candidates.points[layouts].reshape(-1, 3)
+    nrm = candidates.normals[layouts].reshape(-1, 3)
+    forces = np.where(np.repeat(fc, m), rng.uniform(0.1, 2.0, K * m), np.nan)
+    contacts = pd.DataFrame({
+        "layout_id": np.repeat(np.arange(1, K + 1, dtype=np.int64), m),
+        "contact": np.tile(np.arange(m, dtype=np.int64), K),
+        "face_id": candidates.face_id[layouts].reshape(-1).astype(np.int64),
+        "x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2],
+        "nx": nrm[:, 0], "ny": nrm[:, 1], "nz": nrm[:, 2],
+        "role": pd.array(np.where(nrm[:, 2] > 0.7, "support", np.where(nrm[:, 2] < -0.7, "clamp", "locator")),
+                         dtype="str"),
+        "normal_force": forces,
+        "xi_bound": np.where(np.isfinite(forces), rng.uniform(0.0, 0.5, K * m), np.nan),
+    })
+    faces_table = faces.table().copy()
+    faces_table["candidates"] = np.bincount(candidates.face_id, minlength=len(faces_table)).astype(np.int64)
+    ranked = table[table["rank"].notna()]
+    best = None if ranked.empty else {
+        "layout_id": int(ranked["layout_id"].iloc[0]), "p": float(ranked["p"].iloc[0]),
+        "safety_factor": float(ranked["safety_factor"].iloc[0])}
+    summary = {
+        "part": {"name": part.name, "units": part.units, "extents": part.mesh.extents,
+                 "volume": np.float64("nan")},
+        "warnings": [*part.warnings, "a warning with <script>alert(1)</script> in it"],
+        "counts": {"triangles": len(mesh.faces), "faces": len(faces.area), "candidates": len(mesh.faces),
+                   "candidates_by_status": {"OK": np.int64(len(mesh.faces))}, "layouts_evaluated": K,
+                   "ranked": len(ranked)},
+        "categories": {c: int((table["category"] == c).sum()) for c in "abcd"},
+        "statuses": {str(s): int(n) for s, n in table["status"].value_counts().items()},
+        "best": best,
+        "timings": {"segment": np.float64(0.01), "search": 0.2},
+        "config": config.to_dict(),
+        "version": "test",
+    }
+    return StudyResult(part, faces, candidates, None, config, table, contacts, faces_table, summary)
+
+
+@pytest.fixture
+def bracket(tmp_path):
+    path = tmp_path / "bracket.stl"
+    bracket_mesh().export(path)
+    return load_part(path)
+
+
+@pytest.fixture
+def study(bracket, rng) -> StudyResult:
+    return make_study(bracket, rng)
+
+
+# -- CSV and JSON ---------------------------------------------------------------------------------
+
+
+def test_files_are_written_with_documented_columns_and_round_trip(study, tmp_path):
+    paths = write_report(study, tmp_path / "out")
+    assert {k: p.name for k, p in paths.items()} == {
+        "layouts": "layouts.csv", "contacts": "contacts.csv", "faces": "faces.csv",
+        "summary": "summary.json", "report": "report.html"}
+    for table, reader, cols in ((study.layouts, read_layouts, LAYOUT_COLUMNS),
+                                (study.contacts, read_contacts, CONTACT_COLUMNS),
+                                (study.faces_table, read_faces, FACE_COLUMNS)):
+        key = {read_layouts: "layouts", read_contacts: "contacts", read_faces: "faces"}[reader]
+        back = reader(paths[key])
+        assert list(back.columns[: len(cols)]) == list(cols)
+        assert {c: str(back[c].dtype) for c in cols} == cols
+        # values survive exactly, NaN and <NA> included
+        pd.testing.assert_frame_equal(back[list(cols)], table[list(cols)].astype(cols), check_exact=True)
+    # '' stays '' (not NaN) in text columns, <NA> rank stays missing
+    layouts = read_layouts(paths["layouts"])
+    assert (layouts.loc[layouts["status"] != status.OK, "rank"].isna()).all()
+    assert (layouts.loc[layouts["category"] == "", "status"].isin([status.COLLIDES, status.NO_ACCESS])).all()
+    assert layouts["category"].eq("").sum() == study.layouts["category"].eq("").sum() > 0
+
+
+def test_extra_columns_follow_the_documented_ones(study, tmp_path):
+    extra = study.layouts.copy()
+    extra.insert(0, "zz_note", "first")  # a study may add columns anywhere
+    result = StudyResult(study.part, study.faces, study.candidates, None, study.config, extra,
+                         study.contacts, study.faces_table, study.summary)
+    paths = write_report(result, tmp_path)
+    header = paths["layouts"].read_text().splitlines()[0].split(",")
+    assert header == [*LAYOUT_COLUMNS, "zz_note"]
+
+
+def test_missing_documented_column_is_refused_naming_it(study, tmp_path):
+    broken = StudyResult(study.part, study.faces, study.candidates, None, study.config,
+                         study.layouts.drop(columns=["p"]), study.contacts, study.faces_table, study.summary)
+    with pytest.raises(ValueError, match=r"layouts lacks the documented column.*\bp\b"):
+        write_report(broken, tmp_path)
+    assert not (tmp_path / "layouts.csv").exists()
+
+
+def test_summary_json_is_strict_with_nan_as_null(study, tmp_path):
+    paths = write_report(study, tmp_path)
+    text = paths["summary"].read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    data = json.loads(text)
+    assert data["part"]["volume"] is None
+    assert data["part"]["extents"] == pytest.approx(list(study.part.mesh.extents))
+    assert data["counts"]["candidates_by_status"]["OK"] == len(study.part.mesh.faces)
+    assert data["config"] == study.config.to_dict()
+    assert data["best"]["layout_id"] == int(study.layouts["layout_id"].iloc[0])
+
+
+def test_jsonable_converts_numpy_and_rejects_unknown_objects():
+    value = {"a": np.arange(3), "b": np.float32(np.inf), 3: (np.bool_(True), pd.NA)}
+    assert writers.jsonable(value) == {"a": [0, 1, 2], "b": None, "3": [True, None]}
+    with pytest.raises(TypeError, match="cannot write a object"):
+        writers.jsonable(object())
+
+
+# -- atomic writes --------------------------------------------------------------------------------
+
+
+def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(study, tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    paths = write_report(study, out)
+    before = {k: p.read_bytes() for k, p in paths.items()}
+    changed = StudyResult(study.part, study.faces, study.candidates, None, study.config,
+                          study.layouts.assign(reason="changed"), study.contacts, study.faces_table,
+                          study.summary)
+
+    def broken_fsync(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(writers.os, "fsync", broken_fsync)
+    with pytest.raises(OSError, match="No space left"):
+        write_report(changed, out)
+    monkeypatch.undo()
+    assert {k: p.read_bytes() for k, p in paths.items()} == before
+    assert sorted(os.listdir(out)) == sorted(p.name for p in paths.values())
+
+
+def test_atomic_write_replaces_whole_file(tmp_path):
+    target = tmp_path / "x.csv"
+    writers.atomic_write_text(target, "old\n" * 1000)
+    writers.atomic_write_text(target, "new\n")
+    assert target.read_text() == "new\n"
+    assert os.listdir(tmp_path) == ["x.csv"]
+
+
+# -- the page -------------------------------------------------------------------------------------
+
+
+def _embedded_glb(page: str) -> bytes:
+    match = re.search(r'src="data:model/gltf-binary;base64,([A-Za-z0-9+/=]+)"', page)
+    assert match, "no GLB data URI in the page"
+    return base64.b64decode(match.group(1))
+
+
+def _glb_json(glb: bytes) -> dict:
+    magic, version, _length = struct.unpack("<4sII", glb[:12])
+    assert (magic, version) == (b"glTF", 2)
+    n, kind = struct.unpack("<I4s", glb[12:20])
+    assert kind == b"JSON"
+    return json.loads(glb[20:20 + n])
+
+
+def test_page_is_self_contained(study, tmp_path):
+    page = write_report(study, tmp_path)["report"].read_text()
+    viewer = report_html.viewer_script()
+    assert page.count(viewer) == 1
+    # outside the viewer's own code, no URL that a browser would fetch: every src/href is inline
+    own = page.replace(viewer, "")
+    assert not re.search(r'(src|href)\s*=\s*"(?!data:)', own)
+    assert "<script src" not in own and "<link" not in own and "@import" not in own
+    assert 'http-equiv="Content-Security-Policy"' in page
+
+
+def test_page_lists_the_ranked_layouts_in_rank_order(study, tmp_path):
+    page = write_report(study, tmp_path)["report"].read_text()
+    table = page[page.index('<table id="ranked"'): page.index("</table>", page.index('<table id="ranked"'))]
+    ids = [int(i) for i in re.findall(r'<tr data-layout="(\d+)"', table)]
+    ranked = study.layouts[study.layouts["rank"].notna()].sort_values("rank")
+    assert ids == ranked["layout_id"].tolist()
+    # every rejected status appears in the collapsed rejected section with its count
+    rejected = page[page.index('<details id="rejected">'):]
+    for st, n in study.layouts.loc[study.layouts["status"] != status.OK, "status"].value_counts().items():
+        assert f'data-status="{st}"><h3>{st} <span class=muted>({n})' in rejected
+
+
+def test_report_top_caps_the_table_and_the_scene(bracket, rng, tmp_path):
+    result = make_study(bracket, rng, n_layouts=60, report_top=5)
+    page = write_report(result, tmp_path)["report"].read_text()
+    table = page[page.index('<table id="ranked"'): page.index("</table>", page.index('<table id="ranked"'))]
+    assert len(re.findall(r"<tr data-layout=", table)) == 5
+    names = {m["name"] for m in _glb_json(_embedded_glb(page))["materials"]}
+    assert sum(n.startswith("layout-") for n in names) == 5
+    n_ranked = int(result.layouts["rank"].notna().sum())
+    assert f"the top 5 of {n_ranked}" in page
+
+
+def test_no_force_closure_says_so_with_reasons(bracket, rng, tmp_path):
+    result = make_study(bracket, rng, closure=False)
+    page = write_report(result, tmp_path)["report"].read_text()
+    assert "No accessible force-closure layout found." in page
+    top_status = result.layouts["status"].value_counts().index[0]
+    verdict = page[page.index('id="verdict"'):page.index("</div>", page.index('id="verdict"'))]
+    assert f"<strong>{top_status}</strong>" in verdict
+    assert '<table id="ranked"' not in page
+
+
+def test_user_strings_are_escaped(rng, tmp_path):
+    part = part_from_mesh(bracket_mesh(), name="<b>x</b>.stl")
+    result = make_study(part, rng)
+    page = write_report(result, tmp_path)["report"].read_text()
+    assert "<b>x</b>" not in page
+    assert "&lt;b&gt;x&lt;/b&gt;.stl" in page
+    assert "<script>alert(1)</script>" not in page  # the warning
+    assert "&lt;edge &amp; corner&gt;" in page  # a reason
+    # the embedded JSON holds no raw '<' that could end its script element
+    data = page[page.index('id="fk-data">') + len('id="fk-data">'):]
+    data = data[: data.index("</script>")]
+    assert "<" not in data and ">" not in data
+    assert json.loads(data)["units"] == "mm"
+
+
+def test_part_file_with_markup_in_its_name(tmp_path, rng):
+    path = tmp_path / HTML_FILE_NAME
+    bracket_mesh().export(path)
+    part = load_part(path)
+    assert part.name == HTML_FILE_NAME
+    page = write_report(make_study(part, rng), tmp_path / "out")["report"].read_text()
+    assert "<img" not in page and "<b>" not in page
+    assert '<span id="part-name">&lt;img src=x onerror=&quot;alert(1)&quot;&gt;&lt;b&gt;x.stl</span>' in page
+
+
+# -- the 3-D scene ---------------------------------------------------------------------------------
+
+
+def test_scene_colours_faces_and_gives_each_layout_its_materials(study):
+    ranked = study.layouts[study.layouts["rank"].notna()].sort_values("rank")
+    ids = ranked["layout_id"].tolist()
+    info = scene_glb(study, ids, selected=ids[0])
+    gltf = _glb_json(info.glb)
+    materials = [m["name"] for m in gltf["materials"]]
+    assert sorted(materials) == sorted(["part", *(f"layout-{i}" for i in ids), *(f"normals-{i}" for i in ids)])
+    # only the selected layout starts visible; hidden ones are masked out by alpha 0
+    for m in gltf["materials"]:
+        if m["name"] != "part":
+            assert m["alphaMode"] == "MASK"
+            visible = m["name"].endswith(f"-{ids[0]}")
+            assert m["pbrMetallicRoughness"]["baseColorFactor"][3] == (1.0 if visible else 0.0)
+    # one node per contact for each layout's fixels and arrows
+    m = study.config.contacts
+    node_names = [n.get("name", "") for n in gltf["nodes"]]
+    for i in ids[:3]:
+        assert sum(re.fullmatch(f"layout-{i}-\\d+", n) is not None for n in node_names) == m
+        assert sum(re.fullmatch(f"normals-{i}-\\d+", n) is not None for n in node_names) == m
+
+    # the part's vertex colours: triangles of one face share a colour, different faces differ
+    scene = trimesh.load(trimesh.util.wrap_as_stream(info.glb), file_type="glb", process=False)
+    part = scene.geometry["part"]
+    colors = np.asarray(part.visual.vertex_attributes["color"])[part.faces]
+    assert (colors == colors[:, :1]).all()  # per triangle, one colour
+    n_faces = len(study.faces.kind)
+    palette = face_palette(n_faces)
+    assert len({tuple(c) for c in palette}) == n_faces
+    tri_colour = colors[:, 0]
+    # match triangles back by centroid (the part's own triangles, its node turned to y-up)
+    matrix, _ = scene.graph["part"]
+    centres = trimesh.transform_points(part.triangles_center, _Y_UP_TO_Z_UP @ matrix)
+    order = np.lexsort(np.round(centres, 6).T)
+    source = study.part.mesh.triangles_center
+    source_order = np.lexsort(np.round(source, 6).T)
+    np.testing.assert_allclose(centres[order], source[source_order], atol=1e-4)
+    expected = palette[np.asarray(study.faces.triangle_face)[source_order]]
+    np.testing.assert_array_equal(tri_colour[order], expected)
+
+
+def test_fixels_stand_on_their_contacts_along_the_outward_normal(study):
+    lid = int(study.layouts["layout_id"].iloc[0])
+    info = scene_glb(study, [lid], selected=lid)
+    scene = trimesh.load(trimesh.util.wrap_as_stream(info.glb), file_type="glb", process=False)
+    rows = study.contacts[study.contacts["layout_id"] == lid].sort_values("contact")
+    for i, row in enumerate(rows.itertuples()):
+        matrix, geom = scene.graph[f"layout-{lid}-{i}"]
+        body = scene.geometry[geom].copy()
+        body.apply_transform(_Y_UP_TO_Z_UP @ matrix)
+        point = np.array([row.x, row.y, row.z])
+        outward = -np.array([row.nx, row.ny, row.nz])
+        heights = (body.vertices - point) @ outward
+        # the tip touches the contact and the body goes out of the material
+        assert heights.min() == pytest.approx(0.0, abs=1e-6 * study.part.diagonal)
+        assert heights.max() == pytest.approx(study.config.fixel.length, rel=1e-6)
+        assert np.linalg.norm(body.vertices[np.argmin(heights)] - point) < 1e-6 * study.part.diagonal + \
+            study.config.fixel.tip_radius
+
+
+def test_huge_part_is_simplified_for_display_and_the_page_says_so(rng, tmp_path, monkeypatch):
+    from fixturekit.report import scene
+
+    mesh = trimesh.creation.icosphere(subdivisions=5, radius=20.0)  # 20480 triangles
+    part = part_from_mesh(mesh, name="ball.stl")
+    result = make_study(part, rng, n_layouts=10)
+    monkeypatch.setattr(scene, "MAX_PART_TRIANGLES", 4000)
+    monkeypatch.setattr(report_html, "scene_glb",
+                        lambda *a, **k: scene.scene_glb(*a, **k, max_triangles=4000))
+    page = write_report(result, tmp_path)["report"].read_text()
+    gltf = _glb_json(_embedded_glb(page))
+    part_mesh = next(m for m in gltf["meshes"] if m["name"] == "part")
+    n_indices = gltf["accessors"][part_mesh["primitives"][0]["indices"]]["count"]
+    assert 1000 < n_indices // 3 <= 4000
+    assert f"of {len(mesh.faces)} triangles" in page
+
+
+# -- the vendored viewer -----------------------------------------------------------------------------
+
+
+def test_vendored_viewer_matches_its_checksums():
+    sums = {}
+    for line in (ASSETS / "SHA256SUMS").read_text().splitlines():
+        digest, name = line.split()
+        sums[name] = digest
+    assert set(sums) == {"model-viewer-umd.min.js", "LICENSE-model-viewer.txt"}
+    for name, digest in sums.items():
+        assert hashlib.sha256((ASSETS / name).read_bytes()).hexdigest() == digest, name
+    assert "Apache License" in (ASSETS / "LICENSE-model-viewer.txt").read_text()
+
+
+def test_viewer_with_a_changed_byte_is_refused(tmp_path, monkeypatch):
+    fake = tmp_path / "assets"
+    fake.mkdir()
+    data = bytearray((ASSETS / "model-viewer-umd.min.js").read_bytes())
+    data[-2] ^= 1
+    (fake / "model-viewer-umd.min.js").write_bytes(bytes(data))
+    (fake / "SHA256SUMS").write_text((ASSETS / "SHA256SUMS").read_text())
+    monkeypatch.setattr(report_html.resources, "files", lambda package: tmp_path)
+    with pytest.raises(RuntimeError, match="does not match its checksum"):
+        report_html.viewer_script()
+
+
+def test_shared_assets_folder(study, tmp_path):
+    assets = tmp_path / "batch" / "assets"
+    paths = write_report(study, tmp_path / "batch" / "part-1", assets=assets)
+    page = paths["report"].read_text()
+    assert '<script src="../assets/model-viewer-umd.min.js"></script>' in page
+    assert (assets / "model-viewer-umd.min.js").read_bytes() == (ASSETS / "model-viewer-umd.min.js").read_bytes()
+    assert len(page) < len(report_html.viewer_script())
+
+
+def test_bad_arguments_are_named(study, tmp_path):
+    with pytest.raises(ValueError, match="assets must be 'inline' or a folder path"):
+        write_report(study, tmp_path, assets="")
+    with pytest.raises(ValueError, match="result must be a StudyResult; it lacks"):
+        write_report(SimpleNamespace(part=study.part), tmp_path)
+
+
+# -- the real pipeline --------------------------------------------------------------------------------
+
+
+def test_run_study_on_a_box_writes_a_report(tmp_path):
+    study_module = pytest.importorskip("fixturekit.study")
+    path = tmp_path / "block.stl"
+    trimesh.creation.box([40.0, 30.0, 20.0]).export(path)
+    config = StudyConfig().replace(max_layouts=300, max_seconds=20.0, refine_rounds=0)
+    try:
+        result = study_module.run_study(path, config)
+    except ImportError as exc:  # a stage module not written yet
+        pytest.skip(f"pipeline incomplete: {exc}")
+    paths = write_report(result, tmp_path / "out")
+    layouts = read_layouts(paths["layouts"])
+    pd.testing.assert_frame_equal(layouts[list(LAYOUT_COLUMNS)],
+                                  result.layouts[list(LAYOUT_COLUMNS)].astype(LAYOUT_COLUMNS), check_exact=True)
+    contacts = read_contacts(paths["contacts"])
+    assert len(contacts) == len(layouts) * result.config.contacts
+    page = paths["report"].read_text()
+    assert "block.stl" in page
+    ranked = layouts[layouts["rank"].notna()].sort_values("rank").head(result.config.ranking.report_top)
+    ids = [int(i) for i in re.findall(r'<tr data-layout="(\d+)" tabindex=0', page)]
+    assert ids == ranked["layout_id"].tolist()
+
+
+# -- charts ------------------------------------------------------------------------------------------
+
+
+def test_p_histogram_counts_every_layout_and_splits_at_one(rng):
+    from fixturekit.report import plots
+
+    p = np.concatenate([rng.uniform(0.0, 1.0, 37), rng.uniform(1.0, 30.0, 23), [np.nan, 1.0]])
+    svg = plots.p_histogram(p)
+    bars = re.findall(r'fill="(#[0-9a-f]{6})"><title>p in ([^<]*): (\d+)</title>', svg)
+    assert sum(int(n) for _, _, n in bars) == np.isfinite(p).sum()
+    green = sum(int(n) for colour, _, n in bars if colour == plots._GOOD)
+    assert green == int((p < 1.0).sum())  # p = 1 itself is not force closure
+    assert "and above" in bars[-1][1]  # values beyond the range land in the last, labelled bar
+    assert ">p = 1</text>" in svg
+
+
+def test_bar_chart_labels_are_escaped_and_counts_exact():
+    from fixturekit.report import plots
+
+    svg = plots.bar_chart(["<a>", "b&c"], [3, 12], title="t<")
+    assert re.findall(r"<title>([^<]*): (\d+)</title>", svg) == [("&lt;a&gt;", "3"), ("b&amp;c", "12")]
+    assert "<a>" not in svg
+    assert plots._axis(25) == (25.0, 5.0) and plots._axis(28) == (30.0, 10.0) and plots._axis(3) == (3.0, 1.0)
