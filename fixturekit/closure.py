@@ -1,0 +1,574 @@
+"""The exact force-closure test: Zheng & Qian's enhanced ray shooting (2006, secs. 4.3 and 5.1).
+
+This is the only module that imports cvxpy. For each layout of m contacts:
+
+1. primitive wrenches W (6 x mn), conditioned (moments about the contacts' centroid over their RMS
+   spread, :func:`fixturekit.wrenches.conditioned_wrenches`), which leaves p unchanged;
+2. the centroid ``w_c = mean(W)`` and ``T = W - w_c`` (eqs. 10-12);
+3. ``rank(T)`` from its singular values, relative tolerance ``rank_rtol``;
+4. the range test: ``residual = ||w_c - T T^+ w_c||`` against ``range_rtol`` times the size of the
+   primitive wrenches (category **a** when rank < 6 and -w_c is off range(T));
+5. the LP (15), ``p = max -w_c.u  s.t.  T^T u <= 1``: category **d** (force-closure) if
+   p < 1 - boundary_tol, else **c**; |p - 1| <= boundary_tol is reported as on the boundary (an
+   exact p = 1 is common and solvers land on either side of it). With rank < 6 and -w_c in
+   range(T) the LP is bounded too and p is reported, but the layout is category **b**, never
+   force-closure.
+
+The LP is solved in the coordinates ``y = S_r U_r^T u`` of range(T) (``T = U S V^T``, r = rank),
+where it reads ``max -w.y  s.t.  V_r y <= 1`` with ``w = S_r^{-1} U_r^T w_c``. That is the same LP
+(15) with the same value: u's components off range(T) change neither the objective nor the
+constraints once -w_c is in range(T). In these coordinates the constraint rows have norm <= 1 and
+the feasible set contains the unit ball, so solver tolerances are relative ones.
+
+The dual of (15) is ``min 1^T lam  s.t.  T lam = -w_c, lam >= 0`` with value p. Since T's columns
+are ``w_ij - w_c``, ``T lam = -w_c`` gives ``-w_c = sum_ij lam_ij / (1 - p) w_ij``: the contact force
+coefficients of eq. (19) with the least total normal force are ``alpha_ij = lam_ij / (1 - p)``,
+their sum is ``sigma = p / (1 - p) = 1 / (1/p - 1)`` (eq. 24 ff.), each contact's normal force is
+``f_i = sum_j alpha_ij`` (eq. 28) and the inclination bound of eq. (36) is
+``xi_i = f_i / (f_i + 1/m)``. Normal forces are in the units in which w_c is produced by a normal
+force 1/m at every contact (eq. 17), i.e. per unit total centroid load.
+
+Every accepted LP solution carries a certificate: primal feasibility, dual feasibility,
+stationarity and a zero duality gap, all within ``certificate_tol``. A solution without one is
+retried (see :func:`ray_shooting_batch`); inaccurate solvers therefore cannot flip a verdict.
+
+Speed: the LP for one (rank, m*n) shape is built once as a parametrised cvxpy problem and compiled
+once for DAQP; per layout only the compiled data arrays are refilled and handed to DAQP through
+cvxpy's solver interface (``solve_via_data``). Other solver names use the cached parametrised
+problem's ``solve`` (DPP: no recompilation, but about 1 ms of cvxpy overhead per layout).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import logging
+import os
+import threading
+import warnings
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from . import status as _status
+from .config import ClosureConfig
+from .errors import ConfigError
+from .wrenches import conditioned_wrenches, validate_contacts
+
+__all__ = ["ClosureBatch", "ClosureResult", "ray_shooting_batch", "ray_shooting_test"]
+
+log = logging.getLogger(__name__)
+
+#: solver settings for an exact LP: the whitened LP is scaled to order one, so these are relative
+_SOLVER_OPTIONS: dict[str, dict] = {
+    # eps_prox > 0: DAQP solves an LP (no Hessian) by proximal-point iterations
+    "DAQP": {"eps_prox": 1e-5, "primal_tol": 1e-10},
+    "HIGHS": {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    "CLARABEL": {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-11},
+    "ECOS": {"abstol": 1e-11, "reltol": 1e-11, "feastol": 1e-11},
+}
+
+#: cvxpy statuses after which a solution is worth checking against its certificate
+_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+#: what a solver can raise on a bad layout (as opposed to a bug in this module)
+_SOLVER_ERRORS = (cp.error.SolverError, ValueError, ArithmeticError, np.linalg.LinAlgError)
+
+
+# -- results --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ClosureResult:
+    """The ray-shooting verdict of one layout.
+
+    Attributes
+    ----------
+    category : str
+        'a' (rank(T) < 6, -w_c off range(T)), 'b' (rank(T) < 6, -w_c in range(T)), 'c' (rank 6,
+        p >= 1), 'd' (rank 6, p < 1); '' only when status is SOLVER_FAILED at rank 6. A p within
+        ``boundary_tol`` of 1 counts as 'c' (on the boundary), so 'd' is exactly force closure.
+    rank : int
+        rank(T), the dimension of the convex hull of the primitive wrenches.
+    residual : float
+        ``||w_c - T T^+ w_c||`` in force units (per unit total normal force of w_c).
+    p : float or None
+        LP value p(-w_c); None in category a (the LP is unbounded) and when every solver failed.
+    force_closure : bool
+        True iff category d, i.e. rank 6 and ``p < 1 - boundary_tol``.
+    on_boundary : bool
+        Rank 6 and ``|p - 1| <= boundary_tol``: on the boundary of force closure, not force-closure.
+    safety_factor : float
+        1/p (inf for p = 0, NaN without p).
+    sigma : float
+        Least total normal force balancing -w_c: ``1/(1/p - 1)`` for p < 1, inf for p >= 1 (no
+        nonnegative contact forces balance -w_c), NaN without p.
+    normal_forces : (m,) float
+        Per-contact normal forces of that least balancing set (eq. 28 ff.); NaN unless
+        ``p < 1 - boundary_tol``. Not unique when the LP's dual is not.
+    xi_bound : (m,) float
+        Upper bound of eq. (36) on each contact force's inclination ratio; NaN where normal_forces
+        is NaN and when mu = 0.
+    status : str
+        :data:`fixturekit.status.OK` or :data:`fixturekit.status.SOLVER_FAILED`.
+    reason : str
+        One line an engineer can read.
+    """
+
+    category: str
+    rank: int
+    residual: float
+    p: float | None
+    force_closure: bool
+    on_boundary: bool
+    safety_factor: float
+    sigma: float
+    normal_forces: np.ndarray
+    xi_bound: np.ndarray
+    status: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class ClosureBatch:
+    """The ray-shooting verdicts of K layouts: the fields of :class:`ClosureResult` as arrays.
+
+    Attributes
+    ----------
+    category, status : (K,) str arrays
+    reason : (K,) object array of str
+    rank : (K,) int
+    residual, p, safety_factor, sigma : (K,) float (p is NaN where ClosureResult.p is None)
+    force_closure, on_boundary : (K,) bool
+    normal_forces, xi_bound : (K, m) float
+    """
+
+    category: np.ndarray
+    rank: np.ndarray
+    residual: np.ndarray
+    p: np.ndarray
+    force_closure: np.ndarray
+    on_boundary: np.ndarray
+    safety_factor: np.ndarray
+    sigma: np.ndarray
+    normal_forces: np.ndarray
+    xi_bound: np.ndarray
+    status: np.ndarray
+    reason: np.ndarray
+
+    def __post_init__(self) -> None:
+        for value in self.__dict__.values():
+            value.flags.writeable = False
+
+    def __len__(self) -> int:
+        return len(self.category)
+
+    def result(self, k: int) -> ClosureResult:
+        """Layout ``k`` as a :class:`ClosureResult`."""
+        p = float(self.p[k])
+        return ClosureResult(
+            category=str(self.category[k]), rank=int(self.rank[k]), residual=float(self.residual[k]),
+            p=None if np.isnan(p) else p, force_closure=bool(self.force_closure[k]),
+            on_boundary=bool(self.on_boundary[k]), safety_factor=float(self.safety_factor[k]),
+            sigma=float(self.sigma[k]), normal_forces=self.normal_forces[k].copy(),
+            xi_bound=self.xi_bound[k].copy(), status=str(self.status[k]), reason=str(self.reason[k]))
+
+
+# -- public API -----------------------------------------------------------------------------------
+
+def ray_shooting_test(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
+                      config: ClosureConfig | None = None, tangents=None) -> ClosureResult:
+    """Force-closure test of one layout (Zheng & Qian's enhanced ray shooting).
+
+    Parameters
+    ----------
+    points : (m, 3) array_like
+        Contact positions (any length unit; the verdict does not depend on it).
+    normals : (m, 3) array_like
+        Inward normals (into the part's material); normalised here.
+    mu : float
+        Coulomb friction coefficient (0: frictionless contacts).
+    cone_sides : int
+        Sides of the polyhedral friction cones (>= 3 when mu > 0).
+    config : ClosureConfig, optional
+        Solvers and tolerances (default ``ClosureConfig()``).
+    tangents : (m, 3) array_like, optional
+        First tangent of each contact frame (sets the polygonal cones' phase).
+
+    Returns
+    -------
+    ClosureResult
+
+    Raises
+    ------
+    ValueError
+        Bad input, naming the argument.
+    ConfigError
+        An unknown or uninstalled solver name.
+    """
+    p, n, t = validate_contacts(points, normals, mu=mu, cone_sides=cone_sides, tangents=tangents,
+                                batched=False)
+    batch = ray_shooting_batch(p[None], n[None], mu=mu, cone_sides=cone_sides, config=config,
+                               tangents=None if t is None else t[None])
+    return batch.result(0)
+
+
+def ray_shooting_batch(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
+                       config: ClosureConfig | None = None, tangents=None) -> ClosureBatch:
+    """Force-closure test of K layouts at once; the same values as :func:`ray_shooting_test`.
+
+    Parameters
+    ----------
+    points, normals : (K, m, 3) array_like
+        Contact positions and inward normals of K layouts of m contacts (K may be 0).
+    mu, cone_sides, config
+        As :func:`ray_shooting_test`.
+    tangents : (K, m, 3) array_like, optional
+        First tangent of each contact frame.
+
+    Returns
+    -------
+    ClosureBatch
+
+    Notes
+    -----
+    Steps 1-4 (wrenches, centroid, rank, range test) are vectorised over layouts. The LP is one
+    solver call per layout (no LP solver takes a batch of independent LPs), on data refilled into
+    a problem compiled once. A layout whose LP has no certificate is retried through the cached
+    parametrised problem with ``config.lp_solver``, then with ``config.fallback_solver``; only if
+    all fail does it get status SOLVER_FAILED (never an exception).
+    """
+    cfg = ClosureConfig() if config is None else config
+    if not isinstance(cfg, ClosureConfig):
+        raise ValueError(f"config must be a ClosureConfig, got {type(cfg).__name__}")
+    _check_solver(cfg.lp_solver, "lp_solver")
+    if cfg.fallback_solver is not None:
+        _check_solver(cfg.fallback_solver, "fallback_solver")
+    pts, nrm, tan = validate_contacts(points, normals, mu=mu, cone_sides=cone_sides, tangents=tangents,
+                                      batched=True)
+    k_layouts, m = pts.shape[:2]
+    sides = 1 if mu == 0 else int(cone_sides)
+    wrenches, _, _ = conditioned_wrenches(pts, nrm, mu=mu, cone_sides=sides, tangents=tan)
+
+    # steps 2-4: centroid, T, rank and range test
+    w_c = wrenches.mean(axis=-1)                                      # (K, 6)
+    T = wrenches - w_c[..., None]                                     # (K, 6, N)
+    U, S = _range_basis(T)                                            # (K, 6, 6), (K, min(N, 6))
+    rank = np.sum(S > cfg.rank_rtol * S[:, :1], axis=1)              # 0 where T = 0
+    coords = (w_c[:, None, :] @ U)[:, 0, :]                          # U^T w_c
+    off_range = np.arange(6)[None, :] >= rank[:, None]
+    residual = np.sqrt(np.sum(np.where(off_range, coords, 0.0) ** 2, axis=1))
+    size = np.maximum(np.linalg.norm(w_c, axis=1),
+                      np.sqrt(np.mean(np.sum(wrenches ** 2, axis=1), axis=1)))
+    in_range = residual <= cfg.range_rtol * size
+
+    # step 5: the LP where it is bounded
+    p = np.full(k_layouts, np.nan)
+    lam = np.full((k_layouts, wrenches.shape[-1]), np.nan)
+    failed_with = np.full(k_layouts, "", dtype=object)
+    for r in (int(v) for v in np.unique(rank[in_range])):
+        idx = np.flatnonzero(in_range & (rank == r))
+        if r == 0:           # T = 0 and w_c = 0: the ray has length zero
+            p[idx], lam[idx] = 0.0, 0.0
+            continue
+        Ur = U[idx, :, :r]
+        Sr = S[idx, :r]
+        A = (np.swapaxes(T[idx], 1, 2) @ Ur) / Sr[:, None, :]         # V_r: (k, N, r)
+        c = coords[idx, :r] / Sr                                      # the LP minimises c.y
+        p[idx], lam[idx], failed_with[idx] = _solve_lps(A, c, cfg)
+
+    return _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_with, cfg)
+
+
+# -- linear algebra -------------------------------------------------------------------------------
+
+def _range_basis(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Left singular vectors (K, 6, 6) and singular values (K, min(N, 6)) of T (K, 6, N).
+
+    T^T = Q R first (R is at most 6 x 6), then the SVD of R^T: same U and S as T's own SVD, at
+    about half the cost of a batched SVD of the 6 x N matrices.
+    """
+    k, _, n = T.shape
+    if k == 0:
+        return np.zeros((0, 6, 6)), np.zeros((0, min(n, 6)))
+    R = np.linalg.qr(np.swapaxes(T, 1, 2), mode="r")                  # (K, min(N, 6), 6)
+    U, S, _ = np.linalg.svd(np.swapaxes(R, 1, 2), full_matrices=True)
+    return U, S
+
+
+# -- the LP ---------------------------------------------------------------------------------------
+
+class _DenseBlock(np.ndarray):
+    """A dense matrix that answers ``todense()`` as scipy's sparse arrays do.
+
+    cvxpy's DAQP interface densifies its sparse inputs on every call; handing it the refilled
+    dense block directly skips three sparse-to-dense conversions per layout. Whether the fast path
+    reproduces cvxpy's own compiled data and solution is checked once when it is built.
+    """
+
+    def todense(self) -> np.ndarray:
+        return self.view(np.ndarray)
+
+
+class _LinearProgram:
+    """``min c.y  s.t.  A y <= 1`` with A (N, r) and c (r,) as cvxpy parameters, built once."""
+
+    def __init__(self, n_rows: int, dim: int) -> None:
+        self.n_rows, self.dim = n_rows, dim
+        self.y = cp.Variable(dim)
+        self.A = cp.Parameter((n_rows, dim))
+        self.c = cp.Parameter(dim)
+        self.constraint = self.A @ self.y <= 1
+        self.problem = cp.Problem(cp.Minimize(self.c @ self.y), [self.constraint])
+        self.lock = threading.RLock()
+        self._fast: tuple | bool | None = False            # False: not built yet; None: unusable
+
+    # the compiled-data path (DAQP)
+    def fast(self):
+        if self._fast is False:
+            with self.lock:
+                self._fast = self._build_fast()
+        return self._fast
+
+    def _build_fast(self):
+        # a probe shaped like real data: orthonormal columns orthogonal to 1 (a bounded LP)
+        rng = np.random.default_rng(0)
+        X = rng.normal(size=(self.n_rows, self.dim))
+        A = np.linalg.qr(X - X.mean(axis=0))[0]
+        c = 0.1 * rng.normal(size=self.dim)
+        self.A.value, self.c.value = A, c
+        try:
+            data, chain, _ = self.problem.get_problem_data(cp.DAQP)
+        except cp.error.SolverError as exc:
+            log.warning("DAQP compiled-data path unavailable (%s); using cvxpy's solve()", exc)
+            return None
+        expected = {
+            "q": c, "G": np.ones(self.n_rows),
+            "F": A, "P": np.zeros((self.dim, self.dim)), "A": np.zeros((0, self.dim)),
+        }
+        for key, want in expected.items():
+            got = data.get(key)
+            got = got.toarray() if hasattr(got, "toarray") else np.asarray(got)
+            if got.shape != want.shape or not np.array_equal(got, want):
+                log.warning("cvxpy's DAQP data layout is not the expected one (%s); using solve()", key)
+                return None
+        if data.get("lower_bounds") is not None or data.get("upper_bounds") is not None:
+            return None
+        template = dict(data)
+        for key in ("P", "A"):
+            template[key] = np.ascontiguousarray(expected[key]).view(_DenseBlock)
+        fast = (chain.solver, template)
+        y_fast, _, ok = self.solve_fast(A[None], c[None], fast)
+        y_ref, _, ok_ref = self.solve_dpp(A, c, "DAQP")
+        if not (ok[0] and ok_ref and abs(c @ y_fast[0] - c @ y_ref) <= 1e-9 * (1 + abs(c @ y_ref))):
+            log.warning("DAQP compiled-data path disagrees with cvxpy's solve(); using solve()")
+            return None
+        return fast
+
+    def solve_fast(self, A: np.ndarray, c: np.ndarray, fast=None):
+        """Solve K LPs through the compiled DAQP data. Returns y (K, r), lam (K, N), ok (K,)."""
+        solver, template = self.fast() if fast is None else fast
+        k = len(A)
+        y = np.full((k, self.dim), np.nan)
+        lam = np.full((k, self.n_rows), np.nan)
+        ok = np.zeros(k, dtype=bool)
+        options = _SOLVER_OPTIONS["DAQP"]
+        status_map = solver.STATUS_MAP
+        for i in range(k):
+            data = dict(template)
+            data["F"] = A[i].view(_DenseBlock)
+            data["q"] = c[i]
+            try:
+                xstar, _, exitflag, info = solver.solve_via_data(data, False, False, dict(options))
+            except _SOLVER_ERRORS as exc:
+                log.debug("DAQP failed on a layout: %s", exc)
+                continue
+            if status_map.get(exitflag) in _SOLVED:
+                y[i] = xstar
+                lam[i] = np.asarray(info["lam"])[self.dim:]     # skip the (absent) bound duals
+                ok[i] = True
+        return y, lam, ok
+
+    def solve_dpp(self, A: np.ndarray, c: np.ndarray, solver: str):
+        """One LP through the cached parametrised problem. Returns y (r,), lam (N,), ok."""
+        with self.lock:
+            self.A.value, self.c.value = A, c
+            try:
+                # a solver's warnings are about this one layout: log them, the certificate decides
+                with _quiet(solver), warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    self.problem.solve(solver=solver, **_SOLVER_OPTIONS.get(solver, {}))
+            except _SOLVER_ERRORS as exc:
+                log.debug("%s failed on a layout: %s", solver, exc)
+                return None, None, False
+            for w in caught:
+                log.debug("%s: %s", solver, w.message)
+            if self.problem.status not in _SOLVED or self.y.value is None:
+                return None, None, False
+            return self.y.value.copy(), np.asarray(self.constraint.dual_value, float).copy(), True
+
+
+@functools.cache
+def _program(n_rows: int, dim: int) -> _LinearProgram:
+    return _LinearProgram(n_rows, dim)
+
+
+def _certified(A, c, y, lam, tol) -> np.ndarray:
+    """KKT certificate of ``min c.y s.t. A y <= 1`` per layout: (K,) bool."""
+    with np.errstate(invalid="ignore"):
+        primal = np.max((A @ y[:, :, None])[:, :, 0], axis=1) - 1.0
+        dual = np.min(lam, axis=1)
+        stationarity = np.max(np.abs(c + (lam[:, None, :] @ A)[:, 0, :]), axis=1)
+        value = -np.sum(c * y, axis=1)
+        gap = np.abs(value - np.sum(lam, axis=1))
+        scale = 1.0 + np.max(np.abs(c), axis=1)
+        return ((primal <= tol) & (dual >= -tol) & (stationarity <= tol * scale)
+                & (gap <= tol * (1.0 + np.abs(value))))
+
+
+def _solve_lps(A: np.ndarray, c: np.ndarray, cfg: ClosureConfig):
+    """p (k,), lam (k, N) and the names of the solvers that failed ('' when solved) for k LPs."""
+    k, n_rows, dim = A.shape
+    program = _program(n_rows, dim)
+    y = np.full((k, dim), np.nan)
+    lam = np.full((k, n_rows), np.nan)
+    done = np.zeros(k, dtype=bool)
+    tried = []
+    if cfg.lp_solver == "DAQP" and program.fast() is not None:
+        y, lam, done = program.solve_fast(A, c)
+        done &= _certified(A, c, y, lam, cfg.certificate_tol)
+        tried.append("DAQP")
+    for solver in (cfg.lp_solver, cfg.fallback_solver):
+        todo = np.flatnonzero(~done)
+        if solver is None or todo.size == 0:
+            continue
+        if todo.size and tried:
+            log.info("%d layouts without an LP certificate; retrying with %s", todo.size, solver)
+        for i in todo:
+            yi, li, ok = program.solve_dpp(A[i], c[i], solver)
+            if ok and _certified(A[i:i + 1], c[i:i + 1], yi[None], li[None], cfg.certificate_tol)[0]:
+                y[i], lam[i], done[i] = yi, li, True
+        tried.append(solver)
+    value = np.where(done, -np.sum(c * np.where(done[:, None], y, 0.0), axis=1), np.nan)
+    lam = np.where(done[:, None], np.maximum(lam, 0.0), np.nan)
+    failed = np.where(done, "", ", ".join(dict.fromkeys(tried)))
+    return value, lam, failed
+
+
+@functools.cache
+def _installed() -> tuple[str, ...]:
+    return tuple(cp.installed_solvers())
+
+
+def _check_solver(name: str, field: str) -> None:
+    if name not in _installed():
+        raise ConfigError(f"closure.{field}: LP solver {name!r} is not installed "
+                          f"(installed: {', '.join(_installed())})")
+
+
+_banner_lock = threading.Lock()
+_banner_shown: set[str] = set()
+
+
+@contextlib.contextmanager
+def _quiet(solver: str):
+    """HiGHS writes a banner to stdout the first time a process creates a solver; swallow it.
+
+    The library never prints. This redirects file descriptor 1 once per process, around the
+    first HiGHS solve only.
+    """
+    if solver != "HIGHS" or solver in _banner_shown:
+        yield
+        return
+    with _banner_lock:
+        _banner_shown.add(solver)
+        saved = os.dup(1)
+        try:
+            with open(os.devnull, "w") as devnull:
+                os.dup2(devnull.fileno(), 1)
+                yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
+# -- results and reasons --------------------------------------------------------------------------
+
+def _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_with, cfg):
+    k = len(rank)
+    tol = cfg.boundary_tol
+    solved = ~np.isnan(p)
+    full = rank == 6
+    with np.errstate(invalid="ignore"):
+        closed = solved & (p < 1 - tol)
+    # p within tol of 1 is c: solvers land on either side of an exact p = 1 (common on box faces)
+    category = np.where(~full, np.where(in_range, "b", "a"),
+                        np.where(solved, np.where(closed, "d", "c"), "")).astype("<U1")
+    status = np.where(in_range & ~solved, _status.SOLVER_FAILED, _status.OK).astype(object)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        force_closure = category == "d"
+        on_boundary = full & solved & (np.abs(p - 1) <= tol)
+        safety = np.where(solved, 1.0 / p, np.nan)
+        sigma = np.where(solved, np.where(p < 1, p / (1 - p), np.inf), np.nan)
+        inner = solved & (p < 1 - tol)
+        forces = lam.reshape(k, m, sides).sum(axis=2) / (1 - p)[:, None]
+        forces = np.where(inner[:, None], forces, np.nan)
+        xi = forces / (forces + 1.0 / m) if mu > 0 else np.full_like(forces, np.nan)
+    reasons = _reasons(pts, nrm, mu, m, rank, category, p, status, failed_with, cfg)
+    return ClosureBatch(category=category, rank=rank.astype(int), residual=residual, p=p,
+                        force_closure=force_closure, on_boundary=on_boundary, safety_factor=safety,
+                        sigma=sigma, normal_forces=forces, xi_bound=xi,
+                        status=status.astype(str), reason=reasons)
+
+
+def _causes(pts, nrm, mu, m, cfg) -> np.ndarray:
+    """Why a layout's wrench hull is flat, in words: (K,) object array (None: no simple cause)."""
+    k = len(pts)
+    causes = np.full(k, None, dtype=object)
+    if m == 1:
+        causes[:] = "a single contact cannot hold a part"
+        return causes
+    if mu == 0 and m < 7:
+        causes[:] = f"{m} frictionless contacts cannot resist every load (form closure needs at least 7)"
+        return causes
+    unit = nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
+    shared = np.max(np.linalg.norm(unit - unit[:, :1], axis=-1), axis=1) <= cfg.diagnose_rtol
+    sv = np.linalg.svd(pts - pts.mean(axis=1, keepdims=True), compute_uv=False)   # (k, min(m, 3))
+    collinear = sv[:, 1] <= cfg.diagnose_rtol * np.maximum(sv[:, 0], np.finfo(float).tiny)
+    causes[collinear] = "contacts are collinear: the part can spin about their line"
+    causes[shared] = "all contacts share one normal direction"
+    return causes
+
+
+def _reasons(pts, nrm, mu, m, rank, category, p, status, failed_with, cfg) -> np.ndarray:
+    k = len(rank)
+    reasons = np.empty(k, dtype=object)
+    flat = np.flatnonzero(rank < 6)
+    causes = np.full(k, None, dtype=object)
+    if flat.size:
+        causes[flat] = _causes(pts[flat], nrm[flat], mu, m, cfg)
+    tol = cfg.boundary_tol
+    for i in range(k):
+        r, pi = int(rank[i]), float(p[i])
+        if status[i] == _status.SOLVER_FAILED:
+            reasons[i] = (f"wrench hull is {r}-D; the LP for p failed with every solver "
+                          f"({failed_with[i]}), so the layout is not scored")
+            continue
+        if r < 6:
+            cause = causes[i] or f"the contacts' wrenches span only a {r}-D subspace"
+            head = f"wrench hull is {r}-D: {cause}"
+            if category[i] == "a":
+                reasons[i] = head
+            elif pi < 1 - tol:
+                reasons[i] = f"{head} (partial closure at most, p = {pi:.3g})"
+            else:
+                reasons[i] = f"{head} (not even partial closure, p = {pi:.3g})"
+        elif abs(pi - 1) <= tol:
+            reasons[i] = (f"on the boundary of force closure: p = {pi:.7f} (within {tol:g} of 1), "
+                          "some load is resisted only at the limit")
+        elif category[i] == "c":
+            reasons[i] = f"origin outside the hull: p = {pi:.3g}, the layout cannot resist some loads"
+        else:
+            safety = "inf" if pi == 0 else f"{1 / pi:.3g}"
+            reasons[i] = f"force-closure: p = {pi:.3g}, safety factor {safety}"
+    return reasons

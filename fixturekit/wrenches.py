@@ -1,0 +1,255 @@
+"""Contact frames, linearised friction cones and primitive wrenches (Zheng & Qian 2006, sec. 2).
+
+For m point contacts with Coulomb friction ``mu``, each friction cone is replaced by an n-sided
+polyhedral cone whose edges are, in the contact frame {n, o, t},
+
+    s_j = [1, mu cos(2 pi j / n), mu sin(2 pi j / n)],   j = 1 .. n            (eq. 2)
+
+and the primitive wrenches ``w_ij = G_i s_j`` (force; moment about a reference point) are the
+columns of W (eq. 6). Frictionless contacts (``mu == 0``) have one primitive wrench each, the unit
+inward normal.
+
+Everything here is vectorised over leading axes: ``points`` and ``normals`` of shape (..., m, 3)
+give wrenches of shape (..., 6, m*n), so K layouts are scored in one call. Columns are ordered
+contact-major: column ``i * n + j`` belongs to contact i, cone edge j.
+
+Conditioning
+------------
+The force-closure index p is a ratio of lengths along one ray in wrench space, so it does not
+change under any invertible linear map of wrench space. :func:`conditioned_wrenches` uses that
+freedom: moments are taken about the contacts' centroid and divided by a characteristic length
+(the RMS distance of the contacts from their centroid). The resulting numbers are of order one
+whatever the part's units and position, which is what makes relative tolerances meaningful and
+gives a part in metres and the same part in millimetres the same verdicts.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "characteristic_length",
+    "conditioned_wrenches",
+    "cone_edges",
+    "contact_frames",
+    "primitive_wrenches",
+    "validate_contacts",
+]
+
+#: contacts whose RMS spread is below this fraction of their distance from the origin are treated
+#: as coincident (their moment arms are rounding noise and must not be blown up to order one)
+_COINCIDENT_RTOL = 1e3 * np.finfo(float).eps
+
+
+def validate_contacts(points, normals, *, mu, cone_sides, tangents=None, batched=None):
+    """Check contact arrays at a public boundary and return them as float64 arrays.
+
+    Parameters
+    ----------
+    points, normals : (..., m, 3) array_like
+        Contact positions and (not necessarily unit) inward normals.
+    mu : float
+        Friction coefficient, ``>= 0``.
+    cone_sides : int
+        Sides of the polyhedral friction cone, ``>= 3`` when ``mu > 0`` (ignored when ``mu == 0``).
+    tangents : (..., m, 3) array_like, optional
+        First tangent direction ``o`` of each contact frame.
+    batched : bool, optional
+        ``True``: shape must be (K, m, 3); ``False``: (m, 3); ``None``: any leading axes.
+
+    Returns
+    -------
+    points, normals, tangents : float64 arrays (tangents is None when not given)
+
+    Raises
+    ------
+    ValueError
+        Naming the argument at fault.
+    """
+    want = {True: "(K, m, 3)", False: "(m, 3)", None: "(..., m, 3)"}[batched]
+    arrays = []
+    for name, value in (("points", points), ("normals", normals), ("tangents", tangents)):
+        if value is None:
+            arrays.append(None)
+            continue
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be an array of numbers of shape {want}") from None
+        ndim_ok = arr.ndim >= 2 if batched is None else arr.ndim == (3 if batched else 2)
+        if not ndim_ok or arr.shape[-1] != 3:
+            raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+        if arr.shape[-2] < 1:
+            raise ValueError(f"{name} must hold at least one contact (m >= 1), got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite (no NaN or inf)")
+        arrays.append(arr)
+    p, n, t = arrays
+    if n.shape != p.shape:
+        raise ValueError(f"normals must have the same shape as points {p.shape}, got {n.shape}")
+    if t is not None and t.shape != p.shape:
+        raise ValueError(f"tangents must have the same shape as points {p.shape}, got {t.shape}")
+    norm = np.linalg.norm(n, axis=-1)
+    if np.any(norm <= 0):
+        raise ValueError("normals must be nonzero vectors (a zero-length normal has no direction)")
+    if not (isinstance(mu, (int, float, np.floating, np.integer)) and not isinstance(mu, bool)
+            and np.isfinite(mu) and mu >= 0):
+        raise ValueError(f"mu must be a finite friction coefficient >= 0, got {mu!r}")
+    if mu > 0 and not (isinstance(cone_sides, (int, np.integer)) and not isinstance(cone_sides, bool)
+                       and cone_sides >= 3):
+        raise ValueError(f"cone_sides must be an integer >= 3 when mu > 0, got {cone_sides!r}")
+    if t is not None:
+        unit_n = n / norm[..., None]
+        perp = t - np.sum(t * unit_n, axis=-1, keepdims=True) * unit_n
+        if np.any(np.linalg.norm(perp, axis=-1) <= 1e-9 * np.linalg.norm(t, axis=-1)):
+            raise ValueError("tangents must not be parallel to their normals")
+    return p, n, t
+
+
+def cone_edges(mu: float, cone_sides: int) -> np.ndarray:
+    """Edges of the polyhedral friction cone in the contact frame {n, o, t} (eq. 2).
+
+    Parameters
+    ----------
+    mu : float
+        Friction coefficient (``0``: one edge, the normal).
+    cone_sides : int
+        Number n of edges when ``mu > 0``.
+
+    Returns
+    -------
+    (n, 3) float
+        ``s_j = [1, mu cos(2 pi j/n), mu sin(2 pi j/n)]`` for j = 1 .. n; ``[[1, 0, 0]]`` if mu == 0.
+    """
+    if mu == 0:
+        return np.array([[1.0, 0.0, 0.0]])
+    angle = 2.0 * np.pi * np.arange(1, cone_sides + 1) / cone_sides
+    return np.column_stack([np.ones(cone_sides), mu * np.cos(angle), mu * np.sin(angle)])
+
+
+def contact_frames(normals: np.ndarray, tangents: np.ndarray | None = None) -> np.ndarray:
+    """Right-handed contact frames {n, o, t} with ``n = o x t``.
+
+    Parameters
+    ----------
+    normals : (..., m, 3) float
+        Inward normals (normalised here).
+    tangents : (..., m, 3) float, optional
+        First tangent direction o (its component along n is removed, then it is normalised). By
+        default o is deterministic: the unit vector along ``n x e`` where e is the coordinate axis
+        least aligned with n. Pass tangents that rotate with the part to make the polygonal cone's
+        phase rotate with it too.
+
+    Returns
+    -------
+    (..., m, 3, 3) float
+        Columns are n, o, t.
+    """
+    n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    if tangents is None:
+        axis = np.argmin(np.abs(n), axis=-1)
+        e = np.zeros_like(n)
+        np.put_along_axis(e, axis[..., None], 1.0, axis=-1)
+        o = np.cross(n, e)
+    else:
+        o = tangents - np.sum(tangents * n, axis=-1, keepdims=True) * n
+    o = o / np.linalg.norm(o, axis=-1, keepdims=True)
+    t = np.cross(n, o)
+    return np.stack([n, o, t], axis=-1)
+
+
+def characteristic_length(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and RMS spread of each layout's contacts.
+
+    Parameters
+    ----------
+    points : (..., m, 3) float
+
+    Returns
+    -------
+    centroid : (..., 3) float
+    length : (...,) float
+        RMS distance of the contacts from their centroid (length units). Where the contacts
+        coincide (spread below rounding level) the length is 0.
+    """
+    centroid = points.mean(axis=-2)
+    spread = np.sqrt(np.mean(np.sum((points - centroid[..., None, :]) ** 2, axis=-1), axis=-1))
+    size = np.max(np.linalg.norm(points, axis=-1), axis=-1)
+    length = np.where(spread > _COINCIDENT_RTOL * size, spread, 0.0)
+    return centroid, length
+
+
+def primitive_wrenches(points, normals, *, mu: float, cone_sides: int, tangents=None,
+                       reference=None, length=1.0) -> np.ndarray:
+    """Primitive wrenches ``w_ij = G_i s_j`` of point contacts with linearised friction (eq. 6).
+
+    Parameters
+    ----------
+    points : (..., m, 3) array_like
+        Contact positions r_i (length units).
+    normals : (..., m, 3) array_like
+        Inward normals n_i (into the part's material; normalised here).
+    mu : float
+        Coulomb friction coefficient (``0``: frictionless, one wrench per contact).
+    cone_sides : int
+        Sides n of the polyhedral cone (``>= 3`` when ``mu > 0``).
+    tangents : (..., m, 3) array_like, optional
+        First tangent o_i of each frame (see :func:`contact_frames`).
+    reference : (..., 3) array_like, optional
+        Point about which moments are taken (default: the origin, as in the paper).
+    length : float or (...,) array_like
+        Moments are divided by this length (default 1: plain moments, force x length).
+
+    Returns
+    -------
+    (..., 6, m * n) float
+        Rows: force (3, force units per unit normal force), moment / length (3). Columns
+        contact-major (column ``i * n + j``).
+    """
+    p, n, t = validate_contacts(points, normals, mu=mu, cone_sides=cone_sides, tangents=tangents)
+    ref = np.zeros((*p.shape[:-2], 3)) if reference is None else np.asarray(reference, dtype=float)
+    return _wrenches(p, n, t, mu, cone_sides, ref, np.asarray(length, dtype=float))
+
+
+def conditioned_wrenches(points, normals, *, mu: float, cone_sides: int, tangents=None):
+    """Primitive wrenches with moments about the contacts' centroid over their RMS spread.
+
+    This is the linear map of wrench space under which every numeric step of the force-closure
+    test is done; it leaves p unchanged (see the module docstring).
+
+    Parameters
+    ----------
+    points, normals, tangents, mu, cone_sides
+        As :func:`primitive_wrenches`.
+
+    Returns
+    -------
+    wrenches : (..., 6, m * n) float
+        Dimensionless moments; force rows as in :func:`primitive_wrenches`.
+    centroid : (..., 3) float
+        Moment reference point (length units).
+    length : (...,) float
+        Characteristic length (length units; 1 where the contacts coincide, whose moment arms
+        are then exactly zero).
+    """
+    p, n, t = validate_contacts(points, normals, mu=mu, cone_sides=cone_sides, tangents=tangents)
+    centroid, length = characteristic_length(p)
+    coincident = length == 0
+    length = np.where(coincident, 1.0, length)
+    # coincident contacts: all moment arms are rounding noise, so take them as exactly zero
+    ref = np.where(coincident[..., None, None], p, centroid[..., None, :])
+    return _wrenches(p, n, t, mu, cone_sides, ref, length), centroid, length
+
+
+def _wrenches(p, n, t, mu, cone_sides, ref, length):
+    frames = contact_frames(n, t)                               # (..., m, 3, 3): columns n, o, t
+    if ref.ndim == p.ndim:                                      # per-contact reference points
+        arm = p - ref
+    else:
+        arm = p - ref[..., None, :]
+    arm = arm / np.asarray(length)[..., None, None]
+    # G_i = [frame; arm x frame] (eq. 5), then w_ij = G_i s_j (eq. 6)
+    arm_x_frame = np.cross(arm[..., None, :], np.swapaxes(frames, -1, -2))   # rows: arm x n, o, t
+    G = np.concatenate([frames, np.swapaxes(arm_x_frame, -1, -2)], axis=-2)  # (..., m, 6, 3)
+    w = G @ cone_edges(mu, cone_sides).T                        # (..., m, 6, n)
+    return np.swapaxes(w, -2, -3).reshape((*w.shape[:-3], 6, w.shape[-3] * w.shape[-1]))
