@@ -7,18 +7,109 @@ fix are raised as PartError / ConfigError and turned into one line and status 2 
 from __future__ import annotations
 
 import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from .cli import EXIT_OK, config_from_args, out_dir
+
+log = logging.getLogger("fixturekit")
+
+
+def _progress(quiet: bool):
+    """A progress callback for long stages: a bar on a terminal, log lines otherwise."""
+    if quiet or not log.isEnabledFor(logging.INFO):
+        return None, lambda: None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bars: dict[str, tqdm] = {}
+
+        def show(stage: str, done: int, total: int) -> None:
+            bar = bars.get(stage)
+            if bar is None:
+                bar = bars[stage] = tqdm(total=total, desc=stage, unit="layout", leave=False)
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        return show, lambda: [b.close() for b in bars.values()]
+
+    last: dict[str, float] = {}
+
+    def line(stage: str, done: int, total: int) -> None:
+        now = time.monotonic()
+        if now - last.get(stage, 0.0) >= 5.0 or done >= total:
+            last[stage] = now
+            log.info("%s: %d/%d layouts", stage, done, total)
+
+    return line, lambda: None
+
+
+def _say_result(result, out: Path | None) -> None:
+    best = result.summary["best"]
+    counts = result.summary["counts"]
+    if best is None:
+        log.info("%s: no accessible force-closure layout among %d evaluated%s", result.part.name,
+                 counts["layouts_evaluated"], f" (report: {out / 'report.html'})" if out else "")
+    else:
+        log.info("%s: %d accessible force-closure layouts; best p = %.4g (safety factor %.3g)%s",
+                 result.part.name, counts["ranked"], best["p"], best["safety_factor"],
+                 f"; report: {out / 'report.html'}" if out else "")
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    raise NotImplementedError("study: being built")
+    from .report import write_report
+    from .study import run_study
+
+    config = config_from_args(args)
+    out = out_dir(args.out)
+    progress, close = _progress(args.quiet)
+    try:
+        result = run_study(args.part, config, progress=progress)
+    finally:
+        close()
+    write_report(result, out)
+    _say_result(result, out)
+    return EXIT_OK
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    raise NotImplementedError("check: being built")
+    from .study import check_layouts_given, read_contacts_csv
+
+    config = config_from_args(args)
+    contacts = read_contacts_csv(args.contacts_csv)
+    result = check_layouts_given(args.part, contacts, config)
+    if args.out:
+        from .report import write_report
+
+        write_report(result, out_dir(args.out))
+    cols = ["layout_id", "status", "category", "p", "safety_factor", "min_clearance", "reason"]
+    sys.stdout.write(result.layouts[cols].to_string(index=False) + "\n")
+    return EXIT_OK
 
 
 def cmd_faces(args: argparse.Namespace) -> int:
-    raise NotImplementedError("faces: being built")
+    from .config import resolve_lengths
+    from .faces import segment_faces
+    from .part import load_part
+
+    config = config_from_args(args)
+    part = load_part(args.part, units=config.units)
+    faces = segment_faces(part, resolve_lengths(config, part.diagonal))
+    table = faces.table()
+    if args.out:
+        from .report import write_faces_csv
+
+        path = write_faces_csv(table, out_dir(args.out))
+        log.info("%s: %d faces written to %s", part.name, len(table), path)
+    else:
+        cols = [c for c in ("face_id", "kind", "area", "n_triangles", "normal", "radius") if c in table.columns]
+        sys.stdout.write(table[cols].to_string(index=False) + "\n")
+    for w in part.warnings:
+        log.warning("%s: warning: %s", part.name, w)
+    return EXIT_OK
 
 
 def cmd_batch(args: argparse.Namespace) -> int:

@@ -1,0 +1,536 @@
+"""The study pipeline: from a part file to ranked, explained, accessible force-closure layouts.
+
+``run_study`` chains the stages (load, segment, sample, per-candidate access, search with exact
+pruning, closure scoring and per-layout access, ranking) and returns a :class:`StudyResult`
+holding the tables that the report files hold. ``check_layouts_given`` scores layouts a user
+supplies (the ``check`` command) through the same evaluation.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import __version__, status
+from .config import StudyConfig, resolve_lengths
+from .errors import ConfigError, PartError
+from .tables import CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
+
+__all__ = ["CONTACT_COLUMNS", "LAYOUT_COLUMNS", "StudyResult", "check_layouts_given", "run_study"]
+
+log = logging.getLogger(__name__)
+
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """Everything a study found. The DataFrames are what the CSV files hold.
+
+    Attributes
+    ----------
+    part : Part
+    faces : FaceSet
+    candidates : CandidateSet
+    candidate_access : CandidateAccess
+        Per-candidate access verdicts (status, reason, clearance).
+    config : StudyConfig
+        The configuration with every relative length resolved against the part.
+    layouts : DataFrame
+        ``layouts.csv``: one row per evaluated layout, ranked ones first (columns
+        :data:`LAYOUT_COLUMNS`).
+    contacts : DataFrame
+        ``contacts.csv``: one row per contact of every layout in ``layouts``.
+    faces_table : DataFrame
+        ``faces.csv``: one row per smooth face.
+    summary : dict
+        ``summary.json``.
+    """
+
+    part: Any
+    faces: Any
+    candidates: Any
+    candidate_access: Any
+    config: StudyConfig
+    layouts: pd.DataFrame
+    contacts: pd.DataFrame
+    faces_table: pd.DataFrame
+    summary: dict = field(default_factory=dict)
+
+    @property
+    def ranked(self) -> pd.DataFrame:
+        """The accessible force-closure layouts, best first."""
+        return self.layouts[self.layouts["rank"].notna()].sort_values("rank")
+
+    @property
+    def best(self) -> pd.Series | None:
+        """The rank-1 layout's row, or None when no accessible force-closure layout exists."""
+        ranked = self.ranked
+        return None if ranked.empty else ranked.iloc[0]
+
+    def layout_contacts(self, layout_id: int) -> pd.DataFrame:
+        """The contacts of one layout."""
+        return self.contacts[self.contacts["layout_id"] == layout_id]
+
+
+class _Timer:
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+
+    def __call__(self, stage: str):
+        timer = self
+
+        class _Stage:
+            def __enter__(self):
+                self.t0 = time.perf_counter()
+
+            def __exit__(self, *exc):
+                timer.timings[stage] = timer.timings.get(stage, 0.0) + time.perf_counter() - self.t0
+
+        return _Stage()
+
+
+class _Evaluator:
+    """Scores layouts (exact pruning, closure, per-layout access) and keeps every record."""
+
+    def __init__(self, candidates, access, config: StudyConfig, length_scale: float, timer: _Timer):
+        self.candidates = candidates
+        self.access = access
+        self.config = config
+        self.length_scale = length_scale
+        self.timer = timer
+        self.records: list[dict[str, np.ndarray]] = []
+
+    def __call__(self, layouts: np.ndarray) -> np.ndarray:
+        from .access import check_layouts
+        from .closure import ray_shooting_batch
+        from .search import prune_layouts
+
+        cfg = self.config
+        layouts = np.asarray(layouts, dtype=np.int64)
+        K, m = layouts.shape
+        pts = self.candidates.points[layouts]
+        nrm = self.candidates.normals[layouts]
+        with self.timer("prune"):
+            keep, prune_reason = prune_layouts(pts, nrm, mu=cfg.mu, cone_sides=cfg.cone_sides,
+                                               length_scale=self.length_scale)
+        rec = {
+            "layouts": layouts,
+            "pruned": ~keep,
+            "category": np.full(K, "", dtype=object),
+            "wrench_rank": np.full(K, -1, dtype=np.int64),
+            "residual": np.full(K, np.nan),
+            "p": np.full(K, np.nan),
+            "force_closure": np.zeros(K, dtype=bool),
+            "on_boundary": np.zeros(K, dtype=bool),
+            "safety_factor": np.full(K, np.nan),
+            "sigma": np.full(K, np.nan),
+            "normal_forces": np.full((K, m), np.nan),
+            "xi_bound": np.full((K, m), np.nan),
+            "closure_status": np.full(K, status.OK, dtype=object),
+            "closure_reason": np.where(keep, "", prune_reason).astype(object),
+        }
+        idx = np.flatnonzero(keep)
+        if len(idx):
+            with self.timer("closure"):
+                res = ray_shooting_batch(pts[idx], nrm[idx], mu=cfg.mu, cone_sides=cfg.cone_sides,
+                                         config=cfg.closure)
+            rec["category"][idx] = res.category
+            rec["wrench_rank"][idx] = res.rank
+            rec["residual"][idx] = res.residual
+            rec["p"][idx] = np.asarray(res.p, dtype=float)
+            rec["force_closure"][idx] = res.force_closure
+            rec["on_boundary"][idx] = res.on_boundary
+            rec["safety_factor"][idx] = res.safety_factor
+            rec["sigma"][idx] = res.sigma
+            rec["normal_forces"][idx] = res.normal_forces
+            rec["xi_bound"][idx] = res.xi_bound
+            rec["closure_status"][idx] = res.status
+            rec["closure_reason"][idx] = res.reason
+        with self.timer("layout_access"):
+            lacc = check_layouts(self.access, layouts, cfg)
+        rec["access_status"] = np.asarray(lacc.status, dtype=object)
+        rec["access_reason"] = np.asarray(lacc.reason, dtype=object)
+        rec["min_clearance"] = np.asarray(lacc.min_clearance, dtype=float)
+        rec["accessibility"] = np.asarray(lacc.accessibility, dtype=float)
+        self.records.append(rec)
+        # search key: smaller is better; accessible layouts first, then by p. Only full-rank
+        # layouts (c, d) have a p that measures closure: category b's LP value may be < 1 too.
+        accessible = rec["access_status"] == status.OK
+        full_rank = np.isin(rec["category"], ("c", "d")) & np.isfinite(rec["p"])
+        key = np.where(full_rank, rec["p"], np.inf) + np.where(accessible, 0.0, 1e6)
+        return key
+
+    def merged(self) -> dict[str, np.ndarray]:
+        if not self.records:
+            m = self.config.contacts
+            return _Evaluator(self.candidates, self.access, self.config, 1.0, self.timer)._empty(m)
+        return {k: np.concatenate([r[k] for r in self.records]) for k in self.records[0]}
+
+    def _empty(self, m: int) -> dict[str, np.ndarray]:
+        return {
+            "layouts": np.zeros((0, m), dtype=np.int64), "pruned": np.zeros(0, bool),
+            "category": np.zeros(0, object), "wrench_rank": np.zeros(0, np.int64),
+            "residual": np.zeros(0), "p": np.zeros(0), "force_closure": np.zeros(0, bool),
+            "on_boundary": np.zeros(0, bool), "safety_factor": np.zeros(0), "sigma": np.zeros(0),
+            "normal_forces": np.zeros((0, m)), "xi_bound": np.zeros((0, m)),
+            "closure_status": np.zeros(0, object), "closure_reason": np.zeros(0, object),
+            "access_status": np.zeros(0, object), "access_reason": np.zeros(0, object),
+            "min_clearance": np.zeros(0), "accessibility": np.zeros(0),
+        }
+
+
+def _final_status(rec: dict[str, np.ndarray], config: StudyConfig) -> tuple[np.ndarray, np.ndarray]:
+    """One status and one reason per layout: the first failing check names it."""
+    K = len(rec["p"])
+    st = np.full(K, status.OK, dtype=object)
+    reason = np.full(K, "", dtype=object)
+    access_bad = rec["access_status"] != status.OK
+    st[access_bad] = rec["access_status"][access_bad]
+    reason[access_bad] = rec["access_reason"][access_bad]
+    todo = ~access_bad
+    failed = todo & (rec["closure_status"] == status.SOLVER_FAILED)
+    st[failed] = status.SOLVER_FAILED
+    reason[failed] = rec["closure_reason"][failed]
+    todo &= ~failed
+    boundary = todo & rec["on_boundary"]
+    st[boundary] = status.ON_BOUNDARY
+    reason[boundary] = rec["closure_reason"][boundary]
+    todo &= ~boundary
+    open_ = todo & ~rec["force_closure"]
+    st[open_] = status.NOT_CLOSED
+    reason[open_] = rec["closure_reason"][open_]
+    todo &= ~open_
+    p_max = config.ranking.p_max
+    if p_max is not None:
+        above = todo & (rec["p"] > p_max)
+        st[above] = status.ABOVE_P_MAX
+        reason[above] = [f"p = {p:.4g} is above p_max = {p_max:g}" for p in rec["p"][above]]
+        todo &= ~above
+    reason[todo] = rec["closure_reason"][todo]
+    return st, reason
+
+
+def _rank(table: pd.DataFrame, rank_by: str) -> pd.Series:
+    """Ranks 1..N of the OK rows by the chosen criterion; ties broken by p, then layout id."""
+    ok = table[table["status"] == status.OK]
+    keys = {
+        "p": (["p", "layout_id"], [True, True]),
+        "accessibility": (["accessibility", "p", "layout_id"], [False, True, True]),
+        "fixels": (["n_contacts", "p", "layout_id"], [True, True, True]),
+        "clearance": (["min_clearance", "p", "layout_id"], [False, True, True]),
+    }[rank_by]
+    ordered = ok.sort_values(keys[0], ascending=keys[1], kind="mergesort")
+    rank = pd.Series(pd.NA, index=table.index, dtype="Int64")
+    rank.loc[ordered.index] = np.arange(1, len(ordered) + 1)
+    return rank
+
+
+def contact_roles(normals: np.ndarray) -> np.ndarray:
+    """Role of each contact from its inward normal: 'support' from below, 'clamp' from above.
+
+    Parameters
+    ----------
+    normals : (..., 3) float
+        Unit inward normals (z up).
+
+    Returns
+    -------
+    (...,) str
+        'support' where the fixel pushes up (n_z > cos 45 deg), 'clamp' where it pushes down
+        (n_z < -cos 45 deg), 'locator' otherwise.
+    """
+    nz = np.asarray(normals)[..., 2]
+    c = np.cos(np.pi / 4)
+    return np.where(nz > c, "support", np.where(nz < -c, "clamp", "locator"))
+
+
+def _tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
+    layouts = rec["layouts"]
+    K, m = layouts.shape
+    st, reason = _final_status(rec, config)
+    face_id = candidates.face_id[layouts] if K else np.zeros((0, m), dtype=np.int64)
+    table = pd.DataFrame({
+        "layout_id": np.arange(1, K + 1, dtype=np.int64),
+        "status": pd.array(st.astype(str), dtype="str"),
+        "category": pd.array(rec["category"].astype(str), dtype="str"),
+        "force_closure": rec["force_closure"].astype(bool),
+        "on_boundary": rec["on_boundary"].astype(bool),
+        "accessible": (rec["access_status"] == status.OK).astype(bool),
+        "p": rec["p"].astype(float),
+        "safety_factor": rec["safety_factor"].astype(float),
+        "sigma": rec["sigma"].astype(float),
+        "residual": rec["residual"].astype(float),
+        "wrench_rank": rec["wrench_rank"].astype(np.int64),
+        "min_clearance": rec["min_clearance"].astype(float),
+        "accessibility": rec["accessibility"].astype(float),
+        "n_contacts": np.full(K, m, dtype=np.int64),
+        "faces": [";".join(str(f) for f in row) for row in face_id],
+        "candidates": [";".join(str(c) for c in row) for row in layouts],
+        "reason": pd.array(reason.astype(str), dtype="str"),
+        "closure_reason": pd.array(rec["closure_reason"].astype(str), dtype="str"),
+    })
+    table.insert(0, "rank", _rank(table, config.ranking.rank_by))
+    # ranked layouts first, then the rejected ones by status order, then p
+    order_status = {s: i for i, s in enumerate(status.STATUSES)}
+    table["_s"] = table["status"].map(order_status)
+    table["_r"] = table["rank"].fillna(np.iinfo(np.int64).max).astype(np.int64)
+    table = table.sort_values(["_r", "_s", "p", "layout_id"], kind="mergesort", na_position="last")
+    table = table.drop(columns=["_s", "_r"]).reset_index(drop=True)
+    table = table[[*LAYOUT_COLUMNS, *LAYOUT_EXTRAS]]
+
+    pts = candidates.points[layouts].reshape(-1, 3)
+    nrm = candidates.normals[layouts].reshape(-1, 3)
+    contacts = pd.DataFrame({
+        "layout_id": np.repeat(np.arange(1, K + 1, dtype=np.int64), m),
+        "contact": np.tile(np.arange(m, dtype=np.int64), K),
+        "face_id": face_id.reshape(-1).astype(np.int64),
+        "x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2],
+        "nx": nrm[:, 0], "ny": nrm[:, 1], "nz": nrm[:, 2],
+        "role": pd.array(contact_roles(nrm).astype(str), dtype="str"),
+        "normal_force": rec["normal_forces"].reshape(-1),
+        "xi_bound": rec["xi_bound"].reshape(-1),
+    })
+    # contacts in the same order as the layouts table
+    pos = pd.Series(np.arange(K), index=table["layout_id"].to_numpy())
+    contacts["_o"] = contacts["layout_id"].map(pos)
+    contacts = contacts.sort_values(["_o", "contact"], kind="mergesort").drop(columns="_o").reset_index(drop=True)
+    return table, contacts[list(CONTACT_COLUMNS)]
+
+
+def _faces_table(faces, candidates, kept_free: np.ndarray) -> pd.DataFrame:
+    table = faces.table().copy()
+    counts = np.bincount(candidates.face_id, minlength=len(table)) if len(candidates.face_id) else \
+        np.zeros(len(table), dtype=np.int64)
+    table["candidates"] = counts[: len(table)].astype(np.int64)
+    table["kept_free"] = np.isin(table["face_id"].to_numpy(), kept_free)
+    return table
+
+
+def _counts(rec, table: pd.DataFrame, faces, candidates, cand_access, usable, outcome) -> dict:
+    cstat = pd.Series(np.asarray(cand_access.status, dtype=str)).value_counts().to_dict()
+    return {
+        "triangles": len(faces.triangle_face),
+        "faces": len(faces.area),
+        "candidates": len(candidates.face_id),
+        "candidates_usable": len(usable),
+        "candidates_by_status": {str(k): int(v) for k, v in cstat.items()},
+        "combinations": int(outcome.combinations) if outcome is not None else 0,
+        "layouts_evaluated": len(table),
+        "layouts_pruned": int(rec["pruned"].sum()),
+        "layouts_scored": int((~rec["pruned"]).sum()),
+        "accessible": int(table["accessible"].sum()),
+        "force_closure": int(table["force_closure"].sum()),
+        "accessible_force_closure": int((table["accessible"] & table["force_closure"]).sum()),
+        "ranked": int(table["rank"].notna().sum()),
+    }
+
+
+def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> dict:
+    cats = table["category"].value_counts().to_dict()
+    best = None
+    ranked = table[table["rank"].notna()]
+    if len(ranked):
+        row = ranked.sort_values("rank").iloc[0]
+        best = {"layout_id": int(row["layout_id"]), "p": float(row["p"]),
+                "safety_factor": float(row["safety_factor"]), "accessibility": float(row["accessibility"]),
+                "min_clearance": float(row["min_clearance"]), "faces": str(row["faces"])}
+    return {
+        "part": part.summary(),
+        "warnings": list(part.warnings),
+        "counts": counts,
+        "categories": {c: int(cats.get(c, 0)) for c in ("a", "b", "c", "d")} | (
+            {"pruned": int(cats.get("", 0))} if cats.get("", 0) else {}),
+        "statuses": {s: int(v) for s, v in table["status"].value_counts().items()},
+        "best": best,
+        "search": search_info,
+        "timings": {k: round(v, 6) for k, v in timings.items()},
+        "config": config.to_dict(),
+        "version": __version__,
+    }
+
+
+def _prepare(part_or_path, config: StudyConfig, timer: _Timer):
+    from .candidates import keep_free_faces, sample_candidates
+    from .faces import segment_faces
+    from .part import Part, load_part
+
+    with timer("load"):
+        part = part_or_path if isinstance(part_or_path, Part) else load_part(part_or_path, units=config.units)
+    if not part.watertight:
+        # the access checks decide inside/outside, which an open surface does not define
+        raise PartError(f"{part.name}: not a closed solid (the mesh has open edges even after repair); "
+                        "a fixture study needs a watertight part")
+    config = resolve_lengths(config, part.diagonal)
+    with timer("segment"):
+        faces = segment_faces(part, config)
+    kept = np.asarray(keep_free_faces(faces, config.candidates.keep_free), dtype=np.int64)
+    with timer("candidates"):
+        candidates = sample_candidates(part, faces, config)
+    return part, config, faces, candidates, kept
+
+
+def run_study(part_or_path, config: StudyConfig | None = None, *,
+              progress: Progress | None = None) -> StudyResult:
+    """Design fixture layouts for one part.
+
+    Parameters
+    ----------
+    part_or_path : Part or str or Path
+        A loaded part, or a part file (STL, OBJ, PLY, OFF, 3MF) loaded with ``config.units``.
+    config : StudyConfig, optional
+        Defaults to ``StudyConfig()``. Relative lengths are resolved against the part.
+    progress : callable, optional
+        ``progress(stage, done, total)`` during long stages.
+
+    Returns
+    -------
+    StudyResult
+
+    Raises
+    ------
+    PartError
+        The part file cannot be used.
+    ConfigError
+        A bad configuration (for example an unknown keep-free selector or solver).
+    """
+    from .access import check_candidates
+    from .search import search_layouts
+
+    config = StudyConfig() if config is None else config
+    if not isinstance(config, StudyConfig):
+        raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
+    timer = _Timer()
+    t0 = time.perf_counter()
+    part, config, faces, candidates, kept = _prepare(part_or_path, config, timer)
+    log.info("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
+             len(faces.area), len(candidates.face_id))
+    keep_tris = np.flatnonzero(np.isin(faces.triangle_face, kept))
+    with timer("access"):
+        cand_access = check_candidates(part.mesh, candidates.points, candidates.normals, config,
+                                       keep_free_triangles=keep_tris)
+    usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
+    evaluator = _Evaluator(candidates, cand_access, config, part.diagonal, timer)
+    t_search = time.perf_counter()
+    outcome = search_layouts(usable, candidates.face_id, candidates.points, config.contacts, config,
+                             evaluator, progress=(lambda d, t: progress("search", d, t)) if progress else None)
+    timer.timings["search"] = time.perf_counter() - t_search
+    rec = evaluator.merged()
+    with timer("rank"):
+        table, contacts = _tables(rec, candidates, config)
+    faces_table = _faces_table(faces, candidates, kept)
+    timer.timings["total"] = time.perf_counter() - t0
+    counts = _counts(rec, table, faces, candidates, cand_access, usable, outcome)
+    search_info = {"strategy": outcome.strategy, "rounds": outcome.rounds, "truncated": bool(outcome.truncated)}
+    summary = _summary(part, config, table, counts, timer.timings, search_info)
+    log.info("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
+    return StudyResult(part, faces, candidates, cand_access, config, table, contacts, faces_table, summary)
+
+
+def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfig | None = None) -> StudyResult:
+    """Score and check layouts a user gives (the ``check`` command).
+
+    Parameters
+    ----------
+    part_or_path : Part or path
+    contacts : DataFrame
+        Columns ``layout_id, x, y, z, nx, ny, nz`` (unit INWARD normals, in the part's units);
+        an optional ``contact`` column orders the contacts of a layout. Every layout must have the
+        same number of contacts (3 to 8).
+    config : StudyConfig, optional
+
+    Returns
+    -------
+    StudyResult
+        Layouts keep the user's ``layout_id``; their contacts are taken as given (not snapped).
+
+    Raises
+    ------
+    ConfigError
+        Missing columns, non-finite values, layouts of different sizes, a contact off the
+        part's surface, or a normal pointing out of the material.
+    """
+    from .access import check_candidates
+    from .candidates import CandidateSet
+
+    config = StudyConfig() if config is None else config
+    needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
+    missing = [c for c in needed if c not in contacts.columns]
+    if missing:
+        raise ConfigError(f"contacts table lacks column(s) {', '.join(missing)}")
+    df = contacts.copy()
+    if "contact" not in df.columns:
+        df["contact"] = df.groupby("layout_id").cumcount()
+    df = df.sort_values(["layout_id", "contact"], kind="mergesort")
+    values = df[["x", "y", "z", "nx", "ny", "nz"]].to_numpy(dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise ConfigError("contacts table has non-finite coordinates or normals")
+    sizes = df.groupby("layout_id").size()
+    if sizes.nunique() != 1:
+        raise ConfigError(f"every layout must have the same number of contacts, got {sorted(set(sizes))}")
+    m = int(sizes.iloc[0])
+    if not 3 <= m <= 8:
+        raise ConfigError(f"layouts must have 3 to 8 contacts, got {m}")
+    config = config.replace(contacts=m)
+    timer = _Timer()
+    t0 = time.perf_counter()
+    part, config, faces, _sampled, kept = _prepare(part_or_path, config, timer)
+
+    points = values[:, :3]
+    normals = values[:, 3:]
+    lengths = np.linalg.norm(normals, axis=1)
+    if np.any(lengths < 1e-12):
+        raise ConfigError("contacts table has a zero-length normal")
+    normals = normals / lengths[:, None]
+    _closest, distance, tri = part.mesh.nearest.on_surface(points)
+    off = distance > 1e-3 * part.diagonal
+    if off.any():
+        i = int(np.argmax(distance))
+        raise ConfigError(f"contact {int(df['contact'].iloc[i])} of layout {df['layout_id'].iloc[i]} is "
+                          f"{distance[i]:.4g} {part.units} off the part's surface")
+    outward = part.mesh.face_normals[tri]
+    wrong = np.einsum("ij,ij->i", normals, outward) > 0.0
+    if wrong.any():
+        i = int(np.flatnonzero(wrong)[0])
+        raise ConfigError(f"contact {int(df['contact'].iloc[i])} of layout {df['layout_id'].iloc[i]}: "
+                          "normal points out of the material (give unit inward normals)")
+    face_id = np.asarray(faces.triangle_face)[tri]
+    candidates = CandidateSet(points=points, normals=normals, face_id=face_id)
+    keep_tris = np.flatnonzero(np.isin(faces.triangle_face, kept))
+    with timer("access"):
+        cand_access = check_candidates(part.mesh, points, normals, config, keep_free_triangles=keep_tris)
+    layouts = np.arange(len(points), dtype=np.int64).reshape(-1, m)
+    evaluator = _Evaluator(candidates, cand_access, config, part.diagonal, timer)
+    evaluator(layouts)
+    rec = evaluator.merged()
+    with timer("rank"):
+        table, contacts_out = _tables(rec, candidates, config)
+    user_ids = df["layout_id"].drop_duplicates().to_numpy()
+    id_map = dict(zip(range(1, len(user_ids) + 1), user_ids, strict=True))
+    table["layout_id"] = table["layout_id"].map(id_map)
+    contacts_out["layout_id"] = contacts_out["layout_id"].map(id_map)
+    faces_table = _faces_table(faces, candidates, kept)
+    timer.timings["total"] = time.perf_counter() - t0
+    counts = _counts(rec, table, faces, candidates, cand_access, np.arange(len(points)), None)
+    summary = _summary(part, config, table, counts, timer.timings, {"strategy": "given", "rounds": 0,
+                                                                   "truncated": False})
+    return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, faces_table, summary)
+
+
+def read_contacts_csv(path: str | Path) -> pd.DataFrame:
+    """Read a user's contacts CSV for :func:`check_layouts_given`; a bad file is a ConfigError."""
+    path = Path(path)
+    try:
+        return pd.read_csv(path)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such contacts file") from None
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise ConfigError(f"{path}: cannot read contacts CSV ({str(exc).splitlines()[0]})") from None

@@ -1,0 +1,94 @@
+"""StudyConfig: TOML round trip, validation naming the key, what-if replace, relative lengths."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import tomli_w
+
+from fixturekit.config import RELATIVE_LENGTHS, StudyConfig, resolve_lengths
+from fixturekit.errors import ConfigError
+
+
+def test_defaults_are_valid_and_frozen():
+    config = StudyConfig()
+    assert config.contacts == 4 and config.mu == 0.3 and config.units == "mm"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.mu = 0.5  # type: ignore[misc]
+
+
+def test_toml_round_trip(tmp_path):
+    config = StudyConfig().replace(mu=0.2, contacts=5, **{"fixel.tip_radius": 1.5},
+                                   keep_free=("+z", "3"), rank_by="clearance")
+    path = tmp_path / "study.toml"
+    data = {k: v for k, v in config.to_dict().items()}
+    # TOML has no null: drop the unset (relative) lengths, as a user's file would
+    for section in list(data):
+        if isinstance(data[section], dict):
+            data[section] = {k: v for k, v in data[section].items() if v is not None}
+    path.write_text(tomli_w.dumps(data))
+    assert StudyConfig.from_toml(path) == config
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("mu = -0.1\n", "mu"),
+        ("contacts = 2\n", "contacts"),
+        ("contacts = 9\n", "contacts"),
+        ("cone_sides = 2\n", "cone_sides"),
+        ("units = 'ft'\n", "units"),
+        ("frobnicate = 1\n", "frobnicate"),
+        ("[fixel]\ntip = 'cone'\n", "fixel.tip"),
+        ("[fixel]\ntip_radius = -1\n", "fixel.tip_radius"),
+        ("[search]\nbudget = 5\n", "search.budget"),
+        ("[ranking]\nrank_by = 'beauty'\n", "ranking.rank_by"),
+        ("[ranking]\np_max = 1.5\n", "ranking.p_max"),
+        ("[nonsense]\nx = 1\n", "nonsense"),
+        ("mu = [\n", "not valid TOML"),
+    ],
+)
+def test_bad_toml_names_the_key(tmp_path, text, needle):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        StudyConfig.from_toml(path)
+    message = str(info.value)
+    assert needle in message and str(path) in message and "\n" not in message
+
+
+def test_missing_file_is_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="no such configuration file"):
+        StudyConfig.from_toml(tmp_path / "absent.toml")
+
+
+def test_replace_accepts_plain_dotted_and_unique_names():
+    config = StudyConfig()
+    assert config.replace(mu=0.1).mu == 0.1
+    assert config.replace(**{"fixel.length": 30.0}).fixel.length == 30.0
+    assert config.replace(stroke=12.0).fixel.stroke == 12.0
+    assert config.replace(max_layouts=10).search.max_layouts == 10
+    assert config.get("search.max_layouts") == 20000
+    # the original is unchanged
+    assert config.fixel.length is None and config.mu == 0.3
+
+
+def test_replace_rejects_unknown_and_bad_values():
+    with pytest.raises(ConfigError, match=r"unknown configuration field 'fixel\.colour'"):
+        StudyConfig().replace(**{"fixel.colour": "red"})
+    with pytest.raises(ConfigError, match="unknown configuration field 'wobble'"):
+        StudyConfig().replace(wobble=1)
+    with pytest.raises(ConfigError, match=r"search\.max_layouts"):
+        StudyConfig().replace(max_layouts=0)
+
+
+def test_resolve_lengths_scales_with_the_part():
+    small = resolve_lengths(StudyConfig(), 2.0)
+    large = resolve_lengths(StudyConfig(), 2000.0)
+    for name, factor in RELATIVE_LENGTHS.items():
+        assert small.get(name) == pytest.approx(2.0 * factor)
+        assert large.get(name) == pytest.approx(2000.0 * factor)
+    # explicit lengths are kept
+    fixed = resolve_lengths(StudyConfig().replace(tip_radius=0.7), 2000.0)
+    assert fixed.fixel.tip_radius == 0.7

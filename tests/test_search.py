@@ -1,0 +1,110 @@
+"""Layout search: exact pruning never rejects a force-closure layout; enumeration; determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fixturekit import ray_shooting_batch
+from fixturekit.config import StudyConfig
+from fixturekit.search import enumerate_layouts, prune_layouts, search_layouts, unique_layouts
+
+
+def _box_contacts(rng, n, size=(40.0, 30.0, 20.0)):
+    """Random points on the faces of a box with their inward normals."""
+    size = np.asarray(size)
+    axis = rng.integers(3, size=n)
+    side = rng.integers(2, size=n)
+    pts = rng.uniform(0, 1, size=(n, 3)) * size
+    pts[np.arange(n), axis] = side * size[axis]
+    nrm = np.zeros((n, 3))
+    nrm[np.arange(n), axis] = np.where(side == 0, 1.0, -1.0)
+    return pts, nrm
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.2, 0.5])
+def test_pruning_never_rejects_a_force_closure_layout(rng, mu):
+    m = 7 if mu == 0 else 4
+    pts, nrm = _box_contacts(rng, 60)
+    layouts = unique_layouts(rng.integers(60, size=(3000, m)))
+    P, N = pts[layouts], nrm[layouts]
+    keep, reason = prune_layouts(P, N, mu=mu, cone_sides=8, length_scale=50.0)
+    result = ray_shooting_batch(P, N, mu=mu, cone_sides=8)
+    closed = np.asarray(result.force_closure, dtype=bool)
+    assert closed.any(), "the sample should hold some force-closure layouts"
+    assert not np.any(closed & ~keep)
+    # pruning does real work, and every pruned layout says why
+    assert (~keep).sum() > 0.05 * len(keep)
+    assert all(r for r in reason[~keep]) and not any(reason[keep])
+
+
+def test_pruning_reasons_for_the_paper_cases():
+    s3 = math.sqrt(3)
+    # Example 1(a): three supports from below share one normal
+    pts = np.array([[[5, 0, 0], [-5, -10, 0], [-5, 10, 0]]], dtype=float)
+    nrm = np.array([[[0, 0, 1]] * 3], dtype=float)
+    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=100, length_scale=50)
+    assert not keep[0] and "share one normal" in reason[0]
+    # Example 1(b): four collinear contacts
+    pts = np.array([[[0, -40, 15 * s3], [0, -15 * s3 / 2, 15 * s3], [0, 15 * s3 / 2, 15 * s3], [0, 40, 15 * s3]]])
+    nrm = np.array([[[0, s3 / 2, 0.5], [0, 0.6, -0.8], [0, -0.6, -0.8], [0, -s3 / 2, 0.5]]])
+    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=100, length_scale=50)
+    assert not keep[0] and "collinear" in reason[0]
+    # Example 1(d) is force-closure and must be kept
+    pts = np.array([[[0, -30, 10 * s3], [0, 30, 10 * s3], [15 * s3 / 2, 0, 15 * s3], [-15 * s3 / 2, 0, 15 * s3]]])
+    nrm = np.array([[[0, s3 / 2, 0.5], [0, -s3 / 2, 0.5], [-0.6, 0, -0.8], [0.6, 0, -0.8]]])
+    keep, _ = prune_layouts(pts, nrm, mu=0.3, cone_sides=100, length_scale=50)
+    assert keep[0]
+
+
+def test_force_only_test_catches_a_one_sided_layout():
+    # four contacts pushing from -x, -y and -z sides only: nothing holds the part against +x+y+z
+    pts = np.array([[[0, 5, 5], [5, 0, 5], [5, 5, 0], [8, 8, 0]]], dtype=float)
+    nrm = np.array([[[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 1]]], dtype=float)
+    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=8, length_scale=20)
+    assert not keep[0] and "cannot resist a load along" in reason[0]
+
+
+def test_enumerate_and_unique():
+    usable = np.array([2, 5, 7, 9, 11])
+    layouts = enumerate_layouts(usable, 3)
+    assert layouts.shape == (math.comb(5, 3), 3)
+    assert len({tuple(r) for r in layouts}) == len(layouts)
+    assert set(np.unique(layouts)) == set(usable)
+    dup = np.array([[1, 2, 3], [3, 2, 1], [1, 1, 2], [4, 5, 6]])
+    assert unique_layouts(dup).tolist() == [[1, 2, 3], [4, 5, 6]]
+
+
+def _scorer(pts, nrm, seen):
+    def score(layouts):
+        seen.append(layouts.copy())
+        res = ray_shooting_batch(pts[layouts], nrm[layouts], mu=0.3, cone_sides=8)
+        p = np.asarray(res.p, dtype=float)
+        return np.where(np.isfinite(p), p, np.inf)
+    return score
+
+
+def test_exhaustive_search_scores_every_combination(rng):
+    pts, nrm = _box_contacts(rng, 12)
+    seen = []
+    out = search_layouts(np.arange(12), np.zeros(12, int), pts, 4, StudyConfig(), _scorer(pts, nrm, seen))
+    assert out.strategy == "exhaustive" and len(out.layouts) == math.comb(12, 4)
+    assert len(np.concatenate(seen)) == math.comb(12, 4)
+
+
+def test_budgeted_search_is_deterministic_and_respects_the_budget(rng):
+    pts, nrm = _box_contacts(rng, 90)
+    face = np.argmax(np.abs(nrm), axis=1) * 2 + (nrm.sum(axis=1) < 0)
+    config = StudyConfig().replace(strategy="budgeted", max_layouts=600, seed=3)
+    runs = []
+    for _ in range(2):
+        seen = []
+        out = search_layouts(np.arange(90), face, pts, 4, config, _scorer(pts, nrm, seen))
+        runs.append(out.layouts)
+        assert len(out.layouts) <= 600
+        assert len(unique_layouts(out.layouts)) == len(out.layouts)
+    assert np.array_equal(runs[0], runs[1])
+    # the face cover reaches every face
+    assert set(np.unique(face[runs[0]])) == set(np.unique(face))

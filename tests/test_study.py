@@ -1,0 +1,145 @@
+"""The study pipeline on real parts, with every top layout re-verified independently.
+
+The re-checks share no code with fixturekit: trimesh's nearest-point and containment queries for
+the contacts and normals, qhull's facets of the wrench hull for closure and p (tests/independent.py),
+and trimesh ray casts for the fixel axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from independent import axis_clear, qhull_closure
+
+from fixturekit import PartError, StudyConfig, load_part, run_study
+from fixturekit.status import OK, STATUSES
+
+#: real parts and the units they were drawn in (see ../shared/realparts/README.md for the sizes)
+REAL = {
+    "20mm-xyz-cube.stl": "mm",
+    "7_8ths_cube.stl": "mm",
+    "angle_block.STL": "in",
+    "busted.STL": "in",
+    "featuretype.STL": "in",
+    "idler_riser.STL": "in",
+    "multibody.stl": "in",
+    "numpystl_rear_case.stl": "mm",
+    "octagonal_pocket.stl": "m",
+    "plate_holes.STL": "mm",
+    "round.stl": "mm",
+}
+EXAMPLES = ["block_pocket_holes.stl", "flange.stl", "ingot.stl", "jar.stl", "l_bracket.stl",
+            "stepped_shaft.stl"]
+TOP = 5
+
+
+def _config(units: str) -> StudyConfig:
+    # a smaller budget than the default keeps the suite fast; the pipeline is the same
+    return StudyConfig(units=units).replace(max_layouts=5000)
+
+
+def _reverify(result) -> None:
+    mesh = result.part.mesh
+    cfg = result.config
+    diag = result.part.diagonal
+    layouts = result.layouts
+
+    # the table is ranked: OK rows and only they have ranks 1..N, in order of p
+    ranked = layouts[layouts["rank"].notna()]
+    assert (ranked["status"] == OK).all() and (layouts.loc[layouts["rank"].isna(), "status"] != OK).all()
+    assert ranked["rank"].tolist() == list(range(1, len(ranked) + 1))
+    assert np.all(np.diff(ranked["p"].to_numpy()) >= 0)
+    assert set(layouts["status"]) <= set(STATUSES)
+    assert (layouts.loc[layouts["status"] != OK, "reason"].str.len() > 0).all()
+    assert len(ranked) > 0, f"{result.part.name}: no accessible force-closure layout"
+    counts = result.summary["counts"]
+    assert counts["ranked"] == len(ranked) and counts["layouts_evaluated"] == len(layouts)
+    assert sum(result.summary["statuses"].values()) == len(layouts)
+
+    for _, row in ranked.head(TOP).iterrows():
+        contacts = result.layout_contacts(int(row["layout_id"]))
+        pts = contacts[["x", "y", "z"]].to_numpy()
+        nrm = contacts[["nx", "ny", "nz"]].to_numpy()
+        assert len(pts) == cfg.contacts and row["force_closure"] and row["category"] == "d"
+        # on the surface
+        _, dist, _ = mesh.nearest.on_surface(pts)
+        assert np.all(dist <= 1e-6 * diag), dist
+        # normals point into the material: a small step in is inside, a step out is outside
+        step = 2e-3 * diag
+        assert np.all(mesh.contains(pts + step * nrm)), "inward normal leaves the material"
+        assert not np.any(mesh.contains(pts - step * nrm)), "outward step stays in the material"
+        # closure verdict and p from the hull's facets
+        closed, p = qhull_closure(pts, nrm, cfg.mu, cfg.cone_sides)
+        assert closed and p == pytest.approx(row["p"], rel=1e-6, abs=1e-9)
+        # the fixels' approach axes are clear of the part over their length and stroke
+        reach = cfg.fixel.length + cfg.fixel.stroke
+        for q, n in zip(pts, nrm, strict=True):
+            assert axis_clear(mesh, q, -n, reach, offset=cfg.access.contact_allowance)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(REAL))
+def test_study_on_real_parts(realparts_dir, name):
+    result = run_study(realparts_dir / name, _config(REAL[name]))
+    _reverify(result)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_study_on_example_parts(parts_dir, name):
+    result = run_study(parts_dir / name, _config("mm"))
+    _reverify(result)
+
+
+def test_open_surface_is_refused(realparts_dir):
+    with pytest.raises(PartError, match=r"soup\.stl: not a closed solid"):
+        run_study(realparts_dir / "soup.stl", _config("in"))
+
+
+def test_units_do_not_change_the_verdicts(tmp_path, parts_dir):
+    """The same part in mm and in metres: same layouts, same categories, same p."""
+    mesh = load_part(parts_dir / "l_bracket.stl").mesh.copy()
+    mesh.apply_scale(1e-3)
+    path = tmp_path / "l_bracket_m.stl"
+    mesh.export(path)
+    config = StudyConfig().replace(max_layouts=1500)
+    mm = run_study(parts_dir / "l_bracket.stl", config)
+    m = run_study(path, config.replace(units="m"))
+    # the same layouts were evaluated (rows equal in p up to rounding may swap places)
+    a = mm.layouts.sort_values("candidates").reset_index(drop=True)
+    b = m.layouts.sort_values("candidates").reset_index(drop=True)
+    assert a["candidates"].tolist() == b["candidates"].tolist()
+    assert a["category"].tolist() == b["category"].tolist()
+    assert a["status"].tolist() == b["status"].tolist()
+    # STL stores float32 coordinates, so the metre copy differs from the mm part in the 7th digit
+    np.testing.assert_allclose(a["p"], b["p"], rtol=2e-6, atol=1e-12)
+    np.testing.assert_allclose(a["min_clearance"] * 1e-3, b["min_clearance"], rtol=2e-5)
+
+
+def test_study_is_deterministic_for_a_seed(parts_dir):
+    config = StudyConfig().replace(max_layouts=1500, seed=7)
+    a = run_study(parts_dir / "flange.stl", config)
+    b = run_study(parts_dir / "flange.stl", config)
+    assert a.layouts.drop(columns=[]).equals(b.layouts)
+
+
+def test_keep_free_face_gets_no_contacts(parts_dir):
+    config = StudyConfig().replace(max_layouts=1500, keep_free=("+z",))
+    result = run_study(parts_dir / "block_pocket_holes.stl", config)
+    kept = result.faces_table.loc[result.faces_table["kept_free"], "face_id"]
+    assert len(kept) >= 1
+    assert not result.contacts["face_id"].isin(kept).any()
+    assert (result.faces_table.loc[result.faces_table["kept_free"], "candidates"] == 0).all()
+
+
+def test_p_max_constraint_and_ranking_criteria(parts_dir):
+    base = StudyConfig().replace(max_layouts=1500)
+    free = run_study(parts_dir / "ingot.stl", base)
+    p_ok = free.ranked["p"].to_numpy()
+    limit = float(np.median(p_ok))
+    capped = run_study(parts_dir / "ingot.stl", base.replace(p_max=limit))
+    assert (capped.ranked["p"] <= limit).all()
+    assert len(capped.ranked) == int((p_ok <= limit).sum())
+    assert (capped.layouts["status"] == "ABOVE_P_MAX").sum() == int((p_ok > limit).sum())
+    by_clearance = run_study(parts_dir / "ingot.stl", base.replace(rank_by="clearance"))
+    c = by_clearance.ranked["min_clearance"].to_numpy()
+    assert np.all(np.diff(c) <= 0)
