@@ -235,7 +235,7 @@ def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = N
         arr.flags.writeable = False
     result = CandidateSet(points=out[0], normals=out[1], face_id=out[2], spacing=spacing, inset=inset,
                           usable=usable)
-    log.info("%s: %d candidates on %d of %d faces", part.name, len(result),
+    log.debug("%s: %d candidates on %d of %d faces", part.name, len(result),
              len(np.unique(result.face_id)), len(faces))
     return result
 

@@ -443,7 +443,7 @@ def _solve_lps(A: np.ndarray, c: np.ndarray, cfg: ClosureConfig):
         if solver is None or todo.size == 0:
             continue
         if todo.size and tried:
-            log.info("%d layouts without an LP certificate; retrying with %s", todo.size, solver)
+            log.debug("%d layouts without an LP certificate; retrying with %s", todo.size, solver)
         for i in todo:
             yi, li, ok = program.solve_dpp(A[i], c[i], solver)
             if ok and _certified(A[i:i + 1], c[i:i + 1], yi[None], li[None], cfg.certificate_tol)[0]:

@@ -48,6 +48,8 @@ def _progress(quiet: bool):
 
 
 def _say_result(result, out: Path | None) -> None:
+    for warning in result.part.warnings:
+        log.warning("%s: warning: %s", result.part.name, warning)
     best = result.summary["best"]
     counts = result.summary["counts"]
     if best is None:

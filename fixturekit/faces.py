@@ -218,7 +218,7 @@ def segment_faces(part: Part, config: StudyConfig | FaceConfig | None = None) ->
         value.flags.writeable = False
     faces = FaceSet(**arrays, boundary=boundary, tolerance=float(tolerance),
                     dihedral_deg=float(cfg.dihedral_deg))
-    log.info("%s: %d faces %s", part.name, n_faces, faces.counts())
+    log.debug("%s: %d faces %s", part.name, n_faces, faces.counts())
     return faces
 
 

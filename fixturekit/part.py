@@ -189,7 +189,7 @@ def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_M
     vertices, faces, stored_normals, notes = _parse(data, FORMATS[ext], label)
     part = _assemble(vertices, faces, stored_normals, label=label, name=path.name, path=str(path),
                      units=units, sha256=hashlib.sha256(data).hexdigest(), notes=notes)
-    log.info("loaded %s: %d triangles, %d bodies, %d warnings", path.name, part.n_triangles,
+    log.debug("loaded %s: %d triangles, %d bodies, %d warnings", path.name, part.n_triangles,
              part.n_bodies, len(part.warnings))
     return part
 

@@ -411,7 +411,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     timer = _Timer()
     t0 = time.perf_counter()
     part, config, faces, candidates, kept = _prepare(part_or_path, config, timer)
-    log.info("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
+    log.debug("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
              len(faces.area), len(candidates.face_id))
     keep_tris = np.flatnonzero(np.isin(faces.triangle_face, kept))
     with timer("access"):
@@ -431,7 +431,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     counts = _counts(rec, table, faces, candidates, cand_access, usable, outcome)
     search_info = {"strategy": outcome.strategy, "rounds": outcome.rounds, "truncated": bool(outcome.truncated)}
     summary = _summary(part, config, table, counts, timer.timings, search_info)
-    log.info("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
+    log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, faces_table, summary)
 
 

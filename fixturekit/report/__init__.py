@@ -102,5 +102,5 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline") 
     write_json(result.summary, paths["summary"])
     # the page last: a folder whose report.html is new has new tables too
     atomic_write_text(paths["report"], render_report(result, viewer_src=viewer_src))
-    logger.info("report written to %s", out)
+    logger.debug("report written to %s", out)
     return paths
