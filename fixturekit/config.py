@@ -59,7 +59,9 @@ def _is_number(value: Any) -> bool:
 class ClosureConfig:
     """The force-closure test (Zheng & Qian's enhanced ray shooting)."""
 
-    #: CVXPY solver name for the LP p(-w_c); "DAQP", "HIGHS", "CLARABEL", "ECOS" or "GLPK"
+    #: CVXPY solver name for the LP p(-w_c); "DAQP", "HIGHS", "CLARABEL", "ECOS" or "GLPK". DAQP
+    #: has the fast path (compiled once, data refilled per layout); the others go through the
+    #: cached parametrised problem's solve() at about 1 ms per layout
     lp_solver: str = "DAQP"
     #: solver tried per layout when the first one fails on it (None: no second solver)
     fallback_solver: str | None = "HIGHS"
@@ -246,6 +248,9 @@ class SearchConfig:
     max_seconds: float = 20.0
     #: exhaustive search is used by "auto" when the number of combinations is at most this
     exhaustive_limit: int = 20000
+    #: also search layouts with fewer fixels, down to this many (3 to ``contacts``; None: only
+    #: ``contacts``); the budget is shared evenly by the sizes, and rank_by = "fixels" prefers fewer
+    min_contacts: int | None = None
     #: local refinement rounds (moving contacts within their faces to lower p); a round that does
     #: not lower the best p ends the refinement early
     refine_rounds: int = 6
@@ -257,6 +262,10 @@ class SearchConfig:
             v = getattr(self, name)
             _check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, f"search.{name}",
                    f"must be an integer >= 1, got {v!r}")
+        if self.min_contacts is not None:
+            _check(isinstance(self.min_contacts, int) and not isinstance(self.min_contacts, bool)
+                   and 3 <= self.min_contacts <= 8, "search.min_contacts",
+                   f"must be an integer from 3 to 8 or omitted, got {self.min_contacts!r}")
         _check(isinstance(self.refine_rounds, int) and self.refine_rounds >= 0, "search.refine_rounds",
                f"must be an integer >= 0, got {self.refine_rounds!r}")
         _check(_is_number(self.max_seconds) and self.max_seconds > 0, "search.max_seconds",
@@ -333,6 +342,9 @@ class StudyConfig:
                f"must be an integer, got {self.seed!r}")
         for name, cls in _SECTIONS.items():
             _check(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__}")
+        if self.search.min_contacts is not None:
+            _check(self.search.min_contacts <= self.contacts, "search.min_contacts",
+                   f"must be at most contacts ({self.contacts}), got {self.search.min_contacts}")
 
     # -- construction -------------------------------------------------------------------------
 

@@ -253,13 +253,16 @@ def contact_roles(normals: np.ndarray) -> np.ndarray:
     return np.where(nz > c, "support", np.where(nz < -c, "clamp", "locator"))
 
 
-def _tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
+def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
+                first_id: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The layouts and contacts of one set of records (one layout size), ids from ``first_id``."""
     layouts = rec["layouts"]
     K, m = layouts.shape
     st, reason = _final_status(rec, config)
     face_id = candidates.face_id[layouts] if K else np.zeros((0, m), dtype=np.int64)
+    ids = np.arange(first_id, first_id + K, dtype=np.int64)
     table = pd.DataFrame({
-        "layout_id": np.arange(1, K + 1, dtype=np.int64),
+        "layout_id": ids,
         "status": pd.array(st.astype(str), dtype="str"),
         "category": pd.array(rec["category"].astype(str), dtype="str"),
         "force_closure": rec["force_closure"].astype(bool),
@@ -278,19 +281,10 @@ def _tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig) -> tupl
         "reason": pd.array(reason.astype(str), dtype="str"),
         "closure_reason": pd.array(rec["closure_reason"].astype(str), dtype="str"),
     })
-    table.insert(0, "rank", _rank(table, config.ranking.rank_by))
-    # ranked layouts first, then the rejected ones by status order, then p
-    order_status = {s: i for i, s in enumerate(status.STATUSES)}
-    table["_s"] = table["status"].map(order_status)
-    table["_r"] = table["rank"].fillna(np.iinfo(np.int64).max).astype(np.int64)
-    table = table.sort_values(["_r", "_s", "p", "layout_id"], kind="mergesort", na_position="last")
-    table = table.drop(columns=["_s", "_r"]).reset_index(drop=True)
-    table = table[[*LAYOUT_COLUMNS, *LAYOUT_EXTRAS]]
-
     pts = candidates.points[layouts].reshape(-1, 3)
     nrm = candidates.normals[layouts].reshape(-1, 3)
     contacts = pd.DataFrame({
-        "layout_id": np.repeat(np.arange(1, K + 1, dtype=np.int64), m),
+        "layout_id": np.repeat(ids, m),
         "contact": np.tile(np.arange(m, dtype=np.int64), K),
         "face_id": face_id.reshape(-1).astype(np.int64),
         "x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2],
@@ -299,8 +293,30 @@ def _tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig) -> tupl
         "normal_force": rec["normal_forces"].reshape(-1),
         "xi_bound": rec["xi_bound"].reshape(-1),
     })
+    return table, contacts
+
+
+def _tables(recs: list[dict[str, np.ndarray]], candidates, config: StudyConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """layouts.csv and contacts.csv from the records of every layout size, ranked."""
+    tables, contact_tables = [], []
+    next_id = 1
+    for rec in recs:
+        t, c = _raw_tables(rec, candidates, config, next_id)
+        next_id += len(t)
+        tables.append(t)
+        contact_tables.append(c)
+    table = pd.concat(tables, ignore_index=True)
+    contacts = pd.concat(contact_tables, ignore_index=True)
+    table.insert(0, "rank", _rank(table, config.ranking.rank_by))
+    # ranked layouts first, then the rejected ones by status order, then p
+    order_status = {s: i for i, s in enumerate(status.STATUSES)}
+    table["_s"] = table["status"].map(order_status)
+    table["_r"] = table["rank"].fillna(np.iinfo(np.int64).max).astype(np.int64)
+    table = table.sort_values(["_r", "_s", "p", "layout_id"], kind="mergesort", na_position="last")
+    table = table.drop(columns=["_s", "_r"]).reset_index(drop=True)
+    table = table[[*LAYOUT_COLUMNS, *LAYOUT_EXTRAS]]
     # contacts in the same order as the layouts table
-    pos = pd.Series(np.arange(K), index=table["layout_id"].to_numpy())
+    pos = pd.Series(np.arange(len(table)), index=table["layout_id"].to_numpy())
     contacts["_o"] = contacts["layout_id"].map(pos)
     contacts = contacts.sort_values(["_o", "contact"], kind="mergesort").drop(columns="_o").reset_index(drop=True)
     return table, contacts[list(CONTACT_COLUMNS)]
@@ -315,7 +331,7 @@ def _faces_table(faces, candidates, kept_free: np.ndarray) -> pd.DataFrame:
     return table
 
 
-def _counts(rec, table: pd.DataFrame, faces, candidates, cand_access, usable, outcome) -> dict:
+def _counts(recs, table: pd.DataFrame, faces, candidates, cand_access, usable, outcomes) -> dict:
     cstat = pd.Series(np.asarray(cand_access.status, dtype=str)).value_counts().to_dict()
     return {
         "triangles": len(faces.triangle_face),
@@ -323,10 +339,10 @@ def _counts(rec, table: pd.DataFrame, faces, candidates, cand_access, usable, ou
         "candidates": len(candidates.face_id),
         "candidates_usable": len(usable),
         "candidates_by_status": {str(k): int(v) for k, v in cstat.items()},
-        "combinations": int(outcome.combinations) if outcome is not None else 0,
+        "combinations": int(sum(o.combinations for o in outcomes)),
         "layouts_evaluated": len(table),
-        "layouts_pruned": int(rec["pruned"].sum()),
-        "layouts_scored": int((~rec["pruned"]).sum()),
+        "layouts_pruned": int(sum(r["pruned"].sum() for r in recs)),
+        "layouts_scored": int(sum((~r["pruned"]).sum() for r in recs)),
         "accessible": int(table["accessible"].sum()),
         "force_closure": int(table["force_closure"].sum()),
         "accessible_force_closure": int((table["accessible"] & table["force_closure"]).sum()),
@@ -418,18 +434,28 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         cand_access = check_candidates(part.mesh, candidates.points, candidates.normals, config,
                                        keep_free_triangles=keep_tris)
     usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
-    evaluator = _Evaluator(candidates, cand_access, config, part.diagonal, timer)
+    sizes = list(range(config.search.min_contacts or config.contacts, config.contacts + 1))
     t_search = time.perf_counter()
-    outcome = search_layouts(usable, candidates.face_id, candidates.points, config.contacts, config,
-                             evaluator, progress=(lambda d, t: progress("search", d, t)) if progress else None)
+    recs, outcomes = [], []
+    for m in sizes:
+        # the budget is shared evenly by the layout sizes searched
+        sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
+                             max_seconds=config.search.max_seconds / len(sizes))
+        evaluator = _Evaluator(candidates, cand_access, sub, part.diagonal, timer)
+        report = (lambda d, t, m=m: progress(f"search ({m} fixels)", d, t)) if progress else None
+        outcomes.append(search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
+                                       progress=report))
+        recs.append(evaluator.merged())
     timer.timings["search"] = time.perf_counter() - t_search
-    rec = evaluator.merged()
     with timer("rank"):
-        table, contacts = _tables(rec, candidates, config)
+        table, contacts = _tables(recs, candidates, config)
     faces_table = _faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
-    counts = _counts(rec, table, faces, candidates, cand_access, usable, outcome)
-    search_info = {"strategy": outcome.strategy, "rounds": outcome.rounds, "truncated": bool(outcome.truncated)}
+    counts = _counts(recs, table, faces, candidates, cand_access, usable, outcomes)
+    search_info = {"strategy": ",".join(sorted({o.strategy for o in outcomes})),
+                   "sizes": sizes,
+                   "rounds": int(sum(o.rounds for o in outcomes)),
+                   "truncated": bool(any(o.truncated for o in outcomes))}
     summary = _summary(part, config, table, counts, timer.timings, search_info)
     log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, faces_table, summary)
@@ -479,7 +505,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     m = int(sizes.iloc[0])
     if not 3 <= m <= 8:
         raise ConfigError(f"layouts must have 3 to 8 contacts, got {m}")
-    config = config.replace(contacts=m)
+    config = config.replace(contacts=m, min_contacts=None)
     timer = _Timer()
     t0 = time.perf_counter()
     part, config, faces, _sampled, kept = _prepare(part_or_path, config, timer)
@@ -512,14 +538,14 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     evaluator(layouts)
     rec = evaluator.merged()
     with timer("rank"):
-        table, contacts_out = _tables(rec, candidates, config)
+        table, contacts_out = _tables([rec], candidates, config)
     user_ids = df["layout_id"].drop_duplicates().to_numpy()
     id_map = dict(zip(range(1, len(user_ids) + 1), user_ids, strict=True))
     table["layout_id"] = table["layout_id"].map(id_map)
     contacts_out["layout_id"] = contacts_out["layout_id"].map(id_map)
     faces_table = _faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
-    counts = _counts(rec, table, faces, candidates, cand_access, np.arange(len(points)), None)
+    counts = _counts([rec], table, faces, candidates, cand_access, np.arange(len(points)), [])
     summary = _summary(part, config, table, counts, timer.timings, {"strategy": "given", "rounds": 0,
                                                                    "truncated": False})
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, faces_table, summary)

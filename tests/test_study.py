@@ -143,3 +143,18 @@ def test_p_max_constraint_and_ranking_criteria(parts_dir):
     by_clearance = run_study(parts_dir / "ingot.stl", base.replace(rank_by="clearance"))
     c = by_clearance.ranked["min_clearance"].to_numpy()
     assert np.all(np.diff(c) <= 0)
+
+
+def test_fewest_fixels_criterion_searches_several_sizes(parts_dir):
+    config = StudyConfig().replace(max_layouts=3000, min_contacts=3, rank_by="fixels")
+    result = run_study(parts_dir / "ingot.stl", config)
+    assert set(result.layouts["n_contacts"]) == {3, 4}
+    ranked = result.ranked
+    assert np.all(np.diff(ranked["n_contacts"].to_numpy()) >= 0)
+    # within one size, ties on fixel count are broken by p
+    for _, group in ranked.groupby("n_contacts"):
+        assert np.all(np.diff(group["p"].to_numpy()) >= 0)
+    # every layout's contacts are listed, and only those
+    sizes = result.contacts.groupby("layout_id").size()
+    assert (sizes.loc[result.layouts["layout_id"]].to_numpy() == result.layouts["n_contacts"].to_numpy()).all()
+    assert result.summary["search"]["sizes"] == [3, 4]
