@@ -34,6 +34,10 @@ class _Parser(argparse.ArgumentParser):
 def _add_study_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="study configuration (TOML)")
     p.add_argument("--contacts", type=int, metavar="M", help="contacts (fixels) per layout, 3 to 8")
+    p.add_argument("--min-contacts", type=int, metavar="M",
+                   help="also search layouts with fewer fixels, down to M (see --rank-by fixels)")
+    p.add_argument("--rank-by", choices=("p", "accessibility", "fixels", "clearance"),
+                   help="ranking criterion of the accessible force-closure layouts (default p)")
     p.add_argument("--mu", type=float, metavar="MU", help="Coulomb friction coefficient")
     p.add_argument("--cone-sides", type=int, metavar="N", help="sides of the linearised friction cone")
     p.add_argument("--units", choices=("mm", "m", "in"), help="units of the part file (default mm)")
@@ -111,13 +115,21 @@ def config_from_args(args: argparse.Namespace):
     config = StudyConfig.from_toml(args.config) if getattr(args, "config", None) else StudyConfig()
     changes = {}
     for flag, name in (("contacts", "contacts"), ("mu", "mu"), ("cone_sides", "cone_sides"),
-                       ("units", "units"), ("seed", "seed"), ("solver", "closure.lp_solver")):
+                       ("units", "units"), ("seed", "seed"), ("solver", "closure.lp_solver"),
+                       ("min_contacts", "search.min_contacts"), ("rank_by", "ranking.rank_by")):
         value = getattr(args, flag, None)
         if value is not None:
-            changes[name] = value
+            changes[flag] = (name, value)
     if getattr(args, "keep_free", None):
-        changes["candidates.keep_free"] = tuple(config.candidates.keep_free) + tuple(args.keep_free)
-    return config.replace(**changes) if changes else config
+        changes["keep_free"] = ("candidates.keep_free",
+                                tuple(config.candidates.keep_free) + tuple(args.keep_free))
+    # one flag at a time, so that a bad value's message names the flag the user typed
+    for flag, (name, value) in changes.items():
+        try:
+            config = config.replace(**{name: value})
+        except ConfigError as exc:
+            raise ConfigError(f"--{flag.replace('_', '-')}: {exc}") from None
+    return config
 
 
 def _setup_logging(args: argparse.Namespace) -> None:

@@ -7,10 +7,13 @@ fix are raised as PartError / ConfigError and turned into one line and status 2 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from .cli import EXIT_OK, config_from_args, out_dir
 
@@ -66,10 +69,18 @@ def cmd_study(args: argparse.Namespace) -> int:
     from .study import run_study
 
     config = config_from_args(args)
+    # the folder is made before the study, so that a bad --out fails at once, not after the work;
+    # one made here is removed again if the study fails, so bad input leaves nothing behind
+    existed = Path(args.out).exists()
     out = out_dir(args.out)
     progress, close = _progress(args.quiet)
     try:
         result = run_study(args.part, config, progress=progress)
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
     finally:
         close()
     write_report(result, out)
@@ -93,21 +104,29 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_faces(args: argparse.Namespace) -> int:
+    from .candidates import keep_free_faces, sample_candidates
     from .config import resolve_lengths
     from .faces import segment_faces
     from .part import load_part
 
     config = config_from_args(args)
     part = load_part(args.part, units=config.units)
-    faces = segment_faces(part, resolve_lengths(config, part.diagonal))
+    config = resolve_lengths(config, part.diagonal)
+    faces = segment_faces(part, config)
+    kept = np.asarray(keep_free_faces(faces, config.candidates.keep_free), dtype=np.int64)
+    candidates = sample_candidates(part, faces, config)
+    # the same columns as the faces.csv a study writes: candidates per face and kept_free
     table = faces.table()
+    table["candidates"] = np.bincount(candidates.face_id, minlength=len(table))[: len(table)].astype(np.int64)
+    table["kept_free"] = np.isin(table["face_id"].to_numpy(), kept)
     if args.out:
-        from .report import write_faces_csv
+        from .report.writers import FACE_COLUMNS, faces_for_csv, write_table
 
-        path = write_faces_csv(table, out_dir(args.out))
+        path = write_table(faces_for_csv(table), out_dir(args.out) / "faces.csv", FACE_COLUMNS, name="faces")
         log.info("%s: %d faces written to %s", part.name, len(table), path)
     else:
-        cols = [c for c in ("face_id", "kind", "area", "n_triangles", "normal", "radius") if c in table.columns]
+        cols = [c for c in ("face_id", "kind", "area", "n_triangles", "normal", "radius", "candidates")
+                if c in table.columns]
         sys.stdout.write(table[cols].to_string(index=False) + "\n")
     for w in part.warnings:
         log.warning("%s: warning: %s", part.name, w)

@@ -158,6 +158,7 @@ class FaceSet:
 
 
 def _xyz_strings(rows: np.ndarray) -> list[str]:
+    rows = np.asarray(rows, dtype=float) + 0.0  # + 0.0 turns -0.0 into 0.0 (no "-0" in faces.csv)
     return ["" if not np.isfinite(r).all() else f"{r[0]:.6g} {r[1]:.6g} {r[2]:.6g}" for r in rows]
 
 

@@ -82,6 +82,13 @@ def prune_layouts(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_si
     if K == 0:
         return keep, reason
 
+    # frictionless: m primitive wrenches span an affine hull of dimension at most m - 1 < 6
+    if mu == 0 and points.shape[1] < 7:
+        reason[:] = (f"{points.shape[1]} frictionless contacts cannot hold a part: "
+                     "form closure needs at least 7")
+        keep[:] = False
+        return keep, reason
+
     # Proposition 6 (2): every normal the same
     same_normal = np.all(np.einsum("kij,kj->ki", normals, normals[:, 0]) > 1 - angle_tol, axis=1)
     reason[same_normal] = "all contacts share one normal direction: the wrench hull is below 6-D"
@@ -128,14 +135,28 @@ def prune_layouts(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_si
     return keep, reason
 
 
-def enumerate_layouts(usable: np.ndarray, m: int) -> np.ndarray:
-    """Every m-combination of the usable candidate indices, (C(n, m), m) int, lexicographic."""
+def enumerate_layouts(usable: np.ndarray, m: int, limit: int | None = None) -> np.ndarray:
+    """The m-combinations of the usable candidate indices in lexicographic order.
+
+    Parameters
+    ----------
+    usable : (u,) int
+    m : int
+    limit : int, optional
+        At most this many (the first ones); never builds more than that.
+
+    Returns
+    -------
+    (min(C(u, m), limit), m) int
+    """
     usable = np.asarray(usable, dtype=np.int64)
     count = math.comb(len(usable), m)
+    if limit is not None:
+        count = min(count, limit)
     if count == 0:
         return np.zeros((0, m), dtype=np.int64)
-    flat = np.fromiter(itertools.chain.from_iterable(itertools.combinations(range(len(usable)), m)),
-                       dtype=np.int64, count=count * m)
+    combos = itertools.islice(itertools.combinations(range(len(usable)), m), count)
+    flat = np.fromiter(itertools.chain.from_iterable(combos), dtype=np.int64, count=count * m)
     return usable[flat.reshape(count, m)]
 
 
@@ -260,9 +281,8 @@ def search_layouts(usable: np.ndarray, face_id: np.ndarray, points: np.ndarray, 
     exhaustive = sc.strategy == "exhaustive" or (
         sc.strategy == "auto" and combinations <= min(sc.exhaustive_limit, sc.max_layouts))
     if exhaustive:
-        layouts = enumerate_layouts(usable, m)
-        truncated = len(layouts) > sc.max_layouts
-        layouts = layouts[: sc.max_layouts]
+        layouts = enumerate_layouts(usable, m, limit=sc.max_layouts)
+        truncated = combinations > sc.max_layouts
         batch = 4096
         for s in range(0, len(layouts), batch):
             score(layouts[s:s + batch])

@@ -101,7 +101,9 @@ class _Timer:
 class _Evaluator:
     """Scores layouts (exact pruning, closure, per-layout access) and keeps every record."""
 
-    def __init__(self, candidates, access, config: StudyConfig, length_scale: float, timer: _Timer):
+    def __init__(self, candidates, access, config: StudyConfig, length_scale: float, timer: _Timer,
+                 *, prune: bool = True):
+        self.prune = prune
         self.candidates = candidates
         self.access = access
         self.config = config
@@ -119,9 +121,12 @@ class _Evaluator:
         K, m = layouts.shape
         pts = self.candidates.points[layouts]
         nrm = self.candidates.normals[layouts]
-        with self.timer("prune"):
-            keep, prune_reason = prune_layouts(pts, nrm, mu=cfg.mu, cone_sides=cfg.cone_sides,
-                                               length_scale=self.length_scale)
+        if self.prune:
+            with self.timer("prune"):
+                keep, prune_reason = prune_layouts(pts, nrm, mu=cfg.mu, cone_sides=cfg.cone_sides,
+                                                   length_scale=self.length_scale)
+        else:
+            keep, prune_reason = np.ones(K, dtype=bool), np.full(K, "", dtype=object)
         rec = {
             "layouts": layouts,
             "pruned": ~keep,
@@ -529,12 +534,16 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
         raise ConfigError(f"contact {int(df['contact'].iloc[i])} of layout {df['layout_id'].iloc[i]}: "
                           "normal points out of the material (give unit inward normals)")
     face_id = np.asarray(faces.triangle_face)[tri]
-    candidates = CandidateSet(points=points, normals=normals, face_id=face_id)
+    usable = np.zeros(len(faces.area), dtype=bool)
+    usable[np.unique(face_id)] = True
+    candidates = CandidateSet(points=points, normals=normals, face_id=face_id, spacing=float("nan"),
+                              inset=0.0, usable=usable)
     keep_tris = np.flatnonzero(np.isin(faces.triangle_face, kept))
     with timer("access"):
         cand_access = check_candidates(part.mesh, points, normals, config, keep_free_triangles=keep_tris)
     layouts = np.arange(len(points), dtype=np.int64).reshape(-1, m)
-    evaluator = _Evaluator(candidates, cand_access, config, part.diagonal, timer)
+    # a user's layout gets the full test (category, rank, p), not just a pruning reason
+    evaluator = _Evaluator(candidates, cand_access, config, part.diagonal, timer, prune=False)
     evaluator(layouts)
     rec = evaluator.merged()
     with timer("rank"):
@@ -552,11 +561,30 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
 
 
 def read_contacts_csv(path: str | Path) -> pd.DataFrame:
-    """Read a user's contacts CSV for :func:`check_layouts_given`; a bad file is a ConfigError."""
+    """Read a user's contacts CSV for :func:`check_layouts_given`.
+
+    The file needs ``layout_id, x, y, z, nx, ny, nz`` (``contact`` optional); coordinates are
+    returned as floats. A missing or unreadable file, a missing column or a non-numeric value is a
+    ConfigError naming the file (and the column and row).
+    """
     path = Path(path)
     try:
-        return pd.read_csv(path)
+        table = pd.read_csv(path)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such contacts file") from None
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise ConfigError(f"{path}: cannot read contacts CSV ({str(exc).splitlines()[0]})") from None
+    needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
+    missing = [c for c in needed if c not in table.columns]
+    if missing:
+        raise ConfigError(f"{path}: contacts CSV lacks column(s) {', '.join(missing)} "
+                          f"(needs {', '.join(needed)})")
+    for col in needed[1:]:
+        values = pd.to_numeric(table[col], errors="coerce")
+        bad = values.isna() & table[col].notna()
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise ConfigError(f"{path}: column {col} has a non-numeric value {table[col].iloc[row]!r} "
+                              f"on data row {row + 1}")
+        table[col] = values.astype(float)
+    return table
