@@ -438,7 +438,10 @@ def _solve_lps(A: np.ndarray, c: np.ndarray, cfg: ClosureConfig):
         y, lam, done = program.solve_fast(A, c)
         done &= _certified(A, c, y, lam, cfg.certificate_tol)
         tried.append("DAQP")
-    for solver in (cfg.lp_solver, cfg.fallback_solver):
+    # the fast path already solved each layout alone with DAQP: retrying DAQP through solve() on
+    # the same data only repeats its answer, so its failures go straight to the second solver
+    retry = (cfg.fallback_solver,) if tried and cfg.fallback_solver else (cfg.lp_solver, cfg.fallback_solver)
+    for solver in retry:
         todo = np.flatnonzero(~done)
         if solver is None or todo.size == 0:
             continue
