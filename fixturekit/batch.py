@@ -1,0 +1,588 @@
+"""Batch studies: many parts, one configuration, in parallel, resumable.
+
+``fixturekit batch PART... --out DIR`` studies every part into ``DIR/<folder>/`` (the report
+files of :func:`fixturekit.report.write_report`), then writes ``DIR/batch.csv`` (one row per part,
+columns :data:`BATCH_COLUMNS`) and ``DIR/index.html`` linking every report. The reports share one
+copy of the 3-D viewer's script in ``DIR/assets/`` (each report.html refers to
+``../assets/...``): copy a report folder together with ``assets/`` to view it elsewhere.
+
+- Tasks are coarse: :func:`study_task` runs one part with one configuration inside a worker and
+  returns a plain record; workers build their own FCL and CVXPY objects.
+- Results are committed to the :class:`~fixturekit.store.ResultStore` of ``DIR`` by this (the
+  parent) process only, so a rerun skips finished work, and a run killed at any moment is finished
+  by the next one with nothing lost and nothing repeated (see :mod:`fixturekit.store`).
+- A bad part (missing, unreadable, malformed) is a failed row with its one-line error; the batch
+  goes on. A worker that crashes fails its part ("internal error: ..."), not the batch.
+- Folders are named from the file stem (``bracket.stl`` -> ``bracket/``); parts that share a stem
+  get the first 8 hex digits of their content hash appended (``bracket-1f2e3d4c/``). Two paths
+  with identical bytes are one task and share one folder.
+
+Exit status of ``batch_command``: 0 when every part succeeded, 1 when any part failed (the others
+finished; ``batch.csv`` says which and why), 2 for bad arguments or configuration.
+"""
+
+from __future__ import annotations
+
+import html
+import logging
+import os
+import re
+import sys
+import time
+import urllib.parse
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .engines import Engine, failed_record, make_engine
+from .errors import ConfigError, PartError
+from .store import ASSETS, ResultStore, TaskKey, atomic_write_text, canonical_json, config_sha256, file_sha256
+
+__all__ = ["BATCH_COLUMNS", "Job", "LogProgress", "batch_command", "check_engine_args", "cli_progress",
+           "exit_status", "index_html", "make_job", "open_engine", "progress_logging", "rows_frame",
+           "run_batch", "run_jobs", "study_task"]
+
+log = logging.getLogger(__name__)
+
+#: columns of batch.csv, in order
+BATCH_COLUMNS = ["part", "path", "status", "error", "faces", "candidates", "layouts", "force_closure",
+                 "ranked", "best_p", "best_layout_id", "seconds", "cached", "report"]
+
+#: record fields copied from a study's ``summary["counts"]`` (record name: counts name)
+_COUNT_FIELDS = {"faces": "faces", "candidates": "candidates", "layouts": "layouts_evaluated",
+                 "force_closure": "force_closure", "ranked": "ranked"}
+
+#: names a study folder may not take (the batch's and sweep's own files)
+_RESERVED = {"batch.csv", "index.html", "sweep.csv", "sweep.html", ".fixturekit", ASSETS}
+
+#: ``progress(done, total, row)`` after every part (``row`` is its batch.csv row as a dict)
+Progress = Callable[[int, int, dict], None]
+
+
+# -- the task a worker runs ---------------------------------------------------------------------
+
+
+def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "inline") -> dict[str, Any]:
+    """Study one part and write its report; the one function every engine runs.
+
+    Parameters
+    ----------
+    part_path : str
+        The part file.
+    config_dict : dict
+        ``StudyConfig.to_dict()`` of the configuration (plain data: it crosses processes).
+    out_dir : str
+        Existing folder the report files are written into.
+    assets : str
+        ``"inline"`` (report.html holds its viewer script) or a folder shared by the reports of
+        a batch (see :func:`fixturekit.report.write_report`).
+
+    Returns
+    -------
+    dict
+        A plain record: ``status`` ("ok" | "failed"), ``error`` (one line, "" when ok),
+        ``error_kind`` ("part" | "config" | "internal" | None), ``part``, ``counts`` (the
+        summary's counts), ``faces``, ``candidates``, ``layouts``, ``force_closure``,
+        ``n_force_closure``, ``ranked``, ``best_p``, ``best_layout_id``, ``best_safety_factor``
+        (None when no layout is ranked), ``seconds`` (wall clock of the study and the report) and
+        ``report`` (path of report.html). Never raises for a bad part or configuration.
+    """
+    try:
+        # imported here, in the worker: the parent never needs cvxpy or fcl. The first task of a
+        # worker pays for the imports; they are not part of its ``seconds``
+        from .config import StudyConfig
+        from .report import write_report
+        from .study import run_study
+    except Exception as exc:  # a broken installation fails every task with the same line
+        return {**failed_record(f"internal error: cannot import the study: {type(exc).__name__}: {exc}"),
+                "part": Path(part_path).name, "seconds": 0.0}
+    t0 = time.perf_counter()
+    try:
+        config = StudyConfig.from_dict(config_dict)
+        result = run_study(part_path, config)
+        paths = write_report(result, out_dir, assets=assets)
+    except PartError as exc:
+        record = failed_record(str(exc), "part")
+    except ConfigError as exc:
+        record = failed_record(str(exc), "config")
+    except Exception as exc:  # a bug must fail this part, not the batch
+        log.debug("study of %s failed", part_path, exc_info=True)
+        record = failed_record(f"internal error: {type(exc).__name__}: {exc}")
+    else:
+        summary = result.summary
+        counts = dict(summary.get("counts", {}))
+        best = summary.get("best") or {}
+        record = {"status": "ok", "error": "", "error_kind": None, "counts": counts,
+                  **{name: counts.get(src) for name, src in _COUNT_FIELDS.items()},
+                  "n_force_closure": counts.get("force_closure"),
+                  "best_p": best.get("p"), "best_layout_id": best.get("layout_id"),
+                  "best_safety_factor": best.get("safety_factor"),
+                  "report": str(paths.get("report", Path(out_dir) / "report.html"))}
+    record["part"] = Path(part_path).name
+    record["seconds"] = time.perf_counter() - t0
+    return record
+
+
+# -- jobs and the runner shared by batch and sweep ----------------------------------------------
+
+
+@dataclass
+class Job:
+    """One part x one configuration, as the parent sees it.
+
+    ``stem`` is the preferred folder name; ``extra`` holds columns the caller adds to the row
+    (a sweep's parameters). ``key`` is None when the part file cannot be read (``error`` says why).
+    """
+
+    path: str
+    config_dict: dict
+    stem: str
+    extra: dict = field(default_factory=dict)
+    key: TaskKey | None = None
+    error: str = ""
+    folder: str | None = None
+
+    @property
+    def part(self) -> str:
+        return Path(self.path).name
+
+
+def make_job(path: str | os.PathLike, config_dict: dict, *, stem: str | None = None,
+             extra: dict | None = None) -> Job:
+    """A :class:`Job` with its key (the part's content hash), or its read error."""
+    path = str(path)
+    job = Job(path, config_dict, stem or Path(path).stem, dict(extra or {}))
+    p = Path(path)
+    try:
+        if p.is_dir():
+            raise IsADirectoryError
+        part_sha = file_sha256(p)
+    except FileNotFoundError:
+        job.error = f"{path}: no such file"
+    except IsADirectoryError:
+        job.error = f"{path}: is a folder, not a part file"
+    except OSError as exc:
+        job.error = f"{path}: cannot read ({exc.strerror or exc})"
+    else:
+        job.key = TaskKey(part_sha, config_sha256(config_dict), __version__)
+    return job
+
+
+def _safe_name(stem: str) -> str:
+    name = re.sub(r"[^A-Za-z0-9._=+,-]+", "_", stem).strip("._ ")[:80] or "part"
+    return f"{name}-part" if name.lower() in _RESERVED else name
+
+
+def _assign_folders(jobs: Sequence[Job], store: ResultStore) -> None:
+    """Give every readable job a folder, stable across reruns (see the module notes).
+
+    A folder owned by a store row of a key outside this run may be taken over (the same part
+    studied before with other settings); a file or folder that no row owns (the user's own) is
+    never touched.
+    """
+    owned = store.folders()
+    taken = {p.name for p in store.out_dir.iterdir() if p.name not in owned}
+    by_key: dict[TaskKey, str] = {}
+    for job in jobs:  # a key that already owns a folder keeps it
+        if job.key is not None and job.key not in by_key:
+            row = store.get(job.key)
+            if row is not None and row["folder"] is not None:
+                by_key[job.key] = row["folder"]
+                taken.add(row["folder"])
+    for job in jobs:
+        if job.key is None:
+            continue
+        if job.key not in by_key:
+            base = _safe_name(job.stem)
+            name, n = base, 1
+            if name in taken:
+                base = name = f"{base}-{job.key.part_sha256[:8]}"
+            while name in taken:
+                n += 1
+                name = f"{base}-{n}"
+            taken.add(name)
+            by_key[job.key] = name
+        job.folder = by_key[job.key]
+
+
+def _row(job: Job, record: dict, cached: bool) -> dict[str, Any]:
+    ok = record.get("status") == "ok"
+    row = {"part": job.part, "path": job.path, "status": record.get("status", "failed"),
+           "error": record.get("error") or ""}
+    for name in ("faces", "candidates", "layouts", "force_closure", "ranked", "best_p", "best_layout_id"):
+        row[name] = record.get(name) if ok else None
+    row["seconds"] = record.get("seconds")
+    row["cached"] = cached
+    row["report"] = f"{job.folder}/report.html" if ok and job.folder else ""
+    return {**job.extra, **row}
+
+
+class LogProgress:
+    """Plain log lines with counts and an ETA (for logs and pipes, where a bar would garble)."""
+
+    def __init__(self) -> None:
+        self.t0 = time.monotonic()
+        self.computed = 0
+
+    def __call__(self, done: int, total: int, row: dict) -> None:
+        if not row["cached"] and row["seconds"] is not None:  # a task ran (not a read error)
+            self.computed += 1
+        elapsed = time.monotonic() - self.t0
+        eta = ""
+        if self.computed and done < total:
+            eta = f", ETA {_duration(elapsed / self.computed * (total - done))}"
+        if row["status"] != "ok":
+            what = row["error"]
+        elif row["best_p"] is None:
+            what = "no accessible force-closure layout"
+        else:
+            what = f"best p {row['best_p']:.4g}"
+        seconds = f", {row['seconds']:.1f} s" if row["seconds"] is not None else ""
+        log.info("[%d/%d] %s: %s%s, %s%s%s", done, total, row.get("variant") or row["part"], row["status"],
+                 " (cached)" if row["cached"] else "", what, seconds, eta)
+
+
+def _duration(seconds: float) -> str:
+    seconds = round(seconds)
+    return f"{seconds // 60} min {seconds % 60:02d} s" if seconds >= 60 else f"{seconds} s"
+
+
+def run_jobs(jobs: Sequence[Job], store: ResultStore, engine: Engine, *,
+             task: Callable[..., dict] = study_task,
+             progress: Progress | None = None) -> list[dict[str, Any]]:
+    """Run the unfinished jobs on ``engine``, committing each result to ``store``.
+
+    Parameters
+    ----------
+    jobs : sequence of Job
+    store : ResultStore
+        The output folder's store; finished jobs are served from it (``cached`` True).
+    engine : Engine
+    task : callable
+        ``task(part_path, config_dict, out_dir, assets) -> record``, module-level (it is pickled);
+        ``assets`` is the output folder's shared ``assets`` folder.
+    progress : callable, optional
+        ``progress(done, total, row)`` after every job.
+
+    Returns
+    -------
+    list of dict
+        One row per job, in the order of ``jobs`` (columns :data:`BATCH_COLUMNS` plus ``extra``).
+    """
+    _assign_folders(jobs, store)
+    rows: list[dict | None] = [None] * len(jobs)
+    total, done = len(jobs), 0
+    waiting: dict[TaskKey, list[int]] = {}
+
+    def report(i: int, row: dict) -> None:
+        nonlocal done
+        rows[i] = row
+        done += 1
+        if progress is not None:
+            progress(done, total, row)
+
+    for i, job in enumerate(jobs):
+        if job.key is None:
+            report(i, _row(job, failed_record(job.error, "part"), cached=False))
+            continue
+        row = store.finished(job.key)
+        if row is not None:
+            if row["path"] != job.path:
+                store.touch_path(job.key, job.path)
+            report(i, _row(job, row["record"], cached=True))
+        else:
+            waiting.setdefault(job.key, []).append(i)
+    staging: dict[TaskKey, Path] = {key: store.new_staging() for key in waiting}
+    # absolute paths: a worker may run in another folder (or on another machine, same file system)
+    assets = str((store.out_dir / ASSETS).resolve())
+    tasks = [(key, (os.path.abspath(jobs[idx[0]].path), jobs[idx[0]].config_dict, str(staging[key].resolve()),
+                    assets)) for key, idx in waiting.items()]
+    # biggest files first: a long study started last would leave the other workers idle at the end
+    tasks.sort(key=lambda task: -_size(task[1][0]))
+    if tasks:
+        log.info("%d task(s) to run on %d worker(s), %d done before", len(tasks), engine.workers, done)
+    results = engine.map_unordered(task, tasks)
+    while waiting:
+        try:
+            key, record = next(results)
+        except StopIteration:
+            break
+        except Exception as exc:  # the engine itself broke (a lost cluster): fail what is left
+            log.error("the %s engine failed: %s: %s", type(engine).__name__, type(exc).__name__, exc)
+            lost = failed_record(f"internal error: engine failed: {type(exc).__name__}: {exc}")
+            for key in list(waiting):
+                for i in waiting.pop(key):
+                    report(i, _row(jobs[i], lost, cached=False))
+            break
+        first = jobs[waiting[key][0]]
+        ok = record.get("status") == "ok"
+        if not ok:
+            _discard(staging[key])
+        store.commit(key, part=first.part, path=first.path, folder=first.folder if ok else None,
+                     config_json=canonical_json(first.config_dict), record=record,
+                     staging=staging[key] if ok else None)
+        if ok:
+            store.promote(key)
+        for i in waiting.pop(key):
+            report(i, _row(jobs[i], record, cached=False))
+    store.recover()  # nothing in flight now: any staging entry left is an orphan
+    return [r for r in rows if r is not None]
+
+
+def _size(path: str) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0
+
+
+def _discard(path: Path) -> None:
+    import shutil
+
+    shutil.rmtree(path, ignore_errors=True)
+
+
+# -- batch --------------------------------------------------------------------------------------
+
+
+def rows_frame(rows: list[dict], columns: Sequence[str]):
+    """Rows as a DataFrame with batch.csv's dtypes (nullable Int64 counts, float p and seconds)."""
+    import pandas as pd
+
+    table = pd.DataFrame(rows, columns=list(columns))
+    for name in ("faces", "candidates", "layouts", "force_closure", "ranked", "best_layout_id"):
+        table[name] = pd.array(table[name], dtype="Int64")
+    table["best_p"] = pd.to_numeric(table["best_p"], errors="coerce").astype("float64")
+    table["seconds"] = pd.to_numeric(table["seconds"], errors="coerce").astype("float64")
+    table["cached"] = table["cached"].astype(bool)
+    for name in ("part", "path", "status", "error", "report"):
+        table[name] = table[name].fillna("").astype(str)
+    return table
+
+
+def _check_paths(paths: Sequence[str | os.PathLike], name: str = "paths") -> list[str]:
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    paths = list(paths)
+    if not paths:
+        raise ConfigError(f"{name} must list at least one part file")
+    out, seen = [], set()
+    for p in paths:
+        if not isinstance(p, (str, os.PathLike)):
+            raise ConfigError(f"{name} must be file paths, got {type(p).__name__}")
+        real = os.path.realpath(p)
+        if real not in seen:  # the same file named twice is one part
+            seen.add(real)
+            out.append(str(p))
+    return out
+
+
+def open_engine(engine: str | Engine, workers: int | None, scheduler: str | None) -> tuple[Engine, bool]:
+    """The engine to run on, and whether the caller owns it (must close it)."""
+    if isinstance(engine, Engine):
+        return engine, False
+    return make_engine(engine, workers=workers, scheduler=scheduler), True
+
+
+def run_batch(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, config=None, *,
+              workers: int | None = None, engine: str | Engine = "local", scheduler: str | None = None,
+              progress: Progress | None = None, task: Callable[..., dict] = study_task):
+    """Study every part into ``out_dir``; resumable (finished parts are not run again).
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Part files. A file named twice is studied once.
+    out_dir : path
+        Output folder (created): one study folder per part, ``batch.csv``, ``index.html``.
+    config : StudyConfig, optional
+        The configuration of every study (default ``StudyConfig()``).
+    workers : int, optional
+        Worker processes (default: one per core).
+    engine : "local" or "dask" or Engine
+        Where the tasks run (see :mod:`fixturekit.engines`).
+    scheduler : str, optional
+        Dask scheduler address or scheduler file; None with ``engine="dask"`` starts a local cluster.
+    progress : callable, optional
+        ``progress(done, total, row)`` after every part; default: one log line per part (INFO).
+    task : callable
+        The per-task function (default :func:`study_task`); tests inject small ones.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The rows of ``batch.csv``, one per part in the order given (columns :data:`BATCH_COLUMNS`).
+
+    Raises
+    ------
+    ConfigError
+        Bad arguments, an unusable output folder, another run in the same folder, an unreachable
+        scheduler.
+    """
+    from .config import StudyConfig
+
+    config = StudyConfig() if config is None else config
+    if not isinstance(config, StudyConfig):
+        raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
+    paths = _check_paths(paths)
+    out = Path(out_dir)
+    config_dict = config.to_dict()
+    jobs = [make_job(p, config_dict) for p in paths]
+    with ResultStore(out) as store:
+        eng, own = open_engine(engine, workers, scheduler)
+        try:
+            rows = run_jobs(jobs, store, eng, task=task, progress=progress or LogProgress())
+        finally:
+            if own:
+                eng.close()
+        table = rows_frame(rows, BATCH_COLUMNS)
+        atomic_write_text(out / "batch.csv", table.to_csv(index=False), tmp_dir=store.tmp_dir)
+        atomic_write_text(out / "index.html", index_html(table, config_dict), tmp_dir=store.tmp_dir)
+    n_failed = int((table["status"] != "ok").sum())
+    log.info("batch: %d part(s), %d ok, %d failed, %d cached; %s", len(table), len(table) - n_failed,
+             n_failed, int(table["cached"].sum()), out / "index.html")
+    return table
+
+
+def exit_status(table) -> int:
+    """0 when every row succeeded, else 1."""
+    return 0 if bool((table["status"] == "ok").all()) else 1
+
+
+# -- index.html ---------------------------------------------------------------------------------
+
+_CSS = """
+body{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}
+h1{font-size:1.4em;margin:0 0 .3em}
+table{border-collapse:collapse;margin-top:1em}
+th,td{border:1px solid #ccc;padding:.25em .6em;text-align:left;vertical-align:top}
+th{background:#f2f2f2}
+td.num{text-align:right;font-variant-numeric:tabular-nums}
+tr.failed td{background:#fdecea}
+.muted{color:#777}
+"""
+
+
+def _fmt(value: Any, spec: str = "") -> str:
+    try:
+        import pandas as pd
+
+        if value is None or pd.isna(value):
+            return ""
+    except (TypeError, ValueError):
+        pass
+    return format(value, spec) if spec else str(value)
+
+
+def index_html(table, config_dict: dict) -> str:
+    """The batch's index page: one row per part, linking its report (self-contained, escaped)."""
+    esc = html.escape
+    n_ok = int((table["status"] == "ok").sum())
+    rows = []
+    for r in table.itertuples(index=False):
+        name = esc(r.part)
+        if r.status == "ok" and r.report:
+            name = f'<a href="{esc(urllib.parse.quote(r.report, safe="/=,+"))}">{name}</a>'
+        rows.append(
+            f'<tr class="{esc(r.status)}"><td>{name}</td><td>{esc(r.status)}</td>'
+            f'<td class="num">{_fmt(r.best_p, ".4g")}</td><td class="num">{_fmt(r.best_layout_id)}</td>'
+            f'<td class="num">{_fmt(r.faces)}</td><td class="num">{_fmt(r.candidates)}</td>'
+            f'<td class="num">{_fmt(r.layouts)}</td><td class="num">{_fmt(r.force_closure)}</td>'
+            f'<td class="num">{_fmt(r.ranked)}</td><td class="num">{_fmt(r.seconds, ".1f")}</td>'
+            f'<td>{"yes" if r.cached else ""}</td><td>{esc(r.error)}</td></tr>')
+    settings = ", ".join(f"{k} = {esc(str(config_dict.get(k)))}" for k in ("units", "contacts", "mu", "cone_sides", "seed"))
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>fixturekit batch</title>
+<style>{_CSS}</style></head><body>
+<h1>fixturekit batch</h1>
+<p>{len(table)} part(s): {n_ok} ok, {len(table) - n_ok} failed. <span class="muted">{settings};
+fixturekit {esc(__version__)}.</span></p>
+<table><thead><tr><th>part</th><th>status</th><th>best p</th><th>best layout</th><th>faces</th>
+<th>candidates</th><th>layouts</th><th>force-closure</th><th>ranked</th><th>seconds</th>
+<th>cached</th><th>error</th></tr></thead>
+<tbody>
+{chr(10).join(rows)}
+</tbody></table>
+<p class="muted">p is the stability index (smaller is better; below 1 is force closure); the best
+layout is the rank-1 accessible force-closure layout of each part's report.</p>
+</body></html>
+"""
+
+
+# -- command line -------------------------------------------------------------------------------
+
+
+class _BarProgress:
+    """A tqdm bar on the terminal: counts, failures and an ETA."""
+
+    def __init__(self, total: int) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, unit="part", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+        self.failed = self.cached = 0
+
+    def __call__(self, done: int, total: int, row: dict) -> None:
+        self.failed += row["status"] != "ok"
+        self.cached += bool(row["cached"])
+        self.bar.set_postfix_str(f"{self.failed} failed, {self.cached} cached, last {row.get('variant') or row['part']}",
+                                 refresh=False)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def cli_progress(total: int):
+    """The command line's progress: a bar on a terminal, log lines otherwise, none when quiet.
+
+    Returns ``(progress, close)``.
+    """
+    if not logging.getLogger("fixturekit").isEnabledFor(logging.INFO):
+        return (lambda done, total, row: None), (lambda: None)
+    if sys.stderr.isatty():
+        bar = _BarProgress(total)
+        return bar, bar.close
+    return LogProgress(), (lambda: None)
+
+
+def check_engine_args(args) -> None:
+    """Refuse ``--workers`` below 1 and ``--scheduler`` without ``--engine dask`` (ConfigError)."""
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    if args.scheduler is not None and args.engine != "dask":
+        raise ConfigError("--scheduler needs --engine dask")
+
+
+def batch_command(args) -> int:
+    """``fixturekit batch``: exit status 0 (all ok), 1 (some parts failed), 2 (bad arguments)."""
+    from . import cli
+
+    check_engine_args(args)
+    config = cli.config_from_args(args)
+    out = cli.out_dir(args.out)
+    paths = _check_paths(args.parts, "PART")
+    progress, close = cli_progress(len(paths))
+    try:
+        with progress_logging(progress):
+            table = run_batch(paths, out, config, workers=args.workers, engine=args.engine,
+                              scheduler=args.scheduler, progress=progress)
+    finally:
+        close()
+    n_failed = int((table["status"] != "ok").sum())
+    if n_failed:
+        for r in table[table["status"] != "ok"].itertuples(index=False):
+            log.warning("%s: %s", r.part, r.error)
+    return exit_status(table)
+
+
+def progress_logging(progress):
+    """A context in which log lines go through the bar (so they do not break it), if one is shown."""
+    import contextlib
+
+    if isinstance(progress, _BarProgress):
+        from tqdm.contrib.logging import logging_redirect_tqdm
+
+        return logging_redirect_tqdm(loggers=[logging.getLogger("fixturekit")])
+    return contextlib.nullcontext()
