@@ -54,7 +54,14 @@ import numpy as np
 from . import status as _status
 from .config import ClosureConfig
 from .errors import ConfigError
-from .wrenches import conditioned_wrenches, validate_contacts
+from .wrenches import (
+    COLLINEAR,
+    SHARED_NORMAL,
+    conditioned_wrenches,
+    degenerate_layouts,
+    frictionless_shortfall,
+    validate_contacts,
+)
 
 __all__ = ["ClosureBatch", "ClosureResult", "ray_shooting_batch", "ray_shooting_test"]
 
@@ -101,8 +108,8 @@ class ClosureResult:
     safety_factor : float
         1/p (inf for p = 0, NaN without p).
     sigma : float
-        Least total normal force balancing -w_c: ``1/(1/p - 1)`` for p < 1, inf for p >= 1 (no
-        nonnegative contact forces balance -w_c), NaN without p.
+        Least total normal force balancing -w_c: ``1/(1/p - 1)`` for ``p < 1 - boundary_tol``, inf
+        otherwise (on the boundary or outside, no useful balancing set exists), NaN without p.
     normal_forces : (m,) float
         Per-contact normal forces of that least balancing set (eq. 28 ff.); NaN unless
         ``p < 1 - boundary_tol``. Not unique when the LP's dual is not.
@@ -511,9 +518,13 @@ def _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_w
     with np.errstate(divide="ignore", invalid="ignore"):
         force_closure = category == "d"
         on_boundary = full & solved & (np.abs(p - 1) <= tol)
-        safety = np.where(solved, 1.0 / p, np.nan)
-        sigma = np.where(solved, np.where(p < 1, p / (1 - p), np.inf), np.nan)
+        # a p below the LP's certified accuracy is zero (a perfectly balanced layout, w_c = 0):
+        # reporting 1e-30 would rank such layouts by rounding noise
+        p = np.where(solved & (p < cfg.certificate_tol), 0.0, p)
         inner = solved & (p < 1 - tol)
+        safety = np.where(solved, 1.0 / p, np.nan)
+        # sigma, like the normal forces, only where the layout is force-closure by the tolerance
+        sigma = np.where(solved, np.where(inner, p / (1 - p), np.inf), np.nan)
         forces = lam.reshape(k, m, sides).sum(axis=2) / (1 - p)[:, None]
         forces = np.where(inner[:, None], forces, np.nan)
         xi = forces / (forces + 1.0 / m) if mu > 0 else np.full_like(forces, np.nan)
@@ -532,14 +543,11 @@ def _causes(pts, nrm, mu, m, cfg) -> np.ndarray:
         causes[:] = "a single contact cannot hold a part"
         return causes
     if mu == 0 and m < 7:
-        causes[:] = f"{m} frictionless contacts cannot resist every load (form closure needs at least 7)"
+        causes[:] = frictionless_shortfall(m)
         return causes
-    unit = nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
-    shared = np.max(np.linalg.norm(unit - unit[:, :1], axis=-1), axis=1) <= cfg.diagnose_rtol
-    sv = np.linalg.svd(pts - pts.mean(axis=1, keepdims=True), compute_uv=False)   # (k, min(m, 3))
-    collinear = sv[:, 1] <= cfg.diagnose_rtol * np.maximum(sv[:, 0], np.finfo(float).tiny)
-    causes[collinear] = "contacts are collinear: the part can spin about their line"
-    causes[shared] = "all contacts share one normal direction"
+    shared, collinear = degenerate_layouts(pts, nrm, cfg.diagnose_rtol)
+    causes[collinear] = COLLINEAR
+    causes[shared] = SHARED_NORMAL
     return causes
 
 

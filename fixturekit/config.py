@@ -338,8 +338,8 @@ class StudyConfig:
         _check(isinstance(self.cone_sides, int) and not isinstance(self.cone_sides, bool)
                and 3 <= self.cone_sides <= 256, "cone_sides",
                f"must be an integer from 3 to 256, got {self.cone_sides!r}")
-        _check(isinstance(self.seed, int) and not isinstance(self.seed, bool), "seed",
-               f"must be an integer, got {self.seed!r}")
+        _check(isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0, "seed",
+               f"must be an integer >= 0, got {self.seed!r}")
         for name, cls in _SECTIONS.items():
             _check(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__}")
         if self.search.min_contacts is not None:

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .wrenches import COLLINEAR, SHARED_NORMAL, degenerate_layouts, frictionless_shortfall
+
 __all__ = ["SearchOutcome", "enumerate_layouts", "prune_layouts", "search_layouts", "unique_layouts"]
 
 log = logging.getLogger(__name__)
@@ -46,16 +48,19 @@ def unique_layouts(layouts: np.ndarray) -> np.ndarray:
         Rows sorted, unique, in order of first appearance.
     """
     layouts = np.sort(np.asarray(layouts, dtype=np.int64).reshape(len(layouts), -1), axis=1)
-    if len(layouts) == 0:
-        return layouts
-    distinct = np.all(np.diff(layouts, axis=1) != 0, axis=1)
-    layouts = layouts[distinct]
-    _, first = np.unique(layouts, axis=0, return_index=True)
-    return layouts[np.sort(first)]
+    return _unique_rows(layouts[np.all(np.diff(layouts, axis=1) != 0, axis=1)])
+
+
+def _unique_rows(rows: np.ndarray) -> np.ndarray:
+    """Unique rows in order of first appearance."""
+    if len(rows) == 0:
+        return rows
+    _, first = np.unique(rows, axis=0, return_index=True)
+    return rows[np.sort(first)]
 
 
 def prune_layouts(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_sides: int,
-                  length_scale: float, angle_tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+                  angle_tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
     """Exact necessary conditions for force closure, vectorised over layouts.
 
     Parameters
@@ -64,10 +69,9 @@ def prune_layouts(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_si
         Contact positions and unit inward normals.
     mu, cone_sides : float, int
         The friction model scored later (edges of the same polyhedral cones).
-    length_scale : float
-        The part's characteristic length; collinearity is judged relative to it.
     angle_tol : float
-        Relative tolerance of the half-space and collinearity tests.
+        Relative tolerance of the half-space, shared-normal and collinearity tests (the closure
+        test's rank tolerance, so pruning never decides what the rank test would not).
 
     Returns
     -------
@@ -84,26 +88,15 @@ def prune_layouts(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_si
 
     # frictionless: m primitive wrenches span an affine hull of dimension at most m - 1 < 6
     if mu == 0 and points.shape[1] < 7:
-        reason[:] = (f"{points.shape[1]} frictionless contacts cannot hold a part: "
-                     "form closure needs at least 7")
+        reason[:] = frictionless_shortfall(points.shape[1])
         keep[:] = False
         return keep, reason
 
-    # Proposition 6 (2): every normal the same
-    same_normal = np.all(np.einsum("kij,kj->ki", normals, normals[:, 0]) > 1 - angle_tol, axis=1)
-    reason[same_normal] = "all contacts share one normal direction: the wrench hull is below 6-D"
-    keep &= ~same_normal
-
-    # Proposition 6 (1): every contact on one line
-    d = points - points[:, :1]
-    span = np.linalg.norm(d, axis=2).max(axis=1)
-    far = np.argmax(np.linalg.norm(d, axis=2), axis=1)
-    axis = d[np.arange(K), far] / np.maximum(span, 1e-300)[:, None]
-    off_line = np.linalg.norm(np.cross(d, axis[:, None, :]), axis=2).max(axis=1)
-    collinear = off_line <= angle_tol * max(length_scale, 1e-300)
-    mask = collinear & keep
-    reason[mask] = "the contacts are collinear: the part can spin about their common line"
-    keep &= ~collinear
+    # Proposition 6: one shared normal, or every contact on one line, makes the hull flat
+    shared, collinear = degenerate_layouts(points, normals, angle_tol)
+    reason[collinear] = f"wrench hull is below 6-D: {COLLINEAR}"
+    reason[shared] = f"wrench hull is below 6-D: {SHARED_NORMAL}"
+    keep &= ~(shared | collinear)
 
     # Force-only test: the contact forces must positively span the force space. The polyhedral
     # cones are inscribed in the circular friction cones of half-angle atan(mu), so if some unit u
@@ -169,7 +162,7 @@ class SearchOutcome:
     layouts : (K, m) int
         Candidate indices of every layout evaluated.
     strategy : str
-        "exhaustive" or "budgeted".
+        "exhaustive", "budgeted", or "none" when fewer than m candidates are usable.
     combinations : int
         Number of m-combinations of the usable candidates (what exhaustive search would score).
     rounds : int
@@ -185,38 +178,62 @@ class SearchOutcome:
     truncated: bool
 
 
-def _face_cover(usable: np.ndarray, face_id: np.ndarray, m: int, rng: np.random.Generator,
-                budget: int) -> np.ndarray:
-    """Layouts covering the multisets of m faces, with seeded distinct picks within each face.
+def _face_multisets(sizes: np.ndarray, m: int, rng: np.random.Generator, limit: int) -> np.ndarray:
+    """Multisets of m faces (as rows of sorted face positions) whose faces can hold them.
 
-    Every multiset of m faces that can hold its contacts (a face holds as many distinct
-    candidates as the multiset asks of it) gets about the same share of ``budget``.
+    All of them, in a seeded order, when there are at most ``limit``; otherwise ``limit`` seeded
+    random draws (never the full list: C(F + m - 1, m) reaches 1e9 at 50 faces and 8 contacts).
+    A face of ``sizes[f]`` candidates holds at most that many of a multiset's contacts.
+    """
+    F = len(sizes)
+    if math.comb(F + m - 1, m) <= limit:
+        combos = np.array(list(itertools.combinations_with_replacement(range(F), m)), dtype=np.int64)
+        combos = combos[rng.permutation(len(combos))]
+    else:
+        combos = _unique_rows(np.sort(rng.integers(F, size=(limit, m)), axis=1))
+    # multiplicity of each face in each multiset against the face's candidate count
+    counts = (combos[:, :, None] == np.arange(F)[None, None, :]).sum(axis=1) if F <= 256 else None
+    if counts is not None:
+        return combos[np.all(counts <= sizes[None, :], axis=1)]
+    ok = [all(np.count_nonzero(row == f) <= sizes[f] for f in np.unique(row)) for row in combos]
+    return combos[np.asarray(ok, dtype=bool)]
+
+
+def _face_cover(usable: np.ndarray, face_id: np.ndarray, m: int, rng: np.random.Generator,
+                budget: int, deadline: float) -> tuple[np.ndarray, bool]:
+    """Layouts covering multisets of m faces, with seeded distinct picks within each face.
+
+    Every multiset of faces that can hold its contacts gets about the same share of ``budget``
+    (all multisets when there are at most ``budget`` of them, else a seeded sample). Stops at
+    ``deadline`` (a ``time.perf_counter`` value). Returns the layouts and whether every multiset
+    was covered.
     """
     faces = np.unique(face_id[usable])
-    members = {int(f): usable[face_id[usable] == f] for f in faces}
-    combos = [c for c in itertools.combinations_with_replacement(faces.tolist(), m)
-              if all(len(members[f]) >= c.count(f) for f in set(c))]
-    if not combos:
-        return np.zeros((0, m), dtype=np.int64)
-    order = rng.permutation(len(combos))
+    pools = [usable[face_id[usable] == f] for f in faces]
+    sizes = np.array([len(p) for p in pools])
+    combos = _face_multisets(sizes, m, rng, budget)
+    if len(combos) == 0:
+        return np.zeros((0, m), dtype=np.int64), True
+    complete = math.comb(len(faces) + m - 1, m) <= budget
     per = max(1, budget // len(combos))
     blocks = []
     total = 0
-    for ci in order:
-        combo = combos[ci]
+    for i, combo in enumerate(combos):
         cols = []
-        for f in sorted(set(combo)):
-            pool = members[f]
-            k = combo.count(f)
+        for f in np.unique(combo):
+            pool = pools[f]
+            k = int(np.count_nonzero(combo == f))
             # k distinct members per row: the first k of a random permutation
             pick = np.argsort(rng.random((per, len(pool))), axis=1)[:, :k]
             cols.append(pool[pick])
-        block = np.concatenate(cols, axis=1)
-        blocks.append(block)
-        total += len(block)
+        blocks.append(np.concatenate(cols, axis=1))
+        total += per
         if total >= budget:
             break
-    return unique_layouts(np.concatenate(blocks))[:budget]
+        if i % 256 == 255 and time.perf_counter() > deadline:
+            complete = False
+            break
+    return unique_layouts(np.concatenate(blocks))[:budget], complete
 
 
 def _neighbours(layouts: np.ndarray, usable: np.ndarray, face_id: np.ndarray, points: np.ndarray,
@@ -276,7 +293,7 @@ def search_layouts(usable: np.ndarray, face_id: np.ndarray, points: np.ndarray, 
     combinations = math.comb(len(usable), m)
     start = time.perf_counter()
     if combinations == 0:
-        return SearchOutcome(np.zeros((0, m), dtype=np.int64), "exhaustive", 0, 0, False)
+        return SearchOutcome(np.zeros((0, m), dtype=np.int64), "none", 0, 0, False)
 
     exhaustive = sc.strategy == "exhaustive" or (
         sc.strategy == "auto" and combinations <= min(sc.exhaustive_limit, sc.max_layouts))
@@ -316,12 +333,13 @@ def search_layouts(usable: np.ndarray, face_id: np.ndarray, points: np.ndarray, 
             progress(sum(len(s) for s in seen), budget)
         return arr
 
-    cover = _face_cover(usable, face_id, m, rng, cover_budget)
+    cover, complete = _face_cover(usable, face_id, m, rng, cover_budget, start + sc.max_seconds)
+    truncated = not complete
     for s in range(0, len(cover), 4096):
         run(cover[s:s + 4096])
         if time.perf_counter() - start > sc.max_seconds:
+            truncated = True
             break
-    truncated = len(cover) >= cover_budget
     rounds = 0
     best_so_far = np.inf
     for _ in range(sc.refine_rounds):

@@ -101,13 +101,11 @@ class _Timer:
 class _Evaluator:
     """Scores layouts (exact pruning, closure, per-layout access) and keeps every record."""
 
-    def __init__(self, candidates, access, config: StudyConfig, length_scale: float, timer: _Timer,
-                 *, prune: bool = True):
+    def __init__(self, candidates, access, config: StudyConfig, timer: _Timer, *, prune: bool = True):
         self.prune = prune
         self.candidates = candidates
         self.access = access
         self.config = config
-        self.length_scale = length_scale
         self.timer = timer
         self.records: list[dict[str, np.ndarray]] = []
 
@@ -124,7 +122,7 @@ class _Evaluator:
         if self.prune:
             with self.timer("prune"):
                 keep, prune_reason = prune_layouts(pts, nrm, mu=cfg.mu, cone_sides=cfg.cone_sides,
-                                                   length_scale=self.length_scale)
+                                                   angle_tol=cfg.closure.rank_rtol)
         else:
             keep, prune_reason = np.ones(K, dtype=bool), np.full(K, "", dtype=object)
         rec = {
@@ -177,7 +175,7 @@ class _Evaluator:
     def merged(self) -> dict[str, np.ndarray]:
         if not self.records:
             m = self.config.contacts
-            return _Evaluator(self.candidates, self.access, self.config, 1.0, self.timer)._empty(m)
+            return self._empty(m)
         return {k: np.concatenate([r[k] for r in self.records]) for k in self.records[0]}
 
     def _empty(self, m: int) -> dict[str, np.ndarray]:
@@ -355,6 +353,16 @@ def _counts(recs, table: pd.DataFrame, faces, candidates, cand_access, usable, o
     }
 
 
+def _empty_note(counts: dict, m: int) -> str | None:
+    """Why a study evaluated no layout at all, in words (None when it evaluated some)."""
+    if counts["layouts_evaluated"]:
+        return None
+    by_status = ", ".join(f"{k} {v}" for k, v in counts["candidates_by_status"].items()) or "none sampled"
+    return (f"no layout could be formed: {counts['candidates_usable']} usable candidates for {m} contacts "
+            f"(candidates by status: {by_status}); try smaller fixels (fixel.tip_radius, "
+            "fixel.body_radius), a finer candidates.spacing or fewer kept-free faces")
+
+
 def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> dict:
     cats = table["category"].value_counts().to_dict()
     best = None
@@ -372,6 +380,7 @@ def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> 
             {"pruned": int(cats.get("", 0))} if cats.get("", 0) else {}),
         "statuses": {s: int(v) for s, v in table["status"].value_counts().items()},
         "best": best,
+        "note": _empty_note(counts, config.search.min_contacts or config.contacts),
         "search": search_info,
         "timings": {k: round(v, 6) for k, v in timings.items()},
         "config": config.to_dict(),
@@ -386,6 +395,10 @@ def _prepare(part_or_path, config: StudyConfig, timer: _Timer):
 
     with timer("load"):
         part = part_or_path if isinstance(part_or_path, Part) else load_part(part_or_path, units=config.units)
+    if part.units != config.units:
+        # every length in the configuration is read in config.units: they must be the part's
+        raise ConfigError(f"{part.name}: the part is in {part.units} but the configuration says units = "
+                          f"{config.units!r}; load it with the same units")
     if not part.watertight:
         # the access checks decide inside/outside, which an open surface does not define
         raise PartError(f"{part.name}: not a closed solid (the mesh has open edges even after repair); "
@@ -446,7 +459,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         # the budget is shared evenly by the layout sizes searched
         sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
                              max_seconds=config.search.max_seconds / len(sizes))
-        evaluator = _Evaluator(candidates, cand_access, sub, part.diagonal, timer)
+        evaluator = _Evaluator(candidates, cand_access, sub, timer)
         report = (lambda d, t, m=m: progress(f"search ({m} fixels)", d, t)) if progress else None
         outcomes.append(search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
                                        progress=report))
@@ -543,7 +556,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
         cand_access = check_candidates(part.mesh, points, normals, config, keep_free_triangles=keep_tris)
     layouts = np.arange(len(points), dtype=np.int64).reshape(-1, m)
     # a user's layout gets the full test (category, rank, p), not just a pruning reason
-    evaluator = _Evaluator(candidates, cand_access, config, part.diagonal, timer, prune=False)
+    evaluator = _Evaluator(candidates, cand_access, config, timer, prune=False)
     evaluator(layouts)
     rec = evaluator.merged()
     with timer("rank"):

@@ -28,10 +28,14 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "COLLINEAR",
+    "SHARED_NORMAL",
     "characteristic_length",
     "conditioned_wrenches",
     "cone_edges",
     "contact_frames",
+    "degenerate_layouts",
+    "frictionless_shortfall",
     "primitive_wrenches",
     "validate_contacts",
 ]
@@ -253,3 +257,37 @@ def _wrenches(p, n, t, mu, cone_sides, ref, length):
     G = np.concatenate([frames, np.swapaxes(arm_x_frame, -1, -2)], axis=-2)  # (..., m, 6, 3)
     w = G @ cone_edges(mu, cone_sides).T                        # (..., m, 6, n)
     return np.swapaxes(w, -2, -3).reshape((*w.shape[:-3], 6, w.shape[-3] * w.shape[-1]))
+
+
+# -- flat wrench hulls, named (Proposition 6 of the paper) ----------------------------------------
+
+#: why a hull is flat, in words shared by the pruning in search.py and the reasons in closure.py
+SHARED_NORMAL = "all contacts share one normal direction"
+COLLINEAR = "the contacts are collinear: the part can spin about their common line"
+
+
+def frictionless_shortfall(m: int) -> str:
+    """The reason m < 7 frictionless contacts never close (their hull is at most (m-1)-D)."""
+    return f"{m} frictionless contacts cannot resist every load (form closure needs at least 7)"
+
+
+def degenerate_layouts(points: np.ndarray, normals: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The two configurations of Proposition 6 that make the wrench hull flat.
+
+    Parameters
+    ----------
+    points, normals : (K, m, 3) float
+        Contact positions and inward normals.
+    rtol : float
+        Relative tolerance: normals within ``rtol`` of each other are one direction; contacts whose
+        second singular value is within ``rtol`` of the first are on one line.
+
+    Returns
+    -------
+    shared_normal, collinear : (K,) bool
+    """
+    unit = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    shared = np.max(np.linalg.norm(unit - unit[:, :1], axis=-1), axis=1) <= rtol
+    sv = np.linalg.svd(points - points.mean(axis=1, keepdims=True), compute_uv=False)
+    collinear = sv[:, 1] <= rtol * np.maximum(sv[:, 0], np.finfo(float).tiny)
+    return shared, collinear

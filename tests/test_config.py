@@ -39,6 +39,7 @@ def test_toml_round_trip(tmp_path):
         ("contacts = 9\n", "contacts"),
         ("cone_sides = 2\n", "cone_sides"),
         ("units = 'ft'\n", "units"),
+        ("seed = -1\n", "seed"),
         ("frobnicate = 1\n", "frobnicate"),
         ("[fixel]\ntip = 'cone'\n", "fixel.tip"),
         ("[fixel]\ntip_radius = -1\n", "fixel.tip_radius"),

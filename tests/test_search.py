@@ -30,7 +30,7 @@ def test_pruning_never_rejects_a_force_closure_layout(rng, mu):
     pts, nrm = _box_contacts(rng, 60)
     layouts = unique_layouts(rng.integers(60, size=(3000, m)))
     P, N = pts[layouts], nrm[layouts]
-    keep, reason = prune_layouts(P, N, mu=mu, cone_sides=8, length_scale=50.0)
+    keep, reason = prune_layouts(P, N, mu=mu, cone_sides=8)
     result = ray_shooting_batch(P, N, mu=mu, cone_sides=8)
     closed = np.asarray(result.force_closure, dtype=bool)
     assert closed.any(), "the sample should hold some force-closure layouts"
@@ -45,17 +45,17 @@ def test_pruning_reasons_for_the_paper_cases():
     # Example 1(a): three supports from below share one normal
     pts = np.array([[[5, 0, 0], [-5, -10, 0], [-5, 10, 0]]], dtype=float)
     nrm = np.array([[[0, 0, 1]] * 3], dtype=float)
-    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=100, length_scale=50)
-    assert not keep[0] and "share one normal" in reason[0]
+    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=100)
+    assert not keep[0] and "share one normal" in reason[0] and "below 6-D" in reason[0]
     # Example 1(b): four collinear contacts
     pts = np.array([[[0, -40, 15 * s3], [0, -15 * s3 / 2, 15 * s3], [0, 15 * s3 / 2, 15 * s3], [0, 40, 15 * s3]]])
     nrm = np.array([[[0, s3 / 2, 0.5], [0, 0.6, -0.8], [0, -0.6, -0.8], [0, -s3 / 2, 0.5]]])
-    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=100, length_scale=50)
+    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=100)
     assert not keep[0] and "collinear" in reason[0]
     # Example 1(d) is force-closure and must be kept
     pts = np.array([[[0, -30, 10 * s3], [0, 30, 10 * s3], [15 * s3 / 2, 0, 15 * s3], [-15 * s3 / 2, 0, 15 * s3]]])
     nrm = np.array([[[0, s3 / 2, 0.5], [0, -s3 / 2, 0.5], [-0.6, 0, -0.8], [0.6, 0, -0.8]]])
-    keep, _ = prune_layouts(pts, nrm, mu=0.3, cone_sides=100, length_scale=50)
+    keep, _ = prune_layouts(pts, nrm, mu=0.3, cone_sides=100)
     assert keep[0]
 
 
@@ -63,7 +63,7 @@ def test_force_only_test_catches_a_one_sided_layout():
     # four contacts pushing from -x, -y and -z sides only: nothing holds the part against +x+y+z
     pts = np.array([[[0, 5, 5], [5, 0, 5], [5, 5, 0], [8, 8, 0]]], dtype=float)
     nrm = np.array([[[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 1]]], dtype=float)
-    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=8, length_scale=20)
+    keep, reason = prune_layouts(pts, nrm, mu=0.3, cone_sides=8)
     assert not keep[0] and "cannot resist a load along" in reason[0]
 
 
@@ -108,3 +108,21 @@ def test_budgeted_search_is_deterministic_and_respects_the_budget(rng):
     assert np.array_equal(runs[0], runs[1])
     # the face cover reaches every face
     assert set(np.unique(face[runs[0]])) == set(np.unique(face))
+
+
+def test_budgeted_search_stays_in_budget_on_many_faces(rng):
+    """50 faces and 8 contacts: 1.6e9 face multisets, which the search must never list."""
+    n_faces, per_face = 50, 4
+    pts = rng.normal(size=(n_faces * per_face, 3)) * 30
+    nrm = rng.normal(size=(n_faces * per_face, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    face = np.repeat(np.arange(n_faces), per_face)
+    config = StudyConfig().replace(contacts=8, strategy="budgeted", max_layouts=800, max_seconds=20.0)
+    seen = []
+    import time
+
+    t0 = time.perf_counter()
+    out = search_layouts(np.arange(len(face)), face, pts, 8, config, _scorer(pts, nrm, seen))
+    assert time.perf_counter() - t0 < 20.0
+    assert 0 < len(out.layouts) <= 800 and out.truncated
+    assert len(unique_layouts(out.layouts)) == len(out.layouts)

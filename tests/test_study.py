@@ -158,3 +158,28 @@ def test_fewest_fixels_criterion_searches_several_sizes(parts_dir):
     sizes = result.contacts.groupby("layout_id").size()
     assert (sizes.loc[result.layouts["layout_id"]].to_numpy() == result.layouts["n_contacts"].to_numpy()).all()
     assert result.summary["search"]["sizes"] == [3, 4]
+
+
+def test_a_study_with_no_possible_layout_says_why(tmp_path):
+    import trimesh
+
+    from fixturekit.report import write_report
+
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(40, 30, 20)).export(path)
+    config = StudyConfig().replace(contacts=8, max_per_face=1)
+    result = run_study(path, config)
+    assert len(result.layouts) == 0 and result.best is None
+    note = result.summary["note"]
+    assert "6 usable candidates for 8 contacts" in note
+    assert result.summary["search"]["strategy"] == "none"
+    html = (write_report(result, tmp_path / "out")["report"]).read_text()
+    assert "No accessible force-closure layout found" in html and "6 usable candidates for 8 contacts" in html
+
+
+def test_part_units_must_match_the_configuration(parts_dir):
+    from fixturekit import ConfigError
+
+    part = load_part(parts_dir / "ingot.stl", units="in")
+    with pytest.raises(ConfigError, match="the part is in in but the configuration says units = 'mm'"):
+        run_study(part, StudyConfig())
