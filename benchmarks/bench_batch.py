@@ -142,6 +142,39 @@ def bench_speedup(n_parts: int, copies: int, repeats: int) -> dict:
             "same_results": same and rel <= 1e-9, "max_rel_diff_best_p": rel}
 
 
+def bench_cli_speedup(n_parts: int, copies: int, repeats: int) -> dict:
+    """The same batch through the command line, each run a fresh process, as a user runs it.
+
+    In-process, the 1-worker batch runs in the already-warm benchmark process while 2 workers pay
+    for importing cvxpy, trimesh and fcl in their new processes (about 2.4 s here); from the
+    command line both pay for their imports, which is the speed-up a user sees.
+    """
+    import subprocess
+    import sys
+
+    runs: dict[int, list[float]] = {1: [], 2: []}
+    order = [1, 2, 2, 1] * ((repeats + 1) // 2)
+    order = [w for i, w in enumerate(order) if sum(1 for x in order[:i] if x == w) < repeats]
+    with tempfile.TemporaryDirectory(prefix="bench-parts-") as parts_dir:
+        paths = _batch_parts(n_parts, copies, Path(parts_dir))
+        toml = Path(parts_dir) / "study.toml"
+        toml.write_text("[search]\nmax_layouts = 4000\nmax_seconds = 600.0\nrefine_rounds = 1\n")
+        for workers in order:
+            with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
+                t0 = time.perf_counter()
+                done = subprocess.run([sys.executable, "-m", "fixturekit", "-q", "batch", *paths, "--out",
+                                       str(Path(tmp) / "out"), "--workers", str(workers), "--config", str(toml)],
+                                      capture_output=True, text=True)
+                wall = time.perf_counter() - t0
+            if done.returncode != 0:
+                raise SystemExit(f"batch failed ({done.returncode}): {done.stderr.strip()}")
+            runs[workers].append(wall)
+            print(f"  {workers} worker(s), fresh process: {wall:.1f} s wall", flush=True)
+    best = {w: min(v) for w, v in runs.items()}
+    return {"runs": {str(k): v for k, v in runs.items()}, "best_wall_s": {str(k): v for k, v in best.items()},
+            "speedup_2_over_1": best[1] / best[2], "target": 1.6}
+
+
 def _per_task(engine, n: int, repeats: int = 3) -> float:
     tasks = [(i, (f"p{i}.stl", {}, "")) for i in range(n)]
     times = []
@@ -207,11 +240,15 @@ def main() -> None:
     print(f"  speed-up 2 workers over 1: {speed['speedup_2_over_1']:.2f}x (target >= 1.6x); "
           f"same results: {speed['same_results']} (best p within {speed['max_rel_diff_best_p']:.1e}); "
           f"{100 * speed['efficiency_vs_machine']:.0f}% of the machine's {machine['speedup']:.2f}x", flush=True)
+    print("speed-up through the command line (fresh processes, what a user sees):", flush=True)
+    cli = bench_cli_speedup(args.parts, args.copies, args.repeats)
+    print(f"  speed-up 2 workers over 1: {cli['speedup_2_over_1']:.2f}x (target >= 1.6x)", flush=True)
     print("overhead per task:", flush=True)
     overhead = bench_overhead(args.tasks)
     result = {"version": __version__, "python": platform.python_version(), "cores": os.cpu_count(),
               "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "load_average_before": load_before[0],
-              "load_average_after": os.getloadavg()[0], "machine": machine, "speedup": speed, "overhead": overhead}
+              "load_average_after": os.getloadavg()[0], "machine": machine, "speedup": speed, "cli_speedup": cli,
+              "overhead": overhead}
     path = ROOT / "benchmarks" / "results" / "batch.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2) + "\n")

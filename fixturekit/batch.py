@@ -386,6 +386,17 @@ def open_engine(engine: str | Engine, workers: int | None, scheduler: str | None
     return make_engine(engine, workers=workers, scheduler=scheduler), True
 
 
+def run_on_engine(jobs: Sequence[Job], store: ResultStore, engine: str | Engine, workers: int | None,
+                  scheduler: str | None, *, task: Callable[..., dict], progress: Progress | None) -> list[dict]:
+    """Run the jobs on the named engine (opened and closed here) or on a given one (left open)."""
+    eng, own = open_engine(engine, workers, scheduler)
+    try:
+        return run_jobs(jobs, store, eng, task=task, progress=progress or LogProgress())
+    finally:
+        if own:
+            eng.close()
+
+
 def run_batch(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, config=None, *,
               workers: int | None = None, engine: str | Engine = "local", scheduler: str | None = None,
               progress: Progress | None = None, task: Callable[..., dict] = study_task):
@@ -431,12 +442,7 @@ def run_batch(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, co
     config_dict = config.to_dict()
     jobs = [make_job(p, config_dict) for p in paths]
     with ResultStore(out) as store:
-        eng, own = open_engine(engine, workers, scheduler)
-        try:
-            rows = run_jobs(jobs, store, eng, task=task, progress=progress or LogProgress())
-        finally:
-            if own:
-                eng.close()
+        rows = run_on_engine(jobs, store, engine, workers, scheduler, task=task, progress=progress)
         table = rows_frame(rows, BATCH_COLUMNS)
         atomic_write_text(out / "batch.csv", table.to_csv(index=False), tmp_dir=store.tmp_dir)
         atomic_write_text(out / "index.html", index_html(table, config_dict), tmp_dir=store.tmp_dir)

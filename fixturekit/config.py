@@ -32,6 +32,7 @@ __all__ = [
     "RankingConfig",
     "SearchConfig",
     "StudyConfig",
+    "read_toml",
     "resolve_lengths",
 ]
 
@@ -387,16 +388,7 @@ class StudyConfig:
     @classmethod
     def from_toml(cls, path: str | Path) -> StudyConfig:
         """Read a TOML study file; a missing file or bad TOML is a :class:`ConfigError`."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: no such configuration file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{path}: cannot read configuration ({exc})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_toml(path), source=str(path))
 
     def replace(self, **changes: Any) -> StudyConfig:
         """A copy with some fields changed.
@@ -433,6 +425,19 @@ class StudyConfig:
         """The value of a top-level, dotted or unique section field name (as :meth:`replace`)."""
         section, key = _locate(name)
         return getattr(self if section is None else getattr(self, section), key)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of a TOML study file; a missing, unreadable or invalid file is a ConfigError."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such configuration file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read configuration ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
 
 
 def _locate(name: str) -> tuple[str | None, str]:

@@ -31,7 +31,6 @@ import math
 import numbers
 import os
 import tempfile
-import tomllib
 import types
 import typing
 import urllib.parse
@@ -46,13 +45,12 @@ from .batch import (
     cli_progress,
     exit_status,
     make_job,
-    open_engine,
     progress_logging,
     rows_frame,
-    run_jobs,
+    run_on_engine,
     study_task,
 )
-from .config import StudyConfig
+from .config import StudyConfig, read_toml
 from .errors import ConfigError, PartError
 from .store import ResultStore, atomic_write_text
 
@@ -211,15 +209,7 @@ def read_sweep_table(path: str | os.PathLike) -> dict[str, list]:
     ``fixel.tip_radius``).
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such configuration file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read configuration ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-    table = data.get("sweep", {})
+    table = read_toml(path).get("sweep", {})
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: [sweep] must be a table of lists")
     grid: dict[str, list] = {}
@@ -311,7 +301,6 @@ def run_sweep(part: str | os.PathLike, grid: Mapping[str, Sequence[Any]], config
 
 
 def _run(part, variants, out: Path, workers, engine, scheduler, progress, task):
-    from .batch import LogProgress
 
     names = list(variants[0][0])
     jobs = []
@@ -319,12 +308,7 @@ def _run(part, variants, out: Path, workers, engine, scheduler, progress, task):
         stem = _variant_stem(i, len(variants), params)
         jobs.append(make_job(part, cfg.to_dict(), stem=stem, extra={"variant": stem, **params}))
     with ResultStore(out) as store:
-        eng, own = open_engine(engine, workers, scheduler)
-        try:
-            rows = run_jobs(jobs, store, eng, task=task, progress=progress or LogProgress())
-        finally:
-            if own:
-                eng.close()
+        rows = run_on_engine(jobs, store, engine, workers, scheduler, task=task, progress=progress)
         for job, row in zip(jobs, rows, strict=True):
             row["variant"] = job.folder or job.stem
         columns = ["variant", *names, *[c for c in BATCH_COLUMNS if c not in ("part", "path")]]

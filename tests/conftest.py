@@ -41,3 +41,15 @@ def artifacts_dir() -> Path:
 def rng() -> np.random.Generator:
     """A seeded generator: every test that draws random numbers gets the same ones each run."""
     return np.random.default_rng(20061)
+
+
+@pytest.fixture(autouse=True)
+def _restore_fixturekit_logger():
+    """The command line configures the 'fixturekit' logger (handler, level, no propagation);
+    tests that call ``cli.main`` in-process must not change what later tests' caplog sees."""
+    import logging
+
+    logger = logging.getLogger("fixturekit")
+    saved = (list(logger.handlers), logger.level, logger.propagate)
+    yield
+    logger.handlers[:], logger.level, logger.propagate = saved[0], saved[1], saved[2]
