@@ -2,7 +2,10 @@
 
 :func:`check_candidates` places a fixel (:mod:`fixturekit.fixels`) on every candidate contact,
 standing along the outward normal, and checks it against the part with FCL (the part's BVH is
-built once per call). The checks decide in this order; the first that fails names the status:
+built once per call). The checks run in this order and the first that fails names the
+candidate's status (so a candidate's checks do not follow :data:`~fixturekit.status.STATUSES`:
+the corridor, check 3, contains the body and decides ``NO_ACCESS`` before the body clearance,
+check 4, can decide ``COLLIDES``):
 
 1. buried (``COLLIDES``): a point of the fixel's axis above the tip zone lies inside the part
    (FCL's mesh queries see surfaces only, so a fixel entirely inside the part needs this test);
@@ -53,7 +56,7 @@ import trimesh
 from . import collision
 from .config import FixelConfig, StudyConfig
 from .errors import ConfigError
-from .fixels import FixelSolids, fixel_solids, fixel_transforms
+from .fixels import FixelSolids, _as_points, _resolved, fixel_solids, fixel_transforms
 from .status import (
     BLOCKS_MACHINING,
     COLLIDES,
@@ -76,6 +79,8 @@ _CORRIDOR_CONTACTS = 64
 _STATUS_DTYPE = f"<U{max(len(code) for code in STATUSES)}"
 #: layouts handled per block in check_layouts (bounds the memory of the gathers)
 _LAYOUT_BLOCK = 8192
+#: elements of a (candidates, samples) block in the sample tables (bounds their temporaries)
+_SAMPLE_BLOCK = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -186,22 +191,12 @@ def _fixel_models(fixel: FixelConfig) -> _FixelModels:
 def _check_config(config: StudyConfig) -> None:
     if not isinstance(config, StudyConfig):
         raise TypeError(f"config must be a StudyConfig, got {type(config).__name__}")
-    for name in ("fixel.tip_radius", "fixel.body_radius", "fixel.length", "fixel.stroke", "fixel.pad_radius",
-                 "fixel.pad_thickness", "access.part_clearance", "access.fixel_clearance",
-                 "access.tool_length", "access.contact_allowance"):
+    _resolved(config.fixel)
+    for name in ("access.part_clearance", "access.fixel_clearance", "access.tool_length",
+                 "access.contact_allowance"):
         if config.get(name) is None:
             raise ConfigError(f"{name} is unresolved: pass the configuration through "
                               "resolve_lengths(config, diagonal) first")
-
-
-def _unit_rows(values: np.ndarray, name: str, n: int | None = None) -> np.ndarray:
-    arr = np.asarray(values, dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[1] != 3 or (n is not None and len(arr) != n):
-        want = "(n, 3)" if n is None else f"({n}, 3)"
-        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite")
-    return arr
 
 
 def _fmt(value: float, units: str) -> str:
@@ -278,12 +273,28 @@ def _segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.nd
     return np.linalg.norm(p0 + d1 * s[:, None] - q0 - d2 * t[:, None], axis=1)
 
 
+def _covered_bits(samples: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
+    """(n, w) uint64: bit sets of the samples (S, 3) within ``radius`` of each point (n, 3).
+
+    Blocks of candidates keep the temporaries near :data:`_SAMPLE_BLOCK` elements whatever S.
+    """
+    n, s = len(points), len(samples)
+    out = np.zeros((n, (s + 63) // 64), dtype=np.uint64)
+    block = max(1, _SAMPLE_BLOCK // max(s, 1))
+    for start in range(0, n, block):
+        # np.linalg.norm's own sum of squares, done in place (the same values, one temporary)
+        diff = samples[None, :, :] - points[start:start + block, None, :]
+        diff *= diff
+        out[start:start + block] = _pack(np.sqrt(diff.sum(axis=2)) <= radius)
+    return out
+
+
 def _rays_meet_cylinders(origins: np.ndarray, directions: np.ndarray, poses: np.ndarray,
                          radius: float, length: float) -> np.ndarray:
-    """(n, S) bool: whether each ray meets each fixel's bounding cylinder (slab test)."""
+    """(n, w) uint64: bit sets of the rays (S) that meet each fixel's bounding cylinder (slab test)."""
     n, s = len(poses), len(origins)
-    out = np.zeros((n, s), dtype=bool)
-    block = max(1, 1_000_000 // max(s, 1))
+    out = np.zeros((n, (s + 63) // 64), dtype=np.uint64)
+    block = max(1, _SAMPLE_BLOCK // max(s, 1))
     for start in range(0, n, block):
         pose = poses[start:start + block]
         rot, centre = pose[:, :3, :3], pose[:, :3, 3]
@@ -309,7 +320,7 @@ def _rays_meet_cylinders(origins: np.ndarray, directions: np.ndarray, poses: np.
             z_hi = np.where(still, np.where((oz >= 0) & (oz <= length), np.inf, -np.inf), np.maximum(z_a, z_b))
         lo = np.maximum(np.maximum(r_lo, z_lo), 0.0)
         hi = np.minimum(r_hi, z_hi)
-        out[start:start + block] = lo <= hi
+        out[start:start + block] = _pack(lo <= hi)
     return out
 
 
@@ -352,8 +363,8 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
         raise ValueError("mesh must have at least one triangle")
     _check_config(config)
     # copies: the result keeps them read-only, and the caller's arrays must stay as they were
-    points = _unit_rows(points, "points").copy()
-    normals = _unit_rows(normals, "normals", len(points)).copy()
+    points = _as_points(points, "points").copy()
+    normals = _as_points(normals, "normals", len(points)).copy()
     if len(normals) and np.max(np.abs(np.linalg.norm(normals, axis=1) - 1.0)) > 1e-6:
         raise ValueError("normals must be unit vectors")
     keep = np.zeros(0, dtype=np.int64)
@@ -502,11 +513,11 @@ def _sample_tables(mesh: trimesh.Trimesh, points: np.ndarray, poses: np.ndarray,
     s_nrm = np.asarray(mesh.face_normals, dtype=np.float64)[face]
     origins = s_pts + config.access.contact_allowance * s_nrm
     reachable = ~np.asarray(mesh.ray.intersects_any(origins, s_nrm), dtype=bool)
-    covered = np.linalg.norm(s_pts[None, :, :] - points[:, None, :], axis=2) <= sol.max_radius
+    covered = _covered_bits(s_pts, points, sol.max_radius)
     blocked = _rays_meet_cylinders(origins, s_nrm, poses, sol.max_radius, sol.length)
     for arr in (s_pts, s_nrm):
         arr.flags.writeable = False
-    return _pack(reachable), _pack(covered), _pack(blocked), s_pts, s_nrm
+    return _pack(reachable), covered, blocked, s_pts, s_nrm
 
 
 def check_layouts(access: CandidateAccess, layouts: np.ndarray, config: StudyConfig) -> LayoutAccess:

@@ -1,8 +1,9 @@
 """Candidate contacts: :func:`sample_candidates`, :class:`CandidateSet` and keep-free selectors.
 
 Every usable face gets points spread over it at about ``candidates.spacing``, at least
-``fixel.tip_radius + candidates.inset_margin`` from the face's boundary (so that a fixel's tip
-lies wholly on one smooth face), at most ``candidates.max_per_face`` of them. Each point comes
+``contact_radius(fixel) + candidates.inset_margin`` from the face's boundary (the tip radius of a
+pin, the pad radius of a rest or clamp: :func:`fixturekit.fixels.contact_radius`; so that a
+fixel's tip or pad lies wholly on one smooth face), at most ``candidates.max_per_face`` of them. Each point comes
 with the unit normal pointing INTO the material, as the force-closure test wants it.
 
 Which faces are usable
@@ -41,6 +42,7 @@ import trimesh
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError
 from .faces import FaceSet
+from .fixels import contact_radius
 from .part import Part
 
 __all__ = [
@@ -154,7 +156,8 @@ def keep_free_faces(faces: FaceSet, selectors: tuple[str, ...] | list[str],
     return np.unique(np.concatenate(chosen)).astype(np.int64)
 
 
-def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = None) -> CandidateSet:
+def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = None, *,
+                      kept_free: np.ndarray | None = None) -> CandidateSet:
     """Candidate contacts on the usable faces of a part.
 
     Parameters
@@ -163,8 +166,12 @@ def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = N
     faces : FaceSet
         ``segment_faces(part, ...)``.
     config : StudyConfig or None
-        Uses ``candidates.*``, ``faces.min_area_fraction``, ``fixel.tip_radius`` and ``seed``.
-        Lengths left relative (None) are resolved against ``part.diagonal``.
+        Uses ``candidates.*``, ``faces.min_area_fraction``, ``fixel.kind``, ``fixel.tip_radius``
+        or ``fixel.pad_radius``, and ``seed``. Lengths left relative (None) are resolved against
+        ``part.diagonal`` (a configuration already resolved is used as it is, at no cost).
+    kept_free : (k,) int, optional
+        The faces kept free, when the caller already has ``keep_free_faces(faces,
+        config.candidates.keep_free)``; None computes them from the selectors.
 
     Returns
     -------
@@ -183,12 +190,19 @@ def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = N
     config = resolve_lengths(config, part.diagonal)
     cand = config.candidates
     spacing = float(cand.spacing)
-    inset = float(config.fixel.tip_radius + cand.inset_margin)
+    inset = contact_radius(config.fixel) + float(cand.inset_margin)
+    if kept_free is None:
+        kept_free = keep_free_faces(faces, cand.keep_free)
+    else:
+        kept_free = np.asarray(kept_free)
+        if kept_free.ndim != 1 or (kept_free.size and (not np.issubdtype(kept_free.dtype, np.integer)
+                                                       or kept_free.min() < 0 or kept_free.max() >= len(faces))):
+            raise ConfigError(f"kept_free must be a 1-D array of face ids from 0 to {len(faces) - 1}")
 
     usable = (faces.area >= config.faces.min_area_fraction * part.area) & (faces.area > 0)
     if not cand.other_faces:
         usable &= faces.kind != "other"
-    usable[keep_free_faces(faces, cand.keep_free)] = False
+    usable[kept_free] = False
 
     mesh = part.mesh
     corner_normals = face_vertex_normals(mesh, faces.triangle_face)

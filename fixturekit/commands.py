@@ -13,8 +13,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .cli import EXIT_OK, config_from_args, out_dir
 
 log = logging.getLogger("fixturekit")
@@ -104,21 +102,12 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_faces(args: argparse.Namespace) -> int:
-    from .candidates import keep_free_faces, sample_candidates
-    from .config import resolve_lengths
-    from .faces import segment_faces
-    from .part import load_part
+    from .study import faces_table, prepare_part
 
     config = config_from_args(args)
-    part = load_part(args.part, units=config.units)
-    config = resolve_lengths(config, part.diagonal)
-    faces = segment_faces(part, config)
-    kept = np.asarray(keep_free_faces(faces, config.candidates.keep_free), dtype=np.int64)
-    candidates = sample_candidates(part, faces, config)
-    # the same columns as the faces.csv a study writes: candidates per face and kept_free
-    table = faces.table()
-    table["candidates"] = np.bincount(candidates.face_id, minlength=len(table))[: len(table)].astype(np.int64)
-    table["kept_free"] = np.isin(table["face_id"].to_numpy(), kept)
+    # segmentation only: an open surface can still be segmented, so no solid is required
+    part, config, faces, candidates, kept = prepare_part(args.part, config, require_solid=False)
+    table = faces_table(faces, candidates, kept)  # the same columns as a study's faces.csv
     if args.out:
         from .report.writers import FACE_COLUMNS, faces_for_csv, write_table
 

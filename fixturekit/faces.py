@@ -19,7 +19,14 @@ is that two planes meeting at less than 30 degrees, or a plane running tangentia
 fillet, join one region. Such a region fits no single surface; its dominant planar patches (at
 least ``faces.split_fraction`` of its area, coplanar within ``COPLANAR_DEG`` and the fit
 tolerance) are cut out as planar faces and the rest is regrouped and fitted again, so that the
-bottom of a plate with rounded edges is one planar face rather than part of a blend.
+bottom of a plate with rounded edges is one planar face rather than part of a blend. The other
+price: two planar strips meeting at less than the threshold (a gable roof, a shallow ridge) have
+their vertices on three parallel lines, which always lie on one cylinder, so a curved fit of them
+proves nothing. A non-planar face made of at most ``MAX_FACETS_AS_PLANES`` (2) planar facets
+(patches coplanar within ``COPLANAR_DEG``, each a plane within the fit and normal tolerances) is
+therefore split into those planes. A tessellated cylinder or fillet has more facets (a 16-gon
+has 16, a coarse 45-degree fillet three) and stays curved; a curved surface exported as only two
+facets cannot be told from two planes and becomes two planar faces.
 
 Faces are fitted in order of simplicity: a plane first; else a cylinder (axis from the triangle
 normals, which are perpendicular to it, and the axis point as the least-squares meeting point of
@@ -27,10 +34,11 @@ the normal lines); else a cone (axis from the normals, which keep a constant ang
 linear along it);
 else a sphere (algebraic fit); else 'other'. A cone is preferred to a sphere because a band of
 triangles between two rings of vertices (a countersink, a chamfer) fits both exactly. Besides the
-RMS distance, a curved fit must agree with the triangles' normals within ``faces.normal_tol_deg``
-(at each triangle's centroid; at its circumcentre for spheres, where an inscribed facet's normal
-passes through the centre): a distance tolerance relative to the whole part is loose for small
-features, an angle is not. Planar normals point OUTWARD (the mesh is wound outward by
+RMS distance, every fit, the plane included, must agree with the triangles' normals within
+``faces.normal_tol_deg`` (a plane: its normal; a curved surface: its normal at each triangle's
+centroid, at its circumcentre for spheres, where an inscribed facet's normal passes through the
+centre): a distance tolerance relative to the whole part is loose for small features (a small
+fillet lies within it of a plane), an angle is not. Planar normals point OUTWARD (the mesh is wound outward by
 :func:`fixturekit.part.load_part`).
 """
 
@@ -67,6 +75,11 @@ COPLANAR_DEG = 0.5
 
 #: at most this many rounds of cutting planar patches out of 'other' faces
 MAX_SPLIT_ROUNDS = 4
+
+#: a non-planar face made of this many planar facets or fewer is split into them: two planar
+#: strips always fit a cylinder exactly (three parallel lines lie on one), so a curved fit of
+#: them proves nothing; a tessellated cylinder or fillet has more facets
+MAX_FACETS_AS_PLANES = 2
 
 #: face areas closer than this fraction of the total area count as equal when ordering ids, so that
 #: the ids of symmetric faces do not depend on rounding in the last bits
@@ -204,13 +217,18 @@ def segment_faces(part: Part, config: StudyConfig | FaceConfig | None = None) ->
     cache: dict = {}
     fits = _fit_faces(mesh, component, tolerance, cos_tol, part.diagonal, cache)
     # a face that fits no single surface is often planes joined by tangent fillets (a plate whose
-    # bottom rounds into its sides): split off its dominant planar patches and fit the rest again
+    # bottom rounds into its sides): split off its dominant planar patches and fit the rest again;
+    # a curved face that is only one or two planar facets (a gable roof) is those planes
     for _ in range(MAX_SPLIT_ROUNDS):
-        component, changed = _split_planar_patches(mesh, fits, adjacency, smooth, coplanar,
-                                                   tolerance, cfg.split_fraction)
-        if not changed:
+        component, split = _split_planar_patches(mesh, fits, adjacency, smooth, coplanar,
+                                                 tolerance, cfg.split_fraction)
+        if split:
+            fits = _fit_faces(mesh, component, tolerance, cos_tol, part.diagonal, cache)
+        component, cut = _split_facets(mesh, fits, adjacency, coplanar, tolerance, cos_tol)
+        if cut:
+            fits = _fit_faces(mesh, component, tolerance, cos_tol, part.diagonal, cache)
+        if not (split or cut):
             break
-        fits = _fit_faces(mesh, component, tolerance, cos_tol, part.diagonal, cache)
     triangle_face = fits.pop("triangle_face")
     n_faces = len(fits["area"])
     boundary = _boundaries(mesh, triangle_face, n_faces)
@@ -280,6 +298,58 @@ def _split_planar_patches(mesh, fits: dict, adjacency: np.ndarray, smooth: np.nd
     return np.unique(labels, return_inverse=True)[1].reshape(-1), True
 
 
+def _split_facets(mesh, fits: dict, adjacency: np.ndarray, coplanar: np.ndarray, tolerance: float,
+                  cos_tol: float) -> tuple[np.ndarray, bool]:
+    """Cut non-planar faces made of at most :data:`MAX_FACETS_AS_PLANES` planar facets into them.
+
+    The vertices of two planar strips lie on three parallel lines, which always lie on one
+    cylinder (and the strips' normals agree with it within half their angle), so a curved fit
+    of such a face proves nothing: it is its planes. A facet is a patch of the face connected over
+    edges of at most :data:`COPLANAR_DEG` whose vertices are within ``tolerance`` of a plane and
+    whose triangles' normals are within the normal tolerance of that plane's.
+
+    Returns the new per-triangle labels (not yet ordered) and whether anything changed.
+    """
+    triangle_face = fits["triangle_face"]
+    n_tri = len(triangle_face)
+    curved = fits["kind"] != "planar"
+    if not curved.any():
+        return triangle_face, False
+    same = triangle_face[adjacency[:, 0]] == triangle_face[adjacency[:, 1]]
+    pick = coplanar & same & curved[triangle_face[adjacency[:, 0]]]
+    patch = _components(adjacency[pick], n_tri)
+    n_patch = int(patch.max()) + 1
+    patch_face = np.zeros(n_patch, dtype=np.int64)
+    patch_face[patch] = triangle_face
+    n_vert = len(mesh.vertices)
+    keys = _unique_ints(patch.repeat(3) * n_vert + mesh.faces.reshape(-1))
+    pair_patch, pair_vertex = np.divmod(keys, n_vert)
+    normal, rms = _plane_fits(np.asarray(mesh.vertices, dtype=np.float64)[pair_vertex], pair_patch, n_patch)
+    flat = (rms <= tolerance) & _normals_agree(mesh, patch, normal, n_patch, cos_tol)
+    n_faces = len(fits["kind"])
+    patches_per_face = np.bincount(patch_face, minlength=n_faces)
+    flat_per_face = np.bincount(patch_face, weights=flat, minlength=n_faces)
+    cut_face = (curved & (patches_per_face >= 2) & (patches_per_face <= MAX_FACETS_AS_PLANES)
+                & (flat_per_face == patches_per_face))
+    if not cut_face.any():
+        return triangle_face, False
+    log.debug("%d curved faces are %d or fewer planar facets: split into planes", int(cut_face.sum()),
+              MAX_FACETS_AS_PLANES)
+    cut_tri = cut_face[triangle_face]
+    labels = np.where(cut_tri, patch + n_tri, triangle_face)
+    return np.unique(labels, return_inverse=True)[1].reshape(-1), True
+
+
+def _normals_agree(mesh, labels: np.ndarray, normal: np.ndarray, n: int, cos_tol: float) -> np.ndarray:
+    """(n,) bool: every triangle of each label has its normal within the angle of the label's
+    plane normal (either sense; triangles without a normal, of zero area, are ignored)."""
+    tri_normal = np.asarray(mesh.face_normals, dtype=np.float64)
+    has_normal = np.einsum("ij,ij->i", tri_normal, tri_normal) > 0.25
+    with np.errstate(invalid="ignore"):
+        off = has_normal & (np.abs(np.einsum("ij,ij->i", tri_normal, normal[labels])) < cos_tol)
+    return np.bincount(labels, weights=off, minlength=n) == 0
+
+
 def _fit_faces(mesh, component: np.ndarray, tolerance: float, cos_tol: float, diagonal: float,
                cache: dict) -> dict:
     """Order the components into face ids and fit every face; the FaceSet's arrays as a dict.
@@ -325,7 +395,9 @@ def _fit_faces(mesh, component: np.ndarray, tolerance: float, cos_tol: float, di
     radius = np.full(n_faces, np.nan)
     half_angle = np.full(n_faces, np.nan)
     fit_rms = plane_rms.copy()
-    planar = plane_rms <= tolerance
+    # a plane must agree with the triangles' normals too: on a small feature of a large part the
+    # distance tolerance alone accepts a shallow ridge as one plane
+    planar = (plane_rms <= tolerance) & _normals_agree(mesh, triangle_face, normal, n_faces, cos_tol)
     kind[planar] = "planar"
 
     # curved fits, one face at a time: faces are few and each fit is vectorised over its triangles

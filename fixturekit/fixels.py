@@ -35,6 +35,8 @@ from .errors import ConfigError
 
 __all__ = [
     "FixelSolids",
+    "contact_normal_arrows",
+    "contact_radius",
     "export_assembly",
     "fixel_mesh",
     "fixel_profile",
@@ -52,6 +54,7 @@ _ARROW_COLOR = (41, 128, 185, 255)
 
 
 def _resolved(fixel: FixelConfig) -> None:
+    """Refuse a fixel whose relative lengths were not resolved (the one check of this kind)."""
     if not isinstance(fixel, FixelConfig):
         raise TypeError(f"fixel must be a FixelConfig, got {type(fixel).__name__}")
     for name in ("tip_radius", "body_radius", "length", "stroke", "pad_radius", "pad_thickness"):
@@ -145,8 +148,26 @@ def _revolve(polygon: list[tuple[float, float]] | np.ndarray, segments: int) -> 
     return solids.to_trimesh(solids.revolve(poly[keep], segments=segments))
 
 
+#: the settings that shape each kind of fixel (named when its solid cannot be built)
+_SHAPE_FIELDS = {"pin": ("tip_radius", "body_radius", "length", "stroke", "segments"),
+                 "rest": ("pad_radius", "pad_thickness", "body_radius", "length", "stroke", "segments"),
+                 "clamp": ("pad_radius", "pad_thickness", "body_radius", "length", "stroke", "segments")}
+
+
 @functools.lru_cache(maxsize=32)
 def _solids_cached(fixel: FixelConfig) -> FixelSolids:
+    try:
+        return _build_solids(fixel)
+    except solids.SolidError as exc:
+        fields = _SHAPE_FIELDS[fixel.kind]
+        values = ", ".join(f"{name}={getattr(fixel, name):g}" for name in fields)
+        names = ", ".join(f"fixel.{name}" for name in fields)
+        tip = f" ({fixel.tip} tip)" if fixel.kind == "pin" else ""
+        raise ConfigError(f"fixel: cannot build a {fixel.kind}{tip} with {values}: the solid is degenerate "
+                          f"({exc}); change {names}") from exc
+
+
+def _build_solids(fixel: FixelConfig) -> FixelSolids:
     profile, i_tip = fixel_profile(fixel)
     seg = fixel.segments
     h = float(profile[i_tip, 1])
@@ -241,19 +262,64 @@ def fixel_transforms(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return out
 
 
-def _as_points(values: np.ndarray, name: str) -> np.ndarray:
+def _as_points(values: np.ndarray, name: str, n: int | None = None) -> np.ndarray:
+    """``values`` as a finite (n, 3) float64 array (``n`` rows when given), else ValueError naming it."""
     arr = np.asarray(values, dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
+    if arr.ndim != 2 or arr.shape[1] != 3 or (n is not None and len(arr) != n):
+        want = "(n, 3)" if n is None else f"({n}, 3)"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite")
     return arr
 
 
-def _arrow(length: float, radius: float) -> trimesh.Trimesh:
-    shaft = solids.cylinder(0.7 * length, radius, segments=16)
-    head = solids.translate(solids.cone(0.3 * length, 2.5 * radius, 0.0, segments=16), (0, 0, 0.7 * length))
-    return solids.to_trimesh(solids.union(shaft, head))
+def contact_normal_arrows(points: np.ndarray, normals: np.ndarray, length: float,
+                  scale: np.ndarray | None = None) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """One arrow mesh and its poses showing each contact's inward normal.
+
+    The arrow's tail sits on the part's surface at the contact and it points along the inward
+    normal, into the material (the direction the fixel pushes); its head ends ``length * scale``
+    from the contact. It is seen through a see-through part; outside, it would be hidden in the
+    fixel standing on the contact.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Contact points, part units.
+    normals : (n, 3) float
+        Unit inward normals at the contacts.
+    length : float
+        Length of an arrow at scale 1, part units (> 0).
+    scale : (n,) float, optional
+        Each arrow's length as a multiple of ``length`` (> 0); 1 by default.
+
+    Returns
+    -------
+    arrow : trimesh.Trimesh
+        The arrow in its own frame: from the origin along +z to ``z = length`` (shaft of 0.8
+        ``length``, radius ``length / 22``, then a cone three times as wide).
+    poses : (n, 4, 4) float
+        Transforms placing it on each contact: the origin at the contact, +z along the inward
+        normal and stretched by ``scale`` (a rigid motion where ``scale`` is 1).
+    """
+    points = _as_points(points, "points")
+    normals = _as_points(normals, "normals", len(points))
+    length = float(length)
+    if not (np.isfinite(length) and length > 0):
+        raise ValueError(f"length must be a positive length, got {length!r}")
+    scale = np.ones(len(points)) if scale is None else np.asarray(scale, dtype=np.float64)
+    if scale.shape != (len(points),) or not np.all(np.isfinite(scale) & (scale > 0)):
+        raise ValueError(f"scale must be ({len(points)},) positive finite factors, got shape {scale.shape}")
+    shaft_r = length / 22
+    shaft = trimesh.creation.cylinder(radius=shaft_r, height=0.8 * length, sections=8)
+    shaft.apply_translation([0, 0, 0.4 * length])
+    head = trimesh.creation.cone(radius=shaft_r * 3, height=0.2 * length, sections=12)
+    head.apply_translation([0, 0, 0.8 * length])
+    arrow = trimesh.util.concatenate([shaft, head])
+    # a fixel's frame with +z turned inward: its pose on the inward normal's opposite
+    poses = fixel_transforms(points, -normals) if len(points) else np.zeros((0, 4, 4))
+    poses[:, :3, 2] *= scale[:, None]
+    return arrow, poses
 
 
 def fixture_assembly(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, config: StudyConfig,
@@ -273,7 +339,8 @@ def fixture_assembly(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
     face_colors : (n_tri, 3) or (n_tri, 4) uint8, optional
         Per-triangle colours of the part (e.g. by face id); a uniform grey otherwise.
     normal_arrows : bool
-        Add a short arrow at each contact pointing along the inward normal (into the part).
+        Add an arrow at each contact, ``4 * fixel.body_radius`` long, from the contact along the
+        inward normal (into the part), as in the report (:func:`contact_normal_arrows`).
 
     Returns
     -------
@@ -304,13 +371,10 @@ def fixture_assembly(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
         body.visual.face_colors = _FIXEL_COLOR
         scene.add_geometry(body, geom_name=f"fixel_{i}", node_name=f"fixel_{i}")
     if normal_arrows and len(poses):
-        arrow = _arrow(2.0 * config.fixel.body_radius * 2, config.fixel.tip_radius / 4)
-        flip = np.diag([1.0, -1.0, -1.0, 1.0])  # the arrow points along -z of the fixel: inward
-        for i, pose in enumerate(poses):
+        arrow, arrow_poses = contact_normal_arrows(points, normals, 4.0 * config.fixel.body_radius)
+        for i, pose in enumerate(arrow_poses):
             a = arrow.copy()
-            lift = np.eye(4)
-            lift[2, 3] = a.bounds[1, 2]  # the arrow's head ends at the contact
-            a.apply_transform(pose @ flip @ lift)
+            a.apply_transform(pose)
             a.visual.face_colors = _ARROW_COLOR
             scene.add_geometry(a, geom_name=f"normal_{i}", node_name=f"normal_{i}")
     return scene
@@ -353,3 +417,20 @@ def export_assembly(scene: trimesh.Scene, path: str | os.PathLike) -> Path:
         raise
     logger.debug("wrote fixture assembly %s (%d bytes)", path, len(data))
     return path
+
+
+def contact_radius(fixel: FixelConfig) -> float:
+    """Radius of the fixel's tip zone where it meets the part: what must lie on one smooth face.
+
+    Parameters
+    ----------
+    fixel : FixelConfig
+        Resolved fixel dimensions (no length is None).
+
+    Returns
+    -------
+    float
+        ``tip_radius`` for a pin, ``pad_radius`` for a rest or a clamp (units).
+    """
+    _resolved(fixel)
+    return float(fixel.tip_radius if fixel.kind == "pin" else fixel.pad_radius)

@@ -14,6 +14,8 @@ import manifold3d as m3d
 import numpy as np
 import trimesh
 
+from .errors import FixturekitError
+
 __all__ = [
     "Solid",
     "SolidError",
@@ -38,8 +40,13 @@ __all__ = [
 Solid = m3d.Manifold
 
 
-class SolidError(RuntimeError):
-    """A solid-modelling operation produced an invalid solid (a bug, not a user error)."""
+class SolidError(FixturekitError, RuntimeError):
+    """A solid-modelling operation produced an invalid solid.
+
+    Either a bug or dimensions too degenerate to model (a pad far thinner than the part's
+    tolerance); callers that build solids from user settings turn it into a
+    :class:`~fixturekit.errors.ConfigError` naming those settings.
+    """
 
 
 def _checked(solid: m3d.Manifold, what: str, *, allow_empty: bool = False) -> m3d.Manifold:

@@ -1,8 +1,19 @@
 """Status constants of a layout, as written in ``layouts.csv``.
 
 Every layout that a study evaluates ends with exactly one status; rejected layouts keep a human
-reason beside it. The order of :data:`STATUSES` is the order in which the checks decide: the first
-failing check names the status.
+reason beside it.
+
+Which status a rejected layout gets:
+
+1. each candidate contact takes the status of its first failing access check, in the order
+   documented in :mod:`fixturekit.access` (that order is not the order of :data:`STATUSES`:
+   the approach corridor contains the fixel body, so its ``NO_ACCESS`` check runs before the
+   body-clearance check that can give ``COLLIDES``);
+2. a layout with rejected candidates takes the status that comes first in :data:`STATUSES`
+   among them (the first such candidate by contact position gives the reason);
+3. otherwise ``TOO_CLOSE`` when two of its fixels are nearer than the fixel clearance;
+4. otherwise the closure statuses decide (``SOLVER_FAILED``, ``ON_BOUNDARY``, ``NOT_CLOSED``,
+   then ``ABOVE_P_MAX``), and a layout that passes everything is ``OK``.
 """
 
 from __future__ import annotations

@@ -325,7 +325,8 @@ def _tables(recs: list[dict[str, np.ndarray]], candidates, config: StudyConfig) 
     return table, contacts[list(CONTACT_COLUMNS)]
 
 
-def _faces_table(faces, candidates, kept_free: np.ndarray) -> pd.DataFrame:
+def faces_table(faces, candidates, kept_free: np.ndarray) -> pd.DataFrame:
+    """faces.csv: the faces' table plus candidates per face and whether each is kept free."""
     table = faces.table().copy()
     counts = np.bincount(candidates.face_id, minlength=len(table)) if len(candidates.face_id) else \
         np.zeros(len(table), dtype=np.int64)
@@ -388,7 +389,14 @@ def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> 
     }
 
 
-def _prepare(part_or_path, config: StudyConfig, timer: _Timer):
+def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None, *, require_solid: bool = True):
+    """Load (if needed), segment and sample a part: the stages before any fixel check.
+
+    Returns ``(part, config, faces, candidates, kept_free)`` with the configuration's lengths
+    resolved against the part and ``kept_free`` the (k,) ids of the faces kept free. An open
+    surface is a PartError when ``require_solid`` (the access checks need inside and outside).
+    """
+    timer = _Timer() if timer is None else timer
     from .candidates import keep_free_faces, sample_candidates
     from .faces import segment_faces
     from .part import Part, load_part
@@ -399,7 +407,7 @@ def _prepare(part_or_path, config: StudyConfig, timer: _Timer):
         # every length in the configuration is read in config.units: they must be the part's
         raise ConfigError(f"{part.name}: the part is in {part.units} but the configuration says units = "
                           f"{config.units!r}; load it with the same units")
-    if not part.watertight:
+    if require_solid and not part.watertight:
         # the access checks decide inside/outside, which an open surface does not define
         raise PartError(f"{part.name}: not a closed solid (the mesh has open edges even after repair); "
                         "a fixture study needs a watertight part")
@@ -408,7 +416,7 @@ def _prepare(part_or_path, config: StudyConfig, timer: _Timer):
         faces = segment_faces(part, config)
     kept = np.asarray(keep_free_faces(faces, config.candidates.keep_free), dtype=np.int64)
     with timer("candidates"):
-        candidates = sample_candidates(part, faces, config)
+        candidates = sample_candidates(part, faces, config, kept_free=kept)
     return part, config, faces, candidates, kept
 
 
@@ -444,7 +452,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
     timer = _Timer()
     t0 = time.perf_counter()
-    part, config, faces, candidates, kept = _prepare(part_or_path, config, timer)
+    part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer)
     log.debug("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
              len(faces.area), len(candidates.face_id))
     keep_tris = np.flatnonzero(np.isin(faces.triangle_face, kept))
@@ -467,7 +475,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     timer.timings["search"] = time.perf_counter() - t_search
     with timer("rank"):
         table, contacts = _tables(recs, candidates, config)
-    faces_table = _faces_table(faces, candidates, kept)
+    face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
     counts = _counts(recs, table, faces, candidates, cand_access, usable, outcomes)
     search_info = {"strategy": ",".join(sorted({o.strategy for o in outcomes})),
@@ -476,7 +484,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
                    "truncated": bool(any(o.truncated for o in outcomes))}
     summary = _summary(part, config, table, counts, timer.timings, search_info)
     log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
-    return StudyResult(part, faces, candidates, cand_access, config, table, contacts, faces_table, summary)
+    return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary)
 
 
 def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfig | None = None) -> StudyResult:
@@ -526,7 +534,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     config = config.replace(contacts=m, min_contacts=None)
     timer = _Timer()
     t0 = time.perf_counter()
-    part, config, faces, _sampled, kept = _prepare(part_or_path, config, timer)
+    part, config, faces, _sampled, kept = prepare_part(part_or_path, config, timer)
 
     points = values[:, :3]
     normals = values[:, 3:]
@@ -565,12 +573,12 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     id_map = dict(zip(range(1, len(user_ids) + 1), user_ids, strict=True))
     table["layout_id"] = table["layout_id"].map(id_map)
     contacts_out["layout_id"] = contacts_out["layout_id"].map(id_map)
-    faces_table = _faces_table(faces, candidates, kept)
+    face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
     counts = _counts([rec], table, faces, candidates, cand_access, np.arange(len(points)), [])
     summary = _summary(part, config, table, counts, timer.timings, {"strategy": "given", "rounds": 0,
                                                                    "truncated": False})
-    return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, faces_table, summary)
+    return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, face_rows, summary)
 
 
 def read_contacts_csv(path: str | Path) -> pd.DataFrame:

@@ -51,7 +51,7 @@ CONTACT_COLUMNS: dict[str, str] = {
 }
 
 #: faces.csv: one row per smooth face; ``centroid`` and ``normal`` are "x y z" strings and
-#: ``normal`` is the OUTWARD normal of a planar face ("nan nan nan" for curved faces).
+#: ``normal`` is the OUTWARD normal of a planar face ("" (empty) for curved faces).
 FACE_COLUMNS: dict[str, str] = {
     "face_id": "int64",
     "kind": "str",

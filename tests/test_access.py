@@ -282,3 +282,46 @@ def test_inputs_are_validated(pocket_block):
         check_layouts(acc, np.array([[0, 1]]), cfg)
     with pytest.raises(ValueError, match="layouts must have shape"):
         check_layouts(acc, np.array([0]), cfg)
+
+
+def test_footprint_bits_match_the_dense_formula_in_any_block_size(l_block, monkeypatch):
+    """The chunked footprint table equals the one-shot (n, S, 3) formula it replaced."""
+    from fixturekit import access as access_module
+
+    cfg = _config(**{"access.accessibility_samples": 3001})
+    points = np.array([[15, 10, 12], [30, 10, 0], [20, 5, 0], [5, 5, 20], [15, 12, 12]], float)
+    inward = np.array([MINUS_X, UP, UP, DOWN, MINUS_X])
+    reference = _check(l_block, points, inward, cfg)
+    radius = fixel_solids(cfg.fixel).max_radius
+    s_pts = reference.sample_points
+    dense = np.linalg.norm(s_pts[None, :, :] - points[:, None, :], axis=2) <= radius
+    assert dense.any(axis=1).all() and not dense.all()
+    w = reference.covered.shape[1]
+    unpacked = np.unpackbits(reference.covered.view(np.uint8), axis=1)[:, : len(s_pts)].astype(bool)
+    assert np.array_equal(unpacked, dense)
+    assert w == (len(s_pts) + 63) // 64
+    # one candidate per block, and blocks of two, give the same bits
+    for block in (1, 2 * len(s_pts)):
+        monkeypatch.setattr(access_module, "_SAMPLE_BLOCK", block)
+        chunked = _check(l_block, points, inward, cfg)
+        assert np.array_equal(chunked.covered, reference.covered)
+        assert np.array_equal(chunked.blocked, reference.blocked)
+
+
+def test_footprint_table_memory_does_not_grow_with_candidates_times_samples(rng):
+    """50 candidates x 100 000 samples: the dense formula needed 120 MB of temporaries."""
+    import tracemalloc
+
+    from fixturekit.access import _covered_bits
+
+    samples = rng.uniform(-1, 1, (100_000, 3))
+    points = rng.uniform(-1, 1, (50, 3))
+    tracemalloc.start()
+    try:
+        bits = _covered_bits(samples, points, 0.3)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6
+    first = np.unpackbits(bits[:1].view(np.uint8), axis=1)[0, :100_000].astype(bool)
+    assert np.array_equal(first, np.linalg.norm(samples - points[0], axis=1) <= 0.3)

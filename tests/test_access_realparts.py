@@ -1,10 +1,11 @@
 """Access verdicts on real CAD parts, re-checked by queries independent of FCL.
 
-Every OK candidate is re-checked with trimesh: rays cast along the fixel's axis and through its
-approach corridor from just outside the contact must leave the part, and points of the fixel's
-body must lie outside the part and at least the part clearance away from it. Every rejected
-candidate must have a witness: some point of its fixel (tip lifted off the contact) or corridor
-inside the part or within a small tolerance of its surface.
+Each verdict needs evidence found with trimesh alone (rays, point containment, point-surface
+distances), specific to its status: a ``NO_ACCESS`` candidate a ray along its approach corridor,
+above the tip zone, that meets the part (or a part vertex inside the corridor); a ``COLLIDES``
+candidate a point of its lifted tip inside the part (or a part vertex inside the lifted tip),
+a point of its body inside the part, or a body point nearer than ``access.part_clearance``. An
+OK candidate must have neither kind of evidence.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from scipy.spatial import cKDTree
 
 from fixturekit.access import check_candidates, check_layouts
 from fixturekit.config import StudyConfig, resolve_lengths
-from fixturekit.fixels import fixel_solids
-from fixturekit.status import OK, STATUSES, TOO_CLOSE
+from fixturekit.fixels import fixel_profile, fixel_solids
+from fixturekit.status import COLLIDES, NO_ACCESS, OK, STATUSES, TOO_CLOSE
 
 #: the watertight single-body parts of ../shared/realparts (multibody.stl and soup.stl excluded)
 PARTS = [
@@ -76,45 +77,139 @@ def _placed_samples(mesh: trimesh.Trimesh, pose: np.ndarray, count: int, seed: i
     return trimesh.transform_points(pts, pose)
 
 
+def _local(points: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radius from the fixel's axis and height along it of part-frame points (p, 3)."""
+    local = trimesh.transform_points(points, np.linalg.inv(pose))
+    return np.hypot(local[:, 0], local[:, 1]), local[:, 2]
+
+
+def _segments_meet_triangles(starts: np.ndarray, ends: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(q,) bool: whether each segment [start, end] (q, 3) meets some triangle (t, 3, 3) (Moller-Trumbore)."""
+    out = np.zeros(len(starts), dtype=bool)
+    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    block = max(1, 2_000_000 // len(tri))
+    for i in range(0, len(starts), block):
+        o, d = starts[i:i + block, None, :], (ends - starts)[i:i + block, None, :]
+        p = np.cross(d, e2[None])
+        det = np.einsum("qtk,tk->qt", p, e1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            s = o - a[None]
+            u = np.einsum("qtk,qtk->qt", s, p) * inv
+            q = np.cross(s, e1[None])
+            v = np.einsum("qtk,qtk->qt", np.broadcast_to(d, q.shape), q) * inv
+            t = np.einsum("qtk,tk->qt", q, e2) * inv
+            hit = (np.abs(det) > 1e-15) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= 1)
+        out[i:i + block] = hit.any(axis=1)
+    return out
+
+
+class _Witness:
+    """Status-specific evidence against one fixel placement, from trimesh queries only (no FCL).
+
+    Radii of the fixel's solids of revolution are taken at their polygons' inscribed radius
+    (``cos(pi / segments)`` of the profile's), so every ray and point used lies in the meshes the
+    access checks use.
+    """
+
+    def __init__(self, mesh: trimesh.Trimesh, config: StudyConfig):
+        self.mesh, self.config = mesh, config
+        fx = config.fixel
+        self.solids = fixel_solids(fx)
+        profile, i_tip = fixel_profile(fx)
+        inscribed = np.cos(np.pi / fx.segments)
+        self.tip_r, self.tip_z = profile[: i_tip + 1, 0] * inscribed, profile[: i_tip + 1, 1]
+        upper = profile[i_tip:]
+        self.env_r = np.maximum.accumulate(upper[:, 0]) * inscribed
+        self.env_z = upper[:, 1]
+        self.top = fx.length + fx.stroke
+        self.distance = _Distance(mesh)
+        self.vertices = np.asarray(mesh.vertices)
+        # corridor rays: radii from the axis to 0.98 of the widest, 12 directions each
+        angles = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+        radii = np.linspace(0.0, 0.98 * self.env_r.max(), 6)
+        ray_r = np.r_[0.0, np.repeat(radii[1:], len(angles))]
+        ray_a = np.r_[0.0, np.tile(angles, len(radii) - 1)]
+        # each ray starts where the corridor (its radius non-decreasing upward) is that wide
+        start = np.interp(ray_r, self.env_r, self.env_z, left=self.env_z[0])
+        start = np.maximum(start, self.solids.tip_height)
+        self.axial = np.c_[ray_r * np.cos(ray_a), ray_r * np.sin(ray_a), start]
+        self.axial_reach = self.top - start
+        self.turn = np.linspace(0, 2 * np.pi, 36, endpoint=False)
+        self.triangles = np.asarray(mesh.triangles)
+
+    def _in_corridor(self, r: np.ndarray, z: np.ndarray) -> np.ndarray:
+        h = self.solids.tip_height
+        return (z > h) & (z < self.top) & (r < np.interp(z, self.env_z, self.env_r, right=self.env_r[-1]))
+
+    def no_access(self, pose: np.ndarray) -> bool:
+        """A segment in the corridor, above the tip zone, meets the part; or a part vertex is in it.
+
+        Segments run up the corridor parallel to its axis, and out from the axis to the corridor's
+        wall at the heights where the part's vertices or the corridor's profile turn (a wall
+        meets a flaring corridor first at such a height) and at 16 more.
+        """
+        inv = np.linalg.inv(pose)
+        tri = trimesh.transform_points(self.triangles.reshape(-1, 3), inv).reshape(-1, 3, 3)
+        width = self.env_r.max()
+        h = self.solids.tip_height
+        # the triangles whose local bounding box meets the corridor's (a conservative filter)
+        lo, hi = tri.min(axis=1), tri.max(axis=1)
+        near = np.all((lo <= [width, width, self.top]) & (hi >= [-width, -width, h]), axis=1)
+        tri = tri[near]
+        if not len(tri):
+            return False
+        corners = tri.reshape(-1, 3)
+        if self._in_corridor(np.hypot(corners[:, 0], corners[:, 1]), corners[:, 2]).any():
+            return True
+        eps = 1e-7 * self.top
+        heights = np.r_[self.env_z, corners[:, 2] - eps, corners[:, 2] + eps, np.linspace(h, self.top, 16)]
+        heights = np.unique(heights[(heights > h + eps) & (heights < self.top)])
+        hz, ht = np.repeat(heights, len(self.turn)), np.tile(self.turn, len(heights))
+        reach = np.interp(hz, self.env_z, self.env_r, right=self.env_r[-1])
+        starts = np.vstack([self.axial, np.c_[np.zeros((len(hz), 2)), hz]])
+        ends = np.vstack([self.axial + np.c_[np.zeros((len(self.axial), 2)), self.axial_reach],
+                          np.c_[reach * np.cos(ht), reach * np.sin(ht), hz]])
+        return bool(_segments_meet_triangles(starts, ends, tri).any())
+
+    def collides(self, pose: np.ndarray, seed: int) -> bool:
+        """The lifted tip meets the part, or the body is inside it or nearer than the clearance."""
+        ac, s = self.config.access, self.solids
+        lift = np.eye(4)
+        lift[2, 3] = ac.contact_allowance
+        lifted = pose @ lift
+        tip = np.vstack([_placed_samples(s.tip, lifted, 1000, seed), trimesh.transform_points(s.tip.vertices, lifted)])
+        if self.mesh.contains(tip).any():
+            return True
+        r, z = _local(self.vertices, lifted)
+        inside_tip = (z > 0) & (z < s.tip_height) & (r < np.interp(z, self.tip_z, self.tip_r))
+        if inside_tip.any():
+            return True
+        z_axis = np.linspace(s.tip_height, s.length, 64)
+        body = np.vstack([_placed_samples(s.body, pose, 400, seed),
+                          trimesh.transform_points(np.c_[np.zeros((64, 2)), z_axis], pose)])
+        if self.mesh.contains(body).any():
+            return True
+        # the body's polygon vertices are where it comes nearest a flat wall
+        near = np.vstack([body[:400], trimesh.transform_points(s.body.vertices, pose)])
+        return self.distance.any_within(near, ac.part_clearance * (1 - 1e-6))
+
+
 @pytest.mark.parametrize("name", PARTS)
 def test_every_verdict_survives_an_independent_check(realparts_dir, name):
     mesh, config, access = _study(realparts_dir, name)
-    fx, ac = config.fixel, config.access
-    s = fixel_solids(fx)
-    diagonal = float(np.linalg.norm(mesh.extents))
-    top = fx.length + fx.stroke
-    distance = _Distance(mesh)
-    ok = np.flatnonzero(access.status == OK)
-    assert 0 < len(ok), f"{name}: no candidate passed"
-    # corridor rays: the axis from just off the contact, and 16 rays at 0.5 and 0.95 of the body
-    # radius from the height where the corridor is that wide (top of the tip's chamfer)
-    z_full = s.tip_height + max(fx.body_radius - s.tip.bounds[1, 0], 0.0)
-    angles = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-    ring = np.concatenate([f * fx.body_radius * np.c_[np.cos(angles), np.sin(angles)] for f in (0.5, 0.95)])
-    local_origins = np.vstack([[0, 0, ac.contact_allowance], np.c_[ring, np.full(len(ring), z_full)]])
-    reach = np.r_[top - ac.contact_allowance, np.full(len(ring), top - z_full)]
-    for i in ok:
+    witness = _Witness(mesh, config)
+    assert set(access.status.tolist()) <= {OK, COLLIDES, NO_ACCESS}
+    assert (access.status == OK).any(), f"{name}: no candidate passed"
+    for i, code in enumerate(access.status):
         pose = access.transforms[i]
-        origins = trimesh.transform_points(local_origins, pose)
-        axis = np.tile(pose[:3, 2], (len(origins), 1))
-        hits, ray_index, _ = mesh.ray.intersects_location(origins, axis)
-        along = np.einsum("ij,ij->i", hits - origins[ray_index], axis[ray_index])
-        assert not np.any(along < reach[ray_index]), f"{name}: candidate {i} corridor ray meets the part"
-        body = np.vstack([_placed_samples(s.body, pose, 300, int(i)),
-                          trimesh.transform_points(s.tip.vertices + np.array([0, 0, 2 * ac.contact_allowance]), pose)])
-        assert not mesh.contains(body).any(), f"{name}: candidate {i} fixel point inside the part"
-        assert distance.all_at_least(body[:300], ac.part_clearance * (1 - 1e-6)), \
-            f"{name}: candidate {i} body too close"
-    # every rejection has a witness in the fixel (tip lifted) or its corridor
-    tol = 0.01 * diagonal
-    for i in np.flatnonzero(access.status != OK):
-        pose = access.transforms[i]
-        lift = np.eye(4)
-        lift[2, 3] = ac.contact_allowance
-        pts = np.vstack([_placed_samples(s.corridor, pose, 2000, int(i)),
-                         _placed_samples(s.full, pose @ lift, 1000, int(i))])
-        assert mesh.contains(pts).any() or distance.any_within(pts, tol), \
-            f"{name}: candidate {i} {access.status[i]} without a witness"
+        if code == OK:
+            assert not witness.no_access(pose), f"{name}: OK candidate {i}: its corridor meets the part"
+            assert not witness.collides(pose, i), f"{name}: OK candidate {i}: its fixel meets the part"
+        elif code == NO_ACCESS:
+            assert witness.no_access(pose), f"{name}: candidate {i} NO_ACCESS without a corridor witness"
+        else:
+            assert witness.collides(pose, i), f"{name}: candidate {i} COLLIDES without a witness"
 
 
 def test_layouts_on_a_real_part_agree_with_brute_force_fcl(realparts_dir, rng):

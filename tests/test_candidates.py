@@ -13,6 +13,7 @@ from fixturekit.candidates import CandidateSet, keep_free_faces, sample_candidat
 from fixturekit.config import CandidateConfig, StudyConfig, resolve_lengths
 from fixturekit.errors import ConfigError
 from fixturekit.faces import segment_faces
+from fixturekit.fixels import contact_radius
 from fixturekit.part import load_part, part_from_mesh
 
 
@@ -73,6 +74,80 @@ def test_box_insets_spacing_and_normals_are_exact():
         grid = np.stack(np.meshgrid(*side), axis=-1).reshape(-1, 2)
         nearest = np.linalg.norm(grid[:, None] - pts[None, :, others], axis=2).min(axis=1)
         assert nearest.max() <= 1.5 * cands.spacing
+
+
+def _box_edge_distance(part, faces, cands):
+    """(n,) distance of each candidate of a box to its face's rectangle edges, along its own axes."""
+    lo, hi = part.mesh.bounds
+    out = np.empty(len(cands))
+    for f in range(len(faces)):
+        on = cands.face_id == f
+        others = [a for a in range(3) if a != int(np.argmax(np.abs(faces.normal[f])))]
+        pts = cands.points[on][:, others]
+        out[on] = np.minimum(pts - lo[others], hi[others] - pts).min(axis=1)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["rest", "clamp"])
+def test_rest_and_clamp_pads_are_inset_by_the_pad_radius(kind):
+    """A rest or clamp touches with its pad (default diagonal / 30, over three times a pin's tip
+    radius): every candidate is at least pad_radius + margin from its face's edges."""
+    config = StudyConfig().replace(**{"fixel.kind": kind, "candidates.spacing": 3.0,
+                                      "candidates.max_per_face": 1000})
+    part, faces, config, cands = _setup(_box(), config)
+    pad, margin = config.fixel.pad_radius, config.candidates.inset_margin
+    assert pad > 3 * config.fixel.tip_radius
+    assert cands.inset == pytest.approx(pad + margin)
+    assert np.all(cands.per_face() > 0)
+    assert _box_edge_distance(part, faces, cands).min() >= pad + margin - 1e-9
+    # a pin on the same part may come as close as its tip radius allows, and does
+    pin = sample_candidates(part, faces, config.replace(**{"fixel.kind": "pin"}))
+    assert _box_edge_distance(part, faces, pin).min() < pad
+
+
+def test_contact_radius_by_kind():
+    fixel = resolve_lengths(StudyConfig(), 100.0).fixel
+    assert contact_radius(fixel) == pytest.approx(1.0)  # tip_radius: diagonal / 100
+    for kind in ("rest", "clamp"):
+        assert contact_radius(fixel.__class__(**{**fixel.__dict__, "kind": kind})) == pytest.approx(100 / 30)
+    with pytest.raises(ConfigError, match=r"fixel\.tip_radius is unresolved"):
+        contact_radius(StudyConfig().fixel)
+
+
+def test_precomputed_kept_free_is_used(parts_dir):
+    part = load_part(parts_dir / "block_pocket_holes.stl")
+    faces = segment_faces(part)
+    config = resolve_lengths(StudyConfig().replace(**{"candidates.keep_free": ("+z",)}), part.diagonal)
+    kept = keep_free_faces(faces, config.candidates.keep_free)
+    a = sample_candidates(part, faces, config)
+    b = sample_candidates(part, faces, config, kept_free=kept)
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_array_equal(a.usable, b.usable)
+    # the argument, not the selectors, decides: keeping face 0 free instead
+    c = sample_candidates(part, faces, config, kept_free=np.array([0]))
+    assert not c.usable[0] and c.usable[kept].all() and np.isin(kept, c.face_id).all()
+    with pytest.raises(ConfigError, match="kept_free must be"):
+        sample_candidates(part, faces, config, kept_free=np.array([len(faces)]))
+
+
+def test_gable_roof_candidates_have_the_facet_normals():
+    """Two roof planes 20 degrees apart must not be fitted as one cylinder, whose interpolated
+    normals would be up to 10 degrees off the planes': each candidate has its plane's normal."""
+    width, height, length = 60.0, 20.0, 40.0
+    ridge = (width / 2, height + width / 2 * math.tan(math.radians(10)))
+    profile = [(0, 0), (width, 0), (width, height), ridge, (0, height)]
+    mesh = solids.to_trimesh(solids.rotate(solids.extrude_polygon(profile, length), (90, 0, 0)))
+    part, _, _, cands = _setup(mesh)
+    _check_on_surface_and_inward(part, cands)
+    lo, hi = part.mesh.bounds
+    inside_y = (cands.points[:, 1] > lo[1] + 1e-6) & (cands.points[:, 1] < hi[1] - 1e-6)
+    roof = (cands.points[:, 2] > height + 1e-6) & inside_y  # not on a gable end
+    assert roof.sum() > 10
+    # the outward normal of the roof plane a point lies on: (-+sin 10, 0, cos 10) by its side
+    t = math.radians(10)
+    expected = np.column_stack([np.where(cands.points[roof, 0] > width / 2, math.sin(t), -math.sin(t)),
+                                np.zeros(roof.sum()), np.full(roof.sum(), math.cos(t))])
+    np.testing.assert_allclose(-cands.normals[roof], expected, atol=1e-7)
 
 
 def test_max_per_face_and_determinism():

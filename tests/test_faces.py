@@ -96,6 +96,72 @@ def test_coarse_cylinder_needs_the_thirty_degree_default():
     assert _counts(shattered) == {"planar": 18}
 
 
+def _prism(profile, length):
+    """The (x, z) polygon ``profile`` extruded along +y over ``length``."""
+    return _part(solids.rotate(solids.extrude_polygon(profile, length), (90, 0, 0)))
+
+
+def _facet_normal(a, b):
+    """Outward unit normal of the prism facet over the profile edge a -> b (counter-clockwise)."""
+    (x0, z0), (x1, z1) = a, b
+    n = np.array([z1 - z0, 0.0, -(x1 - x0)])
+    return n / np.linalg.norm(n)
+
+
+def test_gable_roof_is_two_planes_not_a_cylinder():
+    """Two roof planes 20 degrees apart: their vertices lie on three parallel lines, which fit a
+    cylinder exactly, but the face is two planes with their own normals."""
+    width, height, length = 60.0, 20.0, 40.0
+    ridge = (width / 2, height + width / 2 * math.tan(math.radians(10)))
+    profile = [(0, 0), (width, 0), (width, height), ridge, (0, height)]
+    part = _prism(profile, length)
+    faces = segment_faces(part)
+    _check_partition(part, faces)
+    # bottom, two walls, two gable ends, two roof planes
+    assert _counts(faces) == {"planar": 7}
+    for a, b in [((width, height), ridge), (ridge, (0, height))]:
+        expected = _facet_normal(a, b)
+        hit = np.flatnonzero(np.all(np.abs(faces.normal - expected) < 1e-9, axis=1))
+        assert len(hit) == 1
+        assert faces.area[hit[0]] == pytest.approx(length * math.dist(a, b), rel=1e-9)
+
+
+@pytest.mark.parametrize("n_facets", [3, 8])
+def test_coarse_arc_of_three_or_more_facets_stays_cylindrical(n_facets):
+    """A sector prism whose arc is ``n_facets`` facets of 22.5 degrees (a 16-gon's): more facets
+    than two planes, so it is a cylinder of the arc's radius."""
+    r = 10.0
+    arc = [(r * math.cos(t), r * math.sin(t)) for t in np.radians(22.5 * np.arange(n_facets + 1))]
+    part = _prism([(0, 0), *arc], 30.0)
+    faces = segment_faces(part)
+    _check_partition(part, faces)
+    assert _counts(faces) == {"planar": 2 + (2 if n_facets < 8 else 1), "cylindrical": 1}
+    c = int(np.flatnonzero(faces.kind == "cylindrical")[0])
+    assert faces.radius[c] == pytest.approx(r, rel=1e-9)
+    np.testing.assert_allclose(np.abs(faces.axis[c]), [0, 1, 0], atol=1e-9)
+
+
+@pytest.mark.parametrize("half_width", [4.0, 0.5])
+def test_shallow_ridge_on_a_plate_is_two_planes(half_width):
+    """A 24-degree ridge across a 200 mm plate's top. Wide (4 mm): what is left once the top's
+    planar patches are cut out is the ridge, which fits a cylinder. Narrow (0.5 mm): the whole
+    top is within the distance tolerance of one plane, but its ridge facets' normals are 12
+    degrees off it. Either way the ridge is its two planes."""
+    w, t = 200.0, 10.0
+    apex = (w / 2, t + half_width * math.tan(math.radians(12)))
+    right, left = (w / 2 + half_width, t), (w / 2 - half_width, t)
+    part = _prism([(0, 0), (w, 0), (w, t), right, apex, left, (0, t)], w)
+    faces = segment_faces(part)
+    _check_partition(part, faces)
+    # bottom, two top strips, four walls, two ridge facets
+    assert _counts(faces) == {"planar": 9}
+    for a, b in [(right, apex), (apex, left)]:
+        expected = _facet_normal(a, b)
+        assert np.sum(np.all(np.abs(faces.normal - expected) < 1e-6, axis=1)) == 1
+    top = np.flatnonzero(np.abs(faces.normal[:, 2] - 1) < 1e-12)
+    np.testing.assert_allclose(faces.area[top], [w * (w / 2 - half_width)] * 2, rtol=1e-9)
+
+
 def test_cone_and_sphere_are_recognised():
     frustum = _part(solids.cone(20, 10, 4, segments=64))
     faces = segment_faces(frustum)
@@ -262,6 +328,25 @@ def test_real_parts_are_partitioned(realparts_dir, name):
     faces = segment_faces(part)
     _check_partition(part, faces)
     assert set(faces.kind) <= set(KINDS)
+
+
+def test_small_fillets_are_not_taken_for_planes(realparts_dir):
+    """The pocket's fillets (radius ~0.0032 in a 0.28 diagonal) bend 20 to 140 degrees, yet lie
+    within the distance tolerance of a plane: the planar fit must check the normals too."""
+    part = load_part(realparts_dir / "octagonal_pocket.stl")
+    faces = segment_faces(part)
+    _check_partition(part, faces)
+    assert set(faces.kind) == {"planar", "cylindrical"}
+    normals = part.mesh.face_normals
+    cos_off = np.einsum("ij,ij->i", normals, faces.normal[faces.triangle_face])
+    planar_tri = faces.kind[faces.triangle_face] == "planar"
+    assert np.degrees(np.arccos(np.clip(cos_off[planar_tri], -1, 1))).max() <= FaceConfig().normal_tol_deg
+    small = (faces.kind == "cylindrical") & (faces.radius < 0.004)
+    assert small.sum() >= 60
+    # each small fillet's facets really turn through more than the normal tolerance
+    for f in np.flatnonzero(small):
+        n = normals[faces.triangles(f)]
+        assert np.degrees(np.arccos(np.clip(n @ n.T, -1, 1))).max() > FaceConfig().normal_tol_deg
 
 
 def test_table_columns_and_strings():

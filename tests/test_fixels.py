@@ -10,9 +10,11 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fixturekit import solids
 from fixturekit.config import StudyConfig, resolve_lengths
-from fixturekit.errors import ConfigError
+from fixturekit.errors import ConfigError, FixturekitError
 from fixturekit.fixels import (
+    contact_normal_arrows,
     export_assembly,
     fixel_mesh,
     fixel_profile,
@@ -157,10 +159,45 @@ def test_assembly_holds_the_part_and_placed_fixels(tmp_path):
         assert placed.volume == pytest.approx(fixel.volume, rel=1e-9)
         _, d, _ = trimesh.proximity.closest_point(placed, [p])
         assert d[0] == pytest.approx(0.0, abs=1e-9)
-    # the arrow points into the part: its far end lies inside the box
-    arrow = scene.geometry["normal_2"]
-    assert box.contains([arrow.vertices[np.argmin(arrow.vertices[:, 0])]]).all()
     assert len(box.vertices) == 8  # the input was not changed
+
+
+@pytest.mark.parametrize("i", [0, 1, 2])
+def test_assembly_arrows_start_at_their_contact_and_point_along_the_inward_normal(i):
+    box, cfg, points, normals = _assembly()
+    scene = fixture_assembly(box, points, normals, cfg, normal_arrows=True)
+    arrow = scene.geometry[f"normal_{i}"]
+    length = 4.0 * cfg.fixel.body_radius
+    rel = arrow.vertices - points[i]
+    along = rel @ normals[i]
+    radial = np.linalg.norm(rel - along[:, None] * normals[i], axis=1)
+    # the tail is on the surface at the contact, the head's apex `length` in along the normal
+    assert along.min() == pytest.approx(0.0, abs=1e-9)
+    assert along.max() == pytest.approx(length, rel=1e-9)
+    assert radial[np.argmax(along)] == pytest.approx(0.0, abs=1e-9)
+    assert radial[np.argmin(along)] <= length / 22 * (1 + 1e-9)  # tail centred on the contact
+    # the head (the widest part) is at the inner end: the arrow points into the part
+    assert along[np.argmax(radial)] > 0.75 * length
+    # the whole arrow lies in the part, beside its contact (not detached deeper inside)
+    inner = arrow.vertices[along > 1e-6 * length]
+    assert box.contains(inner).all()
+
+
+def test_normal_arrows_scale_and_validate():
+    points = np.array([[0, 0, 5.0], [1, 2, 3.0]])
+    normals = np.array([[0, 0, -1.0], [0.6, 0, 0.8]])
+    arrow, poses = contact_normal_arrows(points, normals, 2.0, np.array([1.0, 0.5]))
+    assert np.allclose(arrow.bounds[:, 2], [0.0, 2.0])  # from the origin along +z, `length` long
+    for pose, p, n, k in zip(poses, points, normals, [1.0, 0.5], strict=True):
+        apex = trimesh.transform_points([[0, 0, 2.0]], pose)[0]
+        assert np.allclose(apex, p + 2.0 * k * n)
+        assert np.allclose(trimesh.transform_points([[0, 0, 0]], pose)[0], p)
+    with pytest.raises(ValueError, match="length must be"):
+        contact_normal_arrows(points, normals, 0.0)
+    with pytest.raises(ValueError, match="scale must be"):
+        contact_normal_arrows(points, normals, 1.0, np.array([1.0, -1.0]))
+    with pytest.raises(ValueError, match=r"normals must have shape \(2, 3\)"):
+        contact_normal_arrows(points, normals[:1], 1.0)
 
 
 def test_export_writes_stl_and_glb_atomically(tmp_path):
@@ -194,3 +231,20 @@ def test_export_refuses_unknown_formats(tmp_path):
 def test_new_fixel_and_access_fields_are_validated(name, value):
     with pytest.raises(ConfigError, match=name.replace(".", r"\.")):
         StudyConfig().replace(**{name: value})
+
+
+def test_solid_errors_are_fixturekit_errors():
+    assert issubclass(solids.SolidError, FixturekitError)
+    assert issubclass(solids.SolidError, RuntimeError)
+
+
+@pytest.mark.parametrize(("kind", "changes", "field"), [
+    ("rest", {"fixel.pad_thickness": 1e-9}, "pad_thickness"),
+    ("clamp", {"fixel.pad_thickness": 1e-9}, "pad_thickness"),
+])
+def test_a_degenerate_fixel_is_a_config_error_naming_its_fields(kind, changes, field):
+    cfg = resolve_lengths(StudyConfig().replace(**{"fixel.kind": kind, **changes}), 1.0)
+    with pytest.raises(ConfigError, match=rf"fixel: cannot build a {kind} with .*{field}=1e-09.*fixel\.{field}"):
+        fixel_solids(cfg.fixel)
+    with pytest.raises(ConfigError, match=rf"fixel\.{field}"):
+        fixture_assembly(trimesh.creation.box((1, 1, 1)), np.zeros((1, 3)), np.array([[0, 0, 1.0]]), cfg)

@@ -403,6 +403,29 @@ def test_fixels_stand_on_their_contacts_along_the_outward_normal(study):
             study.config.fixel.tip_radius
 
 
+def test_normal_arrows_start_at_their_contacts_and_point_into_the_part(study):
+    """The scene's arrows are the assembly's (one builder): tail at the contact, inward, force-scaled."""
+    lid = int(study.layouts["layout_id"].iloc[0])
+    info = scene_glb(study, [lid], selected=lid)
+    scene = trimesh.load(trimesh.util.wrap_as_stream(info.glb), file_type="glb", process=False)
+    rows = study.contacts[study.contacts["layout_id"] == lid].sort_values("contact")
+    forces = rows["normal_force"].to_numpy(dtype=float)
+    full = study.part.diagonal / 8
+    for i, row in enumerate(rows.itertuples()):
+        matrix, geom = scene.graph[f"normals-{lid}-{i}"]
+        arrow = scene.geometry[geom].copy()
+        arrow.apply_transform(_Y_UP_TO_Z_UP @ matrix)
+        point = np.array([row.x, row.y, row.z])
+        inward = np.array([row.nx, row.ny, row.nz])
+        along = (arrow.vertices - point) @ inward
+        radial = np.linalg.norm(arrow.vertices - point - along[:, None] * inward, axis=1)
+        expected = full * (0.4 + 0.6 * forces[i] / np.nanmax(forces) if np.isfinite(forces[i]) else 0.7)
+        assert along.min() == pytest.approx(0.0, abs=1e-6 * study.part.diagonal)
+        assert along.max() == pytest.approx(expected, rel=1e-6)
+        assert radial[np.argmax(along)] == pytest.approx(0.0, abs=1e-6 * study.part.diagonal)
+        assert along[np.argmax(radial)] > 0.75 * expected  # the head is at the inner end
+
+
 def test_huge_part_is_simplified_for_display_and_the_page_says_so(rng, tmp_path, monkeypatch):
     from fixturekit.report import scene
 
@@ -495,12 +518,31 @@ def test_p_histogram_counts_every_layout_and_splits_at_one(rng):
 
     p = np.concatenate([rng.uniform(0.0, 1.0, 37), rng.uniform(1.0, 30.0, 23), [np.nan, 1.0]])
     svg = plots.p_histogram(p)
-    bars = re.findall(r'fill="(#[0-9a-f]{6})"><title>p in ([^<]*): (\d+)</title>', svg)
+    bars = re.findall(r'fill="(#[0-9a-f]{6})"><title>p (?:in )?([^<]*): (\d+)</title>', svg)
     assert sum(int(n) for _, _, n in bars) == np.isfinite(p).sum()
     green = sum(int(n) for colour, _, n in bars if colour == plots._GOOD)
     assert green == int((p < 1.0).sum())  # p = 1 itself is not force closure
-    assert "and above" in bars[-1][1]  # values beyond the range land in the last, labelled bar
+    assert bars[-1][1] == "&gt; 3" and int(bars[-1][2]) == int((p > 3).sum())  # the overflow bar
     assert ">p = 1</text>" in svg
+
+
+def test_p_histogram_keeps_its_resolution_below_one_when_p_has_a_long_tail():
+    """With p up to 800 the range stops at 3: bars 1/8 wide, the tail in one '> 3' bar."""
+    from fixturekit.report import plots
+
+    closed = np.array([0.05, 0.1, 0.2, 0.3, 0.3, 0.45, 0.6, 0.61, 0.9, 0.99])
+    p = np.concatenate([closed, [1.0, 1.2, 2.9, 3.0], np.linspace(10.0, 800.0, 30)])
+    svg = plots.p_histogram(p)
+    bars = re.findall(r'fill="(#[0-9a-f]{6})"><title>p (?:in )?([^<]*): (\d+)</title>', svg)
+    got = {span: int(n) for _, span, n in bars}
+    edges = np.arange(25) / 8
+    counts, _ = np.histogram(p[p <= 3], bins=edges)
+    expected = {f"{lo:.3g}–{up:.3g}": int(c) for lo, up, c in zip(edges[:-1], edges[1:], counts, strict=True) if c}
+    expected["&gt; 3"] = 30
+    assert got == expected
+    assert max(n for span, n in got.items() if span != "&gt; 3") < len(closed)  # p < 1 spread over bars
+    assert sum(int(n) for colour, _, n in bars if colour == plots._GOOD) == len(closed)
+    assert 'class="tick overflow">&gt; 3</text>' in svg
 
 
 def test_bar_chart_labels_are_escaped_and_counts_exact():

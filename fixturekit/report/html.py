@@ -209,8 +209,9 @@ def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
         items.append(f"<li><strong>{_e(status)}</strong> ({int(n)}) – "
                      f"{_e(st.DESCRIPTIONS.get(status, ''))}{common}</li>")
     evaluated = len(layouts)
+    note = f" {_e(summary['note'])}." if summary.get("note") else ""
     return ('<div class="verdict bad" id="verdict"><strong>No accessible force-closure layout found.</strong> '
-            f"{evaluated} layout{'s' if evaluated != 1 else ''} evaluated"
+            f"{evaluated} layout{'s' if evaluated != 1 else ''} evaluated{note}"
             + (f"; the main rejection reasons:<ul>{''.join(items)}</ul>" if items else ".") + "</div>")
 
 

@@ -16,6 +16,8 @@ __all__ = ["bar_chart", "p_histogram"]
 _W, _H = 420, 220
 _PAD_L, _PAD_R, _PAD_T, _PAD_B = 44, 12, 14, 46
 _GOOD, _BAD, _NEUTRAL = "#2e8b57", "#c0392b", "#4a6fa5"
+#: the p histogram's range ends at most here; larger p share one overflow bar
+P_PLOT_MAX = 3.0
 
 
 def _e(text: object) -> str:
@@ -115,8 +117,10 @@ def p_histogram(p: np.ndarray, *, title: str = "distribution of p among full-ran
     p : (k,) float
         p of the full-rank layouts (categories c and d; NaN entries are ignored), for which
         p < 1 is force closure: bars left of 1 are green, the others red. (A rank-deficient
-        layout's LP value is no closure measure and does not belong here.) Values beyond the plotted range (the 95th percentile, at least
-        1.5) fall into the last bar, whose label says so.
+        layout's LP value is no closure measure and does not belong here.) The plotted range is
+        [0, hi] with hi the 95th percentile of p, at least 1.5 and at most :data:`P_PLOT_MAX`,
+        so the force-closure bars keep their resolution however large the worst p; values above
+        hi are counted in one overflow bar to its right labelled ``> hi``.
     bins : int
         About this many bars over the plotted range (bar width 1/k, so p = 1 is a bar edge).
 
@@ -131,33 +135,41 @@ def p_histogram(p: np.ndarray, *, title: str = "distribution of p among full-ran
         return _frame(title, ['<text x="50%" y="50%" text-anchor="middle">no scored layout</text>'],
                       (1.0, 1.0), x_label="p", y_label="layouts")
     hi = float(max(1.5, np.percentile(p, 95)))
-    hi = _nice_max(hi) if hi > 1.5 else hi
+    hi = min(_nice_max(hi) if hi > 1.5 else hi, P_PLOT_MAX)
     # bins of width 1/k so that p = 1 is a bin edge: no bar straddles the threshold
     per_unit = max(1, round(bins / hi))
     edges = np.arange(int(np.ceil(hi * per_unit)) + 1) / per_unit
     hi = float(edges[-1])
-    counts, _ = np.histogram(np.clip(p, 0.0, hi), bins=edges)
-    y_axis = _axis(float(counts.max()))
+    counts, _ = np.histogram(np.clip(p[p <= hi], 0.0, hi), bins=edges)
+    overflow = int(np.sum(p > hi))
+    # the overflow bar, three bins wide, stands one bin right of the range
+    width = 1.0 / per_unit
+    x_end = hi + 4 * width if overflow else hi
+    y_axis = _axis(float(max(counts.max(), overflow)))
     y_max = y_axis[0]
     plot_w = _W - _PAD_L - _PAD_R
     plot_h = _H - _PAD_T - _PAD_B
-    sx = plot_w / hi
+    sx = plot_w / x_end
+    bars = [(lo, up, count, f"p in {lo:.3g}–{up:.3g}") for lo, up, count in zip(edges[:-1], edges[1:], counts,
+                                                                               strict=True)]
+    if overflow:
+        bars.append((hi + width, hi + 4 * width, overflow, f"p &gt; {hi:.3g}"))
     body = []
-    for lo, up, count in zip(edges[:-1], edges[1:], counts, strict=True):
+    for lo, up, count, label in bars:
         if count == 0:
             continue
         h = plot_h * count / y_max
         color = _GOOD if up <= 1.0 else _BAD
-        last = up == edges[-1] and p.max() > hi
-        span = f"{lo:.3g}–{up:.3g}" + (" and above" if last else "")
         body.append(f'<rect x="{_PAD_L + lo * sx + 0.5:.1f}" y="{_PAD_T + plot_h - h:.1f}" '
                     f'width="{max((up - lo) * sx - 1, 0.5):.1f}" height="{h:.1f}" fill="{color}">'
-                    f"<title>p in {_e(span)}: {int(count)}</title></rect>")
+                    f"<title>{label}: {int(count)}</title></rect>")
     for k in range(6):
         v = hi * k / 5
-        x = _PAD_L + v * sx
-        body.append(f'<text x="{x:.1f}" y="{_PAD_T + plot_h + 13}" text-anchor="middle" class="tick">'
-                    f"{v:.3g}{'+' if k == 5 and p.max() > hi else ''}</text>")
+        body.append(f'<text x="{_PAD_L + v * sx:.1f}" y="{_PAD_T + plot_h + 13}" text-anchor="middle" '
+                    f'class="tick">{v:.3g}</text>')
+    if overflow:
+        body.append(f'<text x="{_PAD_L + (hi + 2.5 * width) * sx:.1f}" y="{_PAD_T + plot_h + 13}" '
+                    f'text-anchor="middle" class="tick overflow">&gt; {hi:.3g}</text>')
     x1 = _PAD_L + 1.0 * sx
     body.append(f'<line x1="{x1:.1f}" x2="{x1:.1f}" y1="{_PAD_T}" y2="{_PAD_T + plot_h}" class="threshold"/>'
                 f'<text x="{x1 + 3:.1f}" y="{_PAD_T + 10}" class="threshold-label">p = 1</text>')

@@ -22,6 +22,8 @@ import trimesh
 from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
+from .. import fixels
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["SceneInfo", "face_palette", "scene_glb"]
@@ -118,85 +120,19 @@ def _part_mesh(mesh: trimesh.Trimesh, tri_face: np.ndarray, max_triangles: int
     return split
 
 
-def _poses(axes: np.ndarray, origins: np.ndarray, stretch: np.ndarray | None = None) -> np.ndarray:
-    """Poses (k, 4, 4) whose z axis is each unit vector of ``axes`` (k, 3), at ``origins`` (k, 3).
-
-    ``stretch`` (k,) scales each pose along its z axis.
-    """
-    z = axes / np.linalg.norm(axes, axis=1, keepdims=True)
-    helper = np.where(np.abs(z[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    y = np.cross(z, x)
-    poses = np.zeros((len(z), 4, 4))
-    poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2] = x, y, z
-    if stretch is not None:
-        poses[:, :3, 2] *= stretch[:, None]
-    poses[:, :3, 3] = origins
-    poses[:, 3, 3] = 1.0
-    return poses
-
-
-def _fixel_geometry(fixel_config, points: np.ndarray, normals: np.ndarray
-                    ) -> tuple[trimesh.Trimesh, np.ndarray]:
-    """The fixel body and its poses standing on each contact of one layout.
-
-    Parameters
-    ----------
-    fixel_config : FixelConfig
-        Resolved (no None lengths).
-    points : (m, 3) float
-        Contact points, in the part's frame.
-    normals : (m, 3) float
-        Unit inward normals; the fixels stand along the outward normal.
-
-    Returns
-    -------
-    body : trimesh.Trimesh
-        One fixel in its own frame (tip at the origin, body along +z).
-    poses : (m, 4, 4) float
-        Its pose on each contact.
-
-    Notes
-    -----
-    Uses ``fixturekit.fixels.fixel_mesh`` and ``fixel_transforms`` (the same bodies the access
-    checks use) when that module provides them; otherwise a sphere tip on a cylinder body of
-    the configured sizes.
-    """
-    try:
-        from .. import fixels
-    except ImportError:
-        fixels = None
-    if fixels is not None and hasattr(fixels, "fixel_mesh") and hasattr(fixels, "fixel_transforms"):
-        return fixels.fixel_mesh(fixel_config), np.asarray(fixels.fixel_transforms(points, normals), dtype=float)
-    tip, radius, length = fixel_config.tip_radius, fixel_config.body_radius, fixel_config.length
-    shank = max(length - tip, tip)
-    sphere = trimesh.creation.icosphere(subdivisions=1, radius=tip)
-    sphere.apply_translation([0.0, 0.0, tip])
-    cylinder = trimesh.creation.cylinder(radius=radius, height=shank, sections=16)
-    cylinder.apply_translation([0.0, 0.0, tip + shank / 2])
-    return trimesh.util.concatenate([sphere, cylinder]), _poses(-normals, points)
-
-
 def _normal_arrows(points: np.ndarray, normals: np.ndarray, forces: np.ndarray,
                    length: float) -> tuple[trimesh.Trimesh, np.ndarray]:
-    """A unit arrow along +z and its poses: from each contact along its inward normal.
+    """The arrow and its poses (:func:`~fixturekit.fixels.contact_normal_arrows`) for one layout.
 
-    The arrow's length is ``length`` times 0.4 + 0.6 * (force / largest force of the layout),
+    An arrow's length is ``length`` times 0.4 + 0.6 * (force / largest force of the layout),
     or 0.7 where the normal force is undefined.
     """
-    shaft_r = length / 22
-    shaft = trimesh.creation.cylinder(radius=shaft_r, height=0.8 * length, sections=8)
-    shaft.apply_translation([0, 0, 0.4 * length])
-    head = trimesh.creation.cone(radius=shaft_r * 3, height=0.2 * length, sections=12)
-    head.apply_translation([0, 0, 0.8 * length])
-    arrow = trimesh.util.concatenate([shaft, head])
     forces = np.asarray(forces, dtype=float)
     finite = np.isfinite(forces)
     top = forces[finite].max() if finite.any() else np.nan
     scale = np.where(finite & (top > 0), 0.4 + 0.6 * np.divide(forces, top, where=finite & (top > 0),
                                                                out=np.zeros_like(forces)), 0.7)
-    return arrow, _poses(normals, points, stretch=scale)
+    return fixels.contact_normal_arrows(points, normals, length, scale)
 
 
 def _material(name: str, rgba: tuple[int, int, int, int], visible: bool) -> PBRMaterial:
@@ -245,7 +181,8 @@ def scene_glb(result, layout_ids, *, selected: int | None = None,
         visible = layout_id == selected
         forces = rows["normal_force"].to_numpy(dtype=float)
         for kind, (mesh_k, poses), rgba in (
-                ("layout", _fixel_geometry(result.config.fixel, points, normals), _FIXEL_RGBA),
+                ("layout", (fixels.fixel_solids(result.config.fixel).full,
+                            fixels.fixel_transforms(points, normals)), _FIXEL_RGBA),
                 ("normals", _normal_arrows(points, normals, forces, arrow_length), _NORMAL_RGBA)):
             # one mesh per layout (its own material), instanced by one node per contact
             name = f"{kind}-{layout_id}"
