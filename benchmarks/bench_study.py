@@ -13,12 +13,6 @@ same budget (``search.max_layouts`` layouts, ``search.max_seconds`` seconds), i.
 ``max_layouts`` combinations of the usable candidates in lexicographic order. The table gives the
 best p each strategy finds for the same budget (smaller is better).
 
-The exhaustive strategy in :mod:`fixturekit.search` builds *every* combination before it cuts the
-list to the budget (``enumerate_layouts``), which needs C(n, m) x m x 8 bytes: gigabytes on parts
-with a few hundred usable candidates. The baseline therefore replaces ``enumerate_layouts`` with a
-lazy one that yields the same first ``max_layouts + 1`` combinations in the same order, so the
-layouts scored (and the truncation flag) are exactly what the exhaustive strategy scores.
-
 Usage::
 
     python benchmarks/bench_study.py [--part NAME ...] [--no-baseline] [--out FILE.json]
@@ -29,8 +23,6 @@ Writes ``benchmarks/results/study.json``.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import itertools
 import json
 import os
 import platform
@@ -39,11 +31,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 import fixturekit
 from fixturekit import StudyConfig, run_study
-from fixturekit import search as search_module
 from fixturekit.errors import FixturekitError
 
 HERE = Path(__file__).resolve().parent
@@ -73,24 +62,6 @@ def parts() -> list[tuple[str, Path, str]]:
            if (REALPARTS / name).is_file()]
     out += [(f"parts/{p.name}", p, "mm") for p in sorted((ROOT / "parts").glob("*.stl"))]
     return out
-
-
-@contextlib.contextmanager
-def lazy_exhaustive(limit: int):
-    """Make the exhaustive strategy enumerate only the first ``limit + 1`` combinations."""
-    original = search_module.enumerate_layouts
-
-    def first_combinations(usable: np.ndarray, m: int) -> np.ndarray:
-        usable = np.asarray(usable, dtype=np.int64)
-        rows = itertools.islice(itertools.combinations(range(len(usable)), m), limit + 1)
-        flat = np.fromiter(itertools.chain.from_iterable(rows), dtype=np.int64)
-        return usable[flat.reshape(-1, m)]
-
-    search_module.enumerate_layouts = first_combinations
-    try:
-        yield
-    finally:
-        search_module.enumerate_layouts = original
 
 
 def study(path: Path, config: StudyConfig) -> dict:
@@ -142,8 +113,7 @@ def main() -> int:
         config = StudyConfig(units=units)
         row = {"part": label, "units": units, "budgeted": study(path, config)}
         if not args.no_baseline and "error" not in row["budgeted"]:
-            with lazy_exhaustive(config.search.max_layouts):
-                row["exhaustive"] = study(path, config.replace(**{"search.strategy": "exhaustive"}))
+            row["exhaustive"] = study(path, config.replace(**{"search.strategy": "exhaustive"}))
         runs.append(row)
         b = row["budgeted"]
         print(f"{label}: {fmt(b.get('timings', {}).get('total'), '.2f')} s, best p {fmt(b.get('best_p'))}"
