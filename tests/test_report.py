@@ -552,3 +552,35 @@ def test_bar_chart_labels_are_escaped_and_counts_exact():
     assert re.findall(r"<title>([^<]*): (\d+)</title>", svg) == [("&lt;a&gt;", "3"), ("b&amp;c", "12")]
     assert "<a>" not in svg
     assert plots._axis(25) == (25.0, 5.0) and plots._axis(28) == (30.0, 10.0) and plots._axis(3) == (3.0, 1.0)
+
+
+def test_the_best_layout_is_exported_as_a_fixture_assembly(tmp_path, parts_dir):
+    """fixture-best.glb/.stl: the part plus the rank-1 fixels, each tip on its contact."""
+    import trimesh
+
+    from fixturekit import StudyConfig, run_study
+    from fixturekit.report import FIXTURE_FILES, write_report
+
+    result = run_study(parts_dir / "ingot.stl", StudyConfig().replace(max_layouts=1500))
+    paths = write_report(result, tmp_path / "out")
+    assert {paths["fixture_glb"].name, paths["fixture_stl"].name} == set(FIXTURE_FILES.values())
+    scene = trimesh.load(paths["fixture_glb"])
+    best = result.layout_contacts(int(result.best["layout_id"]))
+    fixels = [scene.dump(concatenate=False)[i] for i, name in enumerate(scene.geometry) if name.startswith("fixel")]
+    assert len(fixels) == len(best)
+    tips = best[["x", "y", "z"]].to_numpy()
+    # each contact touches one fixel (its tip) and the fixels stand outside the part
+    for fixel in fixels:
+        _, dist, _ = fixel.nearest.on_surface(tips)
+        assert dist.min() <= 1e-3 * result.part.diagonal
+        assert result.part.mesh.contains(fixel.vertices[::7]).mean() < 0.05
+    stl = trimesh.load_mesh(paths["fixture_stl"])
+    # one mesh for CAD: the part's triangles plus the fixels' (which reach out beyond the part)
+    assert len(stl.faces) > len(result.part.mesh.faces) + 100 * len(fixels)
+    assert np.all(stl.bounds[0] <= result.part.mesh.bounds[0] + 1e-6)
+    assert np.all(stl.bounds[1] >= result.part.mesh.bounds[1] - 1e-6)
+    assert np.any(np.abs(stl.bounds - result.part.mesh.bounds) > 0.1 * result.part.diagonal)
+    # a study with no ranked layout writes no (stale) assembly
+    none = run_study(parts_dir / "ingot.stl", StudyConfig().replace(max_layouts=200, mu=0.0, contacts=3))
+    out = write_report(none, tmp_path / "out")
+    assert "fixture_glb" not in out and not (tmp_path / "out" / "fixture-best.glb").exists()

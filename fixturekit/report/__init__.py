@@ -30,6 +30,7 @@ logger = logging.getLogger(__name__)
 __all__ = [
     "CONTACT_COLUMNS",
     "FACE_COLUMNS",
+    "FIXTURE_FILES",
     "LAYOUT_COLUMNS",
     "REPORT_FILES",
     "read_contacts",
@@ -38,7 +39,10 @@ __all__ = [
     "write_report",
 ]
 
-#: the files a report folder holds, by key of :func:`write_report`'s result
+#: the fixture assembly of the rank-1 layout (part plus fixel bodies), written when one exists
+FIXTURE_FILES = {"fixture_glb": "fixture-best.glb", "fixture_stl": "fixture-best.stl"}
+
+#: the files a report folder always holds, by key of :func:`write_report`'s result
 REPORT_FILES = {
     "layouts": "layouts.csv",
     "contacts": "contacts.csv",
@@ -48,6 +52,21 @@ REPORT_FILES = {
 }
 
 _NEEDED = ("part", "faces", "config", "layouts", "contacts", "faces_table", "summary")
+
+
+def _write_best_fixture(result, out: Path) -> dict[str, Path]:
+    """The part and the rank-1 layout's fixels as one assembly, GLB and STL (nothing if no rank 1)."""
+    from ..fixels import export_assembly, fixture_assembly
+
+    ranked = result.layouts[result.layouts["rank"] == 1]
+    if ranked.empty:
+        for name in FIXTURE_FILES.values():  # a rerun must not leave an old layout's assembly
+            (out / name).unlink(missing_ok=True)
+        return {}
+    contacts = result.contacts[result.contacts["layout_id"] == int(ranked["layout_id"].iloc[0])]
+    scene = fixture_assembly(result.part.mesh, contacts[["x", "y", "z"]].to_numpy(float),
+                             contacts[["nx", "ny", "nz"]].to_numpy(float), result.config)
+    return {key: export_assembly(scene, out / name) for key, name in FIXTURE_FILES.items()}
 
 
 def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline") -> dict[str, Path]:
@@ -69,7 +88,9 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline") 
     Returns
     -------
     dict of str to Path
-        ``{"layouts", "contacts", "faces", "summary", "report"}`` to the files written.
+        ``{"layouts", "contacts", "faces", "summary", "report"}`` to the files written, plus
+        ``"fixture_glb"`` and ``"fixture_stl"`` (the part with the rank-1 layout's fixels, for CAD)
+        when an accessible force-closure layout exists.
 
     Raises
     ------
@@ -100,6 +121,7 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline") 
     write_table(result.contacts, paths["contacts"], CONTACT_COLUMNS, name="contacts")
     write_table(faces_for_csv(result.faces_table), paths["faces"], FACE_COLUMNS, name="faces_table")
     write_json(result.summary, paths["summary"])
+    paths.update(_write_best_fixture(result, out))
     # the page last: a folder whose report.html is new has new tables too
     atomic_write_text(paths["report"], render_report(result, viewer_src=viewer_src))
     logger.debug("report written to %s", out)
