@@ -375,6 +375,7 @@ def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> 
                 "min_clearance": float(row["min_clearance"]), "faces": str(row["faces"])}
     return {
         "part": part.summary(),
+        "units": part.units,
         "warnings": list(part.warnings),
         "counts": counts,
         "categories": {c: int(cats.get(c, 0)) for c in ("a", "b", "c", "d")} | (
