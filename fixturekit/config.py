@@ -373,7 +373,7 @@ class StudyConfig:
                     if k not in known:
                         raise ConfigError(f"{source}: unknown key '{key}.{k}' (known: {', '.join(sorted(known))})")
                 try:
-                    sections[key] = sec_cls(**{k: _coerce(sec_cls, k, v) for k, v in value.items()})
+                    sections[key] = sec_cls(**{k: _coerce(v) for k, v in value.items()})
                 except ConfigError as exc:
                     raise ConfigError(f"{source}: {exc}") from None
             elif key in top_names:
@@ -403,7 +403,7 @@ class StudyConfig:
             if section is None:
                 top[key] = value
             else:
-                per_section.setdefault(section, {})[key] = _coerce(_SECTIONS[section], key, value)
+                per_section.setdefault(section, {})[key] = _coerce(value)
         for section, sub in per_section.items():
             top[section] = dataclasses.replace(getattr(self, section), **sub)
         return dataclasses.replace(self, **top)
@@ -458,7 +458,7 @@ def _locate(name: str) -> tuple[str | None, str]:
     raise ConfigError(f"unknown configuration field '{name}'")
 
 
-def _coerce(cls: type, key: str, value: Any) -> Any:
+def _coerce(value: Any) -> Any:
     """TOML and the command line give lists where the dataclasses keep tuples."""
     if isinstance(value, list):
         return tuple(value)
