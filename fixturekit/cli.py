@@ -46,6 +46,8 @@ def _add_study_options(p: argparse.ArgumentParser) -> None:
                    help="face kept free for machining: a face id or an outward-normal selector "
                         "such as +z (repeatable)")
     p.add_argument("--solver", metavar="NAME", help="LP solver (CVXPY name), e.g. DAQP, HIGHS")
+    p.add_argument("--baseplate", action="store_const", const=True, default=None,
+                   help="place a baseplate under the part (-z side) that fixels must not cross")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,7 +118,8 @@ def config_from_args(args: argparse.Namespace):
     changes = {}
     for flag, name in (("contacts", "contacts"), ("mu", "mu"), ("cone_sides", "cone_sides"),
                        ("units", "units"), ("seed", "seed"), ("solver", "closure.lp_solver"),
-                       ("min_contacts", "search.min_contacts"), ("rank_by", "ranking.rank_by")):
+                       ("min_contacts", "search.min_contacts"), ("rank_by", "ranking.rank_by"),
+                       ("baseplate", "access.baseplate")):
         value = getattr(args, flag, None)
         if value is not None:
             changes[flag] = (name, value)

@@ -281,3 +281,19 @@ def test_bad_input_in_a_subprocess(case, parts_dir, tmp_path, rng):
     args, needle = _bad_cases(parts_dir, tmp_path, rng)[case]
     proc = run_cli(*args)
     _assert_one_line_error(proc.returncode, proc.stdout, proc.stderr, needle)
+
+
+def test_study_flags_reach_the_configuration(parts_dir, small_toml, tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = call(capsys, "study", parts_dir / "l_bracket.stl", "--out", out, "--config", small_toml,
+                        "--baseplate", "--min-contacts", "3", "--rank-by", "fixels", "-q")
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["access"]["baseplate"] is True
+    assert summary["config"]["search"]["min_contacts"] == 3
+    assert summary["config"]["ranking"]["rank_by"] == "fixels"
+    layouts = read_layouts(out / "layouts.csv")
+    assert set(layouts["n_contacts"]) == {3, 4}
+    ranked = layouts[layouts["rank"].notna()].sort_values("rank")
+    assert (ranked["n_contacts"].diff().dropna() >= 0).all()
+    assert "CROSSES_BASEPLATE" in summary["counts"]["candidates_by_status"]
