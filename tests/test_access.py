@@ -129,7 +129,8 @@ def test_flat_pad_digs_into_a_bore_but_a_sphere_tip_does_not():
     bore = solids.rotate(solids.cylinder(60, 8.0, segments=64, center=True), (0, 90, 0))
     mesh = _mesh(solids.difference(solids.box((40, 40, 40)), solids.translate(bore, (20, 20, 20))))
     loc, _, tri = mesh.ray.intersects_location([[20.3, 20.1, 20.0]], [[0, 0, -1.0]])
-    point, inward = loc[:1], -mesh.face_normals[tri[:1]]
+    first = np.argmax(loc[:, 2])  # the bore's bottom, met first going down (engines order hits differently)
+    point, inward = loc[first:first + 1], -mesh.face_normals[tri[first:first + 1]]
     rest = _check(mesh, point, inward, _config(**{"fixel.kind": "rest"}))
     assert rest.status[0] == COLLIDES and "tip digs" in rest.reason[0]
     pin = _check(mesh, point, inward)
