@@ -84,16 +84,6 @@ def call(capsys, *args) -> tuple[int, str, str]:
     return code, out, err
 
 
-@pytest.fixture(autouse=True)
-def _restore_logging():
-    import logging
-
-    logger = logging.getLogger("fixturekit")
-    saved = (logger.handlers[:], logger.level, logger.propagate)
-    yield
-    logger.handlers[:], logger.level, logger.propagate = saved
-
-
 @pytest.fixture(scope="module")
 def part_d(tmp_path_factory) -> Path:
     mesh, margin = matching_solid(R_D, N_D, BOX_D)

@@ -7,7 +7,6 @@ run ``python -m fixturekit`` as a subprocess, so that what a user's shell sees i
 from __future__ import annotations
 
 import json
-import logging
 import re
 import shutil
 import subprocess
@@ -28,15 +27,6 @@ from fixturekit.status import OK
 SMALL_TOML = "[search]\nmax_layouts = 1500\n"
 #: an example part (mm) with known faces: 8 planar, 2 cylindrical (parts/README.md)
 PART = "l_bracket.stl"
-
-
-@pytest.fixture(autouse=True)
-def _restore_logging():
-    """main() configures the 'fixturekit' logger for a terminal; put it back for other tests."""
-    logger = logging.getLogger("fixturekit")
-    saved = (logger.handlers[:], logger.level, logger.propagate)
-    yield
-    logger.handlers[:], logger.level, logger.propagate = saved
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
