@@ -63,7 +63,7 @@ from .wrenches import (
     validate_contacts,
 )
 
-__all__ = ["ClosureBatch", "ClosureResult", "ray_shooting_batch", "ray_shooting_test"]
+__all__ = ["ClosureBatch", "ClosureResult", "ray_shooting_batch", "ray_shooting_gradient", "ray_shooting_test"]
 
 log = logging.getLogger(__name__)
 
@@ -245,6 +245,42 @@ def ray_shooting_batch(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
     parametrised problem with ``config.lp_solver``, then with ``config.fallback_solver``; only if
     all fail does it get status SOLVER_FAILED (never an exception).
     """
+    return _ray_shooting(points, normals, mu, cone_sides, config, tangents)[0]
+
+
+def ray_shooting_gradient(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
+                          config: ClosureConfig | None = None):
+    """Force-closure tests of K layouts and the sensitivity of p to each primitive wrench.
+
+    The LP's value p is a function of the primitive wrenches; where its solution is unique, the
+    envelope theorem gives its gradient from the primal solution u and the dual lam (the paper's
+    LP (15)): ``dp/dw_k = -(lam_k + (1 - p) / N) u`` for the N primitive wrenches w_k. That is
+    what the continuous refinement of eq. (37) descends (:mod:`fixturekit.refine`).
+
+    Parameters
+    ----------
+    points, normals : (K, m, 3) array_like
+        As :func:`ray_shooting_batch` (default contact frames).
+    mu, cone_sides, config
+        As :func:`ray_shooting_batch`.
+
+    Returns
+    -------
+    batch : ClosureBatch
+    gradient : (K, 6, m * n) float
+        dp/dW for the primitive wrenches W as :func:`fixturekit.wrenches.primitive_wrenches`
+        builds them with ``reference=centroid`` and ``length=length``; NaN where the layout is
+        not of full rank (categories a, b) or its LP was not solved.
+    centroid : (K, 3) float
+        Moment reference point of those wrenches.
+    length : (K,) float
+        Moment scale of those wrenches.
+    """
+    batch, extra = _ray_shooting(points, normals, mu, cone_sides, config, None)
+    return batch, extra["gradient"], extra["centroid"], extra["length"]
+
+
+def _ray_shooting(points, normals, mu, cone_sides, config, tangents):
     cfg = ClosureConfig() if config is None else config
     if not isinstance(cfg, ClosureConfig):
         raise ValueError(f"config must be a ClosureConfig, got {type(cfg).__name__}")
@@ -255,7 +291,7 @@ def ray_shooting_batch(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
                                       batched=True)
     k_layouts, m = pts.shape[:2]
     sides = 1 if mu == 0 else int(cone_sides)
-    wrenches, _, _ = conditioned_wrenches(pts, nrm, mu=mu, cone_sides=sides, tangents=tan)
+    wrenches, centroid, length = conditioned_wrenches(pts, nrm, mu=mu, cone_sides=sides, tangents=tan)
 
     # steps 2-4: centroid, T, rank and range test
     w_c = wrenches.mean(axis=-1)                                      # (K, 6)
@@ -273,6 +309,7 @@ def ray_shooting_batch(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
     p = np.full(k_layouts, np.nan)
     lam = np.full((k_layouts, wrenches.shape[-1]), np.nan)
     failed_with = np.full(k_layouts, "", dtype=object)
+    u = np.full((k_layouts, 6), np.nan)
     for r in (int(v) for v in np.unique(rank[in_range])):
         idx = np.flatnonzero(in_range & (rank == r))
         if r == 0:           # T = 0 and w_c = 0: the ray has length zero
@@ -282,9 +319,16 @@ def ray_shooting_batch(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
         Sr = S[idx, :r]
         A = (np.swapaxes(T[idx], 1, 2) @ Ur) / Sr[:, None, :]         # V_r: (k, N, r)
         c = coords[idx, :r] / Sr                                      # the LP minimises c.y
-        p[idx], lam[idx], failed_with[idx] = _solve_lps(A, c, cfg)
+        p[idx], lam[idx], failed_with[idx], y = _solve_lps(A, c, cfg)
+        if r == 6:
+            u[idx] = (Ur @ (y / Sr)[:, :, None])[:, :, 0]            # u = U_r S_r^-1 y
 
-    return _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_with, cfg)
+    batch = _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_with, cfg)
+    # dp/dw_k = -(lam_k + (1 - p) / N) u (envelope theorem on LP (15)); moments of these wrenches
+    # are about the centroid over the length that conditioned_wrenches used
+    n_wrenches = wrenches.shape[-1]
+    gradient = -(lam + ((1 - p) / n_wrenches)[:, None])[:, None, :] * u[:, :, None]
+    return batch, {"gradient": gradient, "centroid": centroid, "length": length}
 
 
 # -- linear algebra -------------------------------------------------------------------------------
@@ -434,7 +478,7 @@ def _certified(A, c, y, lam, tol) -> np.ndarray:
 
 
 def _solve_lps(A: np.ndarray, c: np.ndarray, cfg: ClosureConfig):
-    """p (k,), lam (k, N) and the names of the solvers that failed ('' when solved) for k LPs."""
+    """p (k,), lam (k, N), the names of the solvers that failed ('' when solved) and y (k, r)."""
     k, n_rows, dim = A.shape
     program = _program(n_rows, dim)
     y = np.full((k, dim), np.nan)
@@ -462,7 +506,7 @@ def _solve_lps(A: np.ndarray, c: np.ndarray, cfg: ClosureConfig):
     value = np.where(done, -np.sum(c * np.where(done[:, None], y, 0.0), axis=1), np.nan)
     lam = np.where(done[:, None], np.maximum(lam, 0.0), np.nan)
     failed = np.where(done, "", ", ".join(dict.fromkeys(tried)))
-    return value, lam, failed
+    return value, lam, failed, np.where(done[:, None], y, np.nan)
 
 
 @functools.cache

@@ -291,3 +291,42 @@ def degenerate_layouts(points: np.ndarray, normals: np.ndarray, rtol: float) -> 
     sv = np.linalg.svd(points - points.mean(axis=1, keepdims=True), compute_uv=False)
     collinear = sv[:, 1] <= rtol * np.maximum(sv[:, 0], np.finfo(float).tiny)
     return shared, collinear
+
+
+def wrench_margin(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_sides: int) -> np.ndarray:
+    """Ferrari-Canny margin: the distance from the origin to the boundary of the wrench hull.
+
+    The hull is that of the primitive wrenches (unit normal force at each contact, the paper's
+    W), with moments about the contacts' centroid over their RMS spread
+    (:func:`conditioned_wrenches`), so the margin does not change under rigid motions or a change
+    of units. Unlike p it does not saturate: layouts whose primitive wrenches are centred on the
+    origin (p = 0) still differ in how large a disturbance their hull holds, which is how such
+    ties are ranked.
+
+    Parameters
+    ----------
+    points, normals : (K, m, 3) float
+        Contacts and unit inward normals of K layouts.
+    mu, cone_sides : float, int
+
+    Returns
+    -------
+    (K,) float
+        The margin (dimensionless wrench units; per unit total normal force); 0 where the origin is
+        outside or on the hull, NaN where the hull is not 6-D.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    sides = 1 if mu == 0 else int(cone_sides)
+    wrenches, _, _ = conditioned_wrenches(points, normals, mu=mu, cone_sides=sides)
+    out = np.full(len(points), np.nan)
+    for k, w in enumerate(wrenches):
+        try:
+            hull = ConvexHull(w.T)
+        except (QhullError, ValueError):
+            continue
+        # equations: a.x + b <= 0 inside, |a| = 1; the origin's distance to facet f is -b_f
+        out[k] = max(0.0, float(np.min(-hull.equations[:, -1])))
+    return out
