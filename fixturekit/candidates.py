@@ -33,6 +33,7 @@ Normals
 from __future__ import annotations
 
 import logging
+import math
 import re
 from dataclasses import dataclass
 
@@ -217,7 +218,8 @@ def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = N
     for f in np.flatnonzero(usable):
         tris = order[start[f]:start[f + 1]]
         rng = np.random.default_rng([config.seed, int(f)])
-        n_dense = int(np.clip(np.ceil(DENSE_PER_SPACING2 * faces.area[f] / spacing**2), MIN_DENSE, MAX_DENSE))
+        spacing_f = _face_spacing(faces, f, tris, triangles, corner_normals, spacing, cand)
+        n_dense = int(np.clip(np.ceil(DENSE_PER_SPACING2 * faces.area[f] / spacing_f**2), MIN_DENSE, MAX_DENSE))
         weights = tri_area[tris] / tri_area[tris].sum()
         pick = tris[rng.choice(len(tris), size=n_dense, p=weights)]
         bary = _uniform_barycentric(rng, n_dense)
@@ -227,7 +229,7 @@ def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = N
         if not far.any():
             continue
         p, pick, bary = p[far], pick[far], bary[far]
-        chosen = _farthest_points(p, faces.centroid[f], spacing, cand.max_per_face)
+        chosen = _farthest_points(p, faces.centroid[f], spacing_f, cand.max_per_face)
         if faces.kind[f] == "planar":
             n = np.repeat(-faces.normal[f][None], len(chosen), axis=0)
         else:
@@ -279,6 +281,33 @@ def face_vertex_normals(mesh: trimesh.Trimesh, triangle_face: np.ndarray) -> np.
     with np.errstate(invalid="ignore", divide="ignore"):
         sums /= np.linalg.norm(sums, axis=1, keepdims=True)
     return sums[inverse.reshape(-1)].reshape(n_tri, 3, 3)
+
+
+def _face_spacing(faces: FaceSet, f: int, tris: np.ndarray, triangles: np.ndarray, corner_normals: np.ndarray,
+                  spacing: float, cand) -> float:
+    """The spacing of one face's candidates: ``spacing``, made finer on small and on curved faces.
+
+    A face gets room for at least ``candidates.min_per_face`` points (spacing at most
+    sqrt(area / min_per_face)), and on a curved face neighbouring candidates' normals differ by at
+    most ``candidates.max_angle_deg`` (spacing at most that angle times the radius of curvature:
+    the fitted radius of a cylinder or sphere, else the smallest radius the face's own vertex
+    normals show over its triangles).
+    """
+    s = min(spacing, math.sqrt(faces.area[f] / cand.min_per_face))
+    if faces.kind[f] == "planar":
+        return s
+    angle = math.radians(cand.max_angle_deg)
+    radius = float(faces.radius[f]) if np.isfinite(faces.radius[f]) else np.nan
+    if not np.isfinite(radius):
+        # curvature seen by the face's own normals: corner-normal turn over the triangle's size
+        n = corner_normals[tris]
+        turn = np.arccos(np.clip(np.einsum("tij,tkj->tik", n, n).min(axis=(1, 2)), -1.0, 1.0))
+        size = np.linalg.norm(triangles[tris] - triangles[tris].mean(axis=1, keepdims=True), axis=2).max(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            curvature = np.where(size > 0, turn / (2 * size), 0.0)
+        kappa = float(np.nanpercentile(curvature, 90)) if len(curvature) else 0.0
+        radius = 1.0 / kappa if kappa > 0 else np.inf
+    return min(s, angle * radius) if np.isfinite(radius) and radius > 0 else s
 
 
 def _uniform_barycentric(rng: np.random.Generator, n: int) -> np.ndarray:

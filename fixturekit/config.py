@@ -140,7 +140,13 @@ class CandidateConfig:
     #: inset from a face's boundary beyond the fixel tip radius (length; None: diagonal / 200)
     inset_margin: float | None = None
     #: at most this many candidates per face (evenly thinned, deterministic)
-    max_per_face: int = 24
+    max_per_face: int = 32
+    #: a face gets room for at least this many candidates: on a small face the spacing shrinks to
+    #: sqrt(face area / min_per_face)
+    min_per_face: int = 8
+    #: on a curved face, neighbouring candidates' normals differ by at most this (degrees): the
+    #: spacing shrinks to this angle times the face's radius of curvature
+    max_angle_deg: float = 20.0
     #: faces kept free for machining: face ids ("12") or outward-normal selectors ("+z", "-x"),
     #: a selector naming every planar face whose outward normal is within 5 degrees of the axis
     keep_free: tuple[str, ...] = ()
@@ -153,6 +159,11 @@ class CandidateConfig:
         _positive_or_none(self.inset_margin, "candidates.inset_margin")
         _check(isinstance(self.max_per_face, int) and self.max_per_face >= 1,
                "candidates.max_per_face", f"must be an integer >= 1, got {self.max_per_face!r}")
+        _check(isinstance(self.min_per_face, int) and not isinstance(self.min_per_face, bool)
+               and self.min_per_face >= 1, "candidates.min_per_face",
+               f"must be an integer >= 1, got {self.min_per_face!r}")
+        _check(_is_number(self.max_angle_deg) and 0 < self.max_angle_deg <= 90, "candidates.max_angle_deg",
+               f"must be in (0, 90] degrees, got {self.max_angle_deg!r}")
         _check(isinstance(self.keep_free, tuple) and all(isinstance(s, str) for s in self.keep_free),
                "candidates.keep_free", f"must be a list of face ids or selectors, got {self.keep_free!r}")
         for selector in self.keep_free:
@@ -243,7 +254,8 @@ class SearchConfig:
 
     #: "auto" (exhaustive when small enough, else budgeted), "exhaustive" or "budgeted"
     strategy: str = "auto"
-    #: at most this many layouts are scored in all
+    #: at most this many layouts of candidates are scored by the discrete search (the refinement
+    #: of the best ones has its own limits: refine_top layouts, refine_rounds rounds each)
     max_layouts: int = 20000
     #: wall-clock budget of the search, seconds
     max_seconds: float = 20.0
@@ -252,9 +264,18 @@ class SearchConfig:
     #: also search layouts with fewer fixels, down to this many (3 to ``contacts``; None: only
     #: ``contacts``); the budget is shared evenly by the sizes, and rank_by = "fixels" prefers fewer
     min_contacts: int | None = None
-    #: local refinement rounds (moving contacts within their faces to lower p); a round that does
-    #: not lower the best p ends the refinement early
-    refine_rounds: int = 6
+    #: local searches started from different face multisets (after any warm starts)
+    starts: int = 8
+    #: candidates of each face (the first, best spread ones) that a local search may swap in from
+    #: any face; a contact may always move to any candidate of its own face
+    coarse_per_face: int = 3
+    #: best layouts (from different face multisets first) refined continuously on the surface
+    #: (eq. 37); 0 turns the refinement off
+    refine_top: int = 8
+    #: at most this many refinement rounds per layout
+    refine_rounds: int = 40
+    #: refinement of a layout stops when its step is below this fraction of the part's diagonal
+    refine_min_step: float = 1e-4
 
     def __post_init__(self) -> None:
         _check(self.strategy in ("auto", "exhaustive", "budgeted"), "search.strategy",
@@ -267,8 +288,16 @@ class SearchConfig:
             _check(isinstance(self.min_contacts, int) and not isinstance(self.min_contacts, bool)
                    and 3 <= self.min_contacts <= 8, "search.min_contacts",
                    f"must be an integer from 3 to 8 or omitted, got {self.min_contacts!r}")
-        _check(isinstance(self.refine_rounds, int) and self.refine_rounds >= 0, "search.refine_rounds",
-               f"must be an integer >= 0, got {self.refine_rounds!r}")
+        for name in ("refine_rounds", "refine_top"):
+            v = getattr(self, name)
+            _check(isinstance(v, int) and not isinstance(v, bool) and v >= 0, f"search.{name}",
+                   f"must be an integer >= 0, got {v!r}")
+        for name in ("starts", "coarse_per_face"):
+            v = getattr(self, name)
+            _check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, f"search.{name}",
+                   f"must be an integer >= 1, got {v!r}")
+        _check(_is_number(self.refine_min_step) and 0 < self.refine_min_step < 0.1, "search.refine_min_step",
+               f"must be in (0, 0.1), got {self.refine_min_step!r}")
         _check(_is_number(self.max_seconds) and self.max_seconds > 0, "search.max_seconds",
                f"must be a positive number of seconds, got {self.max_seconds!r}")
 
@@ -283,6 +312,13 @@ class RankingConfig:
     p_max: float | None = None
     #: the report shows this many ranked layouts in full (the CSV files hold all of them)
     report_top: int = 50
+    #: p values at or below this tie (p saturates at 0 once the primitive wrenches are centred on
+    #: the origin): tied layouts are ranked by the Ferrari-Canny margin of their wrench hull,
+    #: larger first (0 turns the tie rule off)
+    p_tie: float = 1e-3
+    #: the margin is computed for at most this many tied layouts (smallest p first; each is a
+    #: 6-D convex hull), the others rank after them by p
+    tie_limit: int = 256
 
     def __post_init__(self) -> None:
         _check(self.rank_by in ("p", "accessibility", "fixels", "clearance"), "ranking.rank_by",
@@ -292,6 +328,10 @@ class RankingConfig:
                    f"must be in (0, 1], got {self.p_max!r}")
         _check(isinstance(self.report_top, int) and self.report_top >= 1, "ranking.report_top",
                f"must be an integer >= 1, got {self.report_top!r}")
+        _check(_is_number(self.p_tie) and 0 <= self.p_tie < 1, "ranking.p_tie",
+               f"must be in [0, 1), got {self.p_tie!r}")
+        _check(isinstance(self.tie_limit, int) and not isinstance(self.tie_limit, bool) and self.tie_limit >= 0,
+               "ranking.tie_limit", f"must be an integer >= 0, got {self.tie_limit!r}")
 
 
 _SECTIONS = {

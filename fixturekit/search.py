@@ -24,13 +24,13 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .wrenches import COLLINEAR, SHARED_NORMAL, degenerate_layouts, frictionless_shortfall
 
-__all__ = ["SearchOutcome", "enumerate_layouts", "prune_layouts", "search_layouts", "unique_layouts"]
+__all__ = ["STOP_REASONS", "SearchOutcome", "enumerate_layouts", "prune_layouts", "search_layouts", "unique_layouts"]
 
 log = logging.getLogger(__name__)
 
@@ -153,29 +153,128 @@ def enumerate_layouts(usable: np.ndarray, m: int, limit: int | None = None) -> n
     return usable[flat.reshape(count, m)]
 
 
+#: search stop reasons, in words for the report (``SearchOutcome.stop``)
+STOP_REASONS = {
+    "complete": "every combination of the candidates was scored",
+    "converged": "no improving move was left: every local search ended in a local optimum",
+    "budget": "the layout budget (search.max_layouts) ran out",
+    "time": "the time budget (search.max_seconds) ran out",
+    "none": "too few usable candidates to form a layout",
+}
+
+
 @dataclass(frozen=True)
 class SearchOutcome:
-    """What the search scored, in the order it scored it.
+    """What the search scored, in the order it scored it, and why it stopped.
 
     Attributes
     ----------
     layouts : (K, m) int
         Candidate indices of every layout evaluated.
+    keys : (K,) float
+        The search key of each (``score``'s value: smaller is better).
     strategy : str
-        "exhaustive", "budgeted", or "none" when fewer than m candidates are usable.
+        "exhaustive", "local" (multi-start local search), or "none" when fewer than m candidates
+        are usable.
     combinations : int
         Number of m-combinations of the usable candidates (what exhaustive search would score).
     rounds : int
-        Refinement rounds run.
-    truncated : bool
-        True when the budget stopped the search early.
+        Local search steps taken (moves to a better neighbour, over all starts).
+    stop : str
+        Why the search stopped: a key of :data:`STOP_REASONS`.
+    starts : int
+        Local searches started.
+    history : (h, 2) float
+        (layouts evaluated so far, best key so far) after each scored batch.
     """
 
     layouts: np.ndarray
+    keys: np.ndarray
     strategy: str
     combinations: int
     rounds: int
-    truncated: bool
+    stop: str
+    starts: int = 0
+    history: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    @property
+    def truncated(self) -> bool:
+        """True when a budget, not the search itself, ended it."""
+        return self.stop in ("budget", "time")
+
+
+Scorer = Callable[[np.ndarray], np.ndarray]
+
+
+class _Ledger:
+    """Every layout scored so far, its key, the budget and the history of the best key."""
+
+    def __init__(self, m: int, score: Scorer, budget: int, deadline: float,
+                 progress: Callable[[int, int], None] | None) -> None:
+        self.m, self.score, self.budget, self.deadline, self.progress = m, score, budget, deadline, progress
+        self.key: dict[bytes, float] = {}
+        self.layouts: list[np.ndarray] = []
+        self.keys: list[np.ndarray] = []
+        self.count = 0
+        self.best = np.inf
+        self.history: list[tuple[float, float]] = []
+        self.stop: str | None = None
+
+    def run(self, layouts: np.ndarray) -> np.ndarray:
+        """Score the layouts not seen yet (within the budget); returns the keys of all given."""
+        layouts = np.asarray(layouts, dtype=np.int64).reshape(-1, self.m)
+        fresh_rows, fresh_keys = [], []
+        seen_now: set[bytes] = set()
+        for i, row in enumerate(layouts):
+            b = row.tobytes()
+            if b not in self.key and b not in seen_now:
+                seen_now.add(b)
+                fresh_rows.append(i)
+                fresh_keys.append(b)
+        room = self.budget - self.count
+        if len(fresh_rows) > room:
+            fresh_rows, fresh_keys = fresh_rows[:room], fresh_keys[:room]
+            self.stop = self.stop or "budget"
+        for s in range(0, len(fresh_rows), _BATCH):
+            if time.perf_counter() > self.deadline:
+                self.stop = self.stop or "time"
+                break
+            rows = layouts[fresh_rows[s:s + _BATCH]]
+            k = np.asarray(self.score(rows), dtype=float)
+            for b, v in zip(fresh_keys[s:s + _BATCH], k, strict=True):
+                self.key[b] = float(v)
+            self.layouts.append(rows)
+            self.keys.append(k)
+            self.count += len(rows)
+            self.best = min(self.best, float(np.min(k))) if len(k) else self.best
+            self.history.append((float(self.count), self.best))
+            if self.progress:
+                self.progress(self.count, self.budget)
+        if self.count >= self.budget:
+            self.stop = self.stop or "budget"
+        return np.array([self.key.get(row.tobytes(), np.nan) for row in layouts])
+
+    @property
+    def exhausted(self) -> bool:
+        return self.stop is not None
+
+    def outcome(self, strategy: str, combinations: int, rounds: int, stop: str, starts: int) -> SearchOutcome:
+        layouts = np.concatenate(self.layouts) if self.layouts else np.zeros((0, self.m), dtype=np.int64)
+        keys = np.concatenate(self.keys) if self.keys else np.zeros(0)
+        history = np.asarray(self.history, dtype=float).reshape(-1, 2)
+        return SearchOutcome(layouts, keys, strategy, combinations, rounds, self.stop or stop, starts, history)
+
+
+#: layouts scored per call of the scorer
+_BATCH = 2048
+
+
+def _coarse_pools(usable: np.ndarray, face_id: np.ndarray, per_face: int) -> dict[int, np.ndarray]:
+    """The first ``per_face`` usable candidates of each face (candidates are in farthest-point order)."""
+    pools = {}
+    for f in np.unique(face_id[usable]):
+        pools[int(f)] = usable[face_id[usable] == f][:per_face]
+    return pools
 
 
 def _face_multisets(sizes: np.ndarray, m: int, rng: np.random.Generator, limit: int) -> np.ndarray:
@@ -199,73 +298,63 @@ def _face_multisets(sizes: np.ndarray, m: int, rng: np.random.Generator, limit: 
     return combos[np.asarray(ok, dtype=bool)]
 
 
-def _face_cover(usable: np.ndarray, face_id: np.ndarray, m: int, rng: np.random.Generator,
-                budget: int, deadline: float) -> tuple[np.ndarray, bool]:
-    """Layouts covering multisets of m faces, with seeded distinct picks within each face.
+def _face_starts(usable: np.ndarray, face_id: np.ndarray, m: int, rng: np.random.Generator,
+                 limit: int, per_face: int) -> np.ndarray:
+    """One layout per multiset of m faces (all multisets when at most ``limit``, else a sample).
 
-    Every multiset of faces that can hold its contacts gets about the same share of ``budget``
-    (all multisets when there are at most ``budget`` of them, else a seeded sample). Stops at
-    ``deadline`` (a ``time.perf_counter`` value). Returns the layouts and whether every multiset
-    was covered.
+    A face holding k contacts of a multiset gives k distinct members of its first
+    ``max(per_face, 2k)`` candidates (well spread: farthest-point order), drawn with ``rng``.
     """
     faces = np.unique(face_id[usable])
     pools = [usable[face_id[usable] == f] for f in faces]
     sizes = np.array([len(p) for p in pools])
-    combos = _face_multisets(sizes, m, rng, budget)
-    if len(combos) == 0:
-        return np.zeros((0, m), dtype=np.int64), True
-    complete = math.comb(len(faces) + m - 1, m) <= budget
-    per = max(1, budget // len(combos))
-    blocks = []
-    total = 0
-    for i, combo in enumerate(combos):
+    combos = _face_multisets(sizes, m, rng, limit)
+    rows = np.empty((len(combos), m), dtype=np.int64)
+    for r, combo in enumerate(combos):
         cols = []
         for f in np.unique(combo):
-            pool = pools[f]
             k = int(np.count_nonzero(combo == f))
-            # k distinct members per row: the first k of a random permutation
-            pick = np.argsort(rng.random((per, len(pool))), axis=1)[:, :k]
-            cols.append(pool[pick])
-        blocks.append(np.concatenate(cols, axis=1))
-        total += per
-        if total >= budget:
-            break
-        if i % 256 == 255 and time.perf_counter() > deadline:
-            complete = False
-            break
-    return unique_layouts(np.concatenate(blocks))[:budget], complete
+            pool = pools[f][: max(per_face, 2 * k)]
+            cols.extend(rng.choice(pool, size=k, replace=False).tolist())
+        rows[r] = cols
+    return unique_layouts(rows)
 
 
-def _neighbours(layouts: np.ndarray, usable: np.ndarray, face_id: np.ndarray, points: np.ndarray,
-                per_contact: int, rng: np.random.Generator) -> np.ndarray:
-    """Layouts that differ from each given one by moving one contact within its face."""
+def _neighbourhood(layout: np.ndarray, face_id: np.ndarray, same_face: dict[int, np.ndarray],
+                   coarse: np.ndarray) -> np.ndarray:
+    """Layouts that differ from ``layout`` in one contact (a swap).
+
+    The contact at each position may be replaced by any usable candidate of its own face or by
+    one of the coarse candidates of any face; the result has no repeated contact.
+    """
     rows = []
-    for layout in layouts:
-        for pos, c in enumerate(layout):
-            pool = usable[(face_id[usable] == face_id[c])]
-            pool = pool[~np.isin(pool, layout)]
-            if len(pool) == 0:
-                continue
-            # nearest alternatives first (a local move), plus a couple of random ones
-            near = pool[np.argsort(np.linalg.norm(points[pool] - points[c], axis=1), kind="stable")]
-            pick = list(near[:per_contact])
-            if len(pool) > per_contact:
-                pick.extend(rng.choice(pool, size=min(2, len(pool)), replace=False).tolist())
-            for alt in pick:
-                new = layout.copy()
-                new[pos] = alt
-                rows.append(new)
+    for pos, c in enumerate(layout):
+        alts = np.union1d(same_face[int(face_id[c])], coarse)
+        alts = alts[~np.isin(alts, layout)]
+        block = np.repeat(layout[None], len(alts), axis=0)
+        block[:, pos] = alts
+        rows.append(block)
     if not rows:
-        return np.zeros((0, layouts.shape[1]), dtype=np.int64)
-    return unique_layouts(np.stack(rows))
-
-
-Scorer = Callable[[np.ndarray], np.ndarray]
+        return np.zeros((0, len(layout)), dtype=np.int64)
+    return np.sort(np.concatenate(rows), axis=1)
 
 
 def search_layouts(usable: np.ndarray, face_id: np.ndarray, points: np.ndarray, m: int, config,
-                   score: Scorer, *, progress: Callable[[int, int], None] | None = None) -> SearchOutcome:
+                   score: Scorer, *, starts: np.ndarray | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> SearchOutcome:
     """Choose and score layouts of m contacts from the usable candidates.
+
+    Exhaustive when the combinations fit ``search.exhaustive_limit`` and the budget; otherwise a
+    multi-start local search:
+
+    1. *face cover*: one layout on every multiset of m faces (a seeded sample when there are
+       more than half the budget), its contacts spread over each face;
+    2. *starts*: the given ``starts`` first, then the best layout of each of the best face
+       multisets, up to ``search.starts`` local searches on different faces;
+    3. *local search*: from each start, swap one contact for another usable candidate of its
+       face or a coarse candidate of any face (``search.coarse_per_face`` per face), moving to a
+       better neighbour as soon as a batch of neighbours holds one, until a whole neighbourhood
+       holds none (a local optimum) or the budget runs out.
 
     Parameters
     ----------
@@ -279,85 +368,101 @@ def search_layouts(usable: np.ndarray, face_id: np.ndarray, points: np.ndarray, 
         ``search`` section and ``seed`` are used.
     score : callable
         ``score(layouts (k, m) int) -> (k,) float``: the ranking key of each layout (smaller is
-        better; p for accessible layouts, +inf for rejected ones). It also records the results.
+        better; p for accessible layouts, larger for rejected ones). It also records the results.
+    starts : (s, m) int, optional
+        Layouts to score first and to start local searches from (warm starts).
     progress : callable, optional
         ``progress(done, total)`` after each scored batch.
 
     Returns
     -------
     SearchOutcome
+        Deterministic for a given ``config.seed``.
     """
     sc = config.search
     rng = np.random.default_rng(config.seed)
     usable = np.asarray(usable, dtype=np.int64)
     combinations = math.comb(len(usable), m)
-    start = time.perf_counter()
+    ledger = _Ledger(m, score, sc.max_layouts, time.perf_counter() + sc.max_seconds, progress)
     if combinations == 0:
-        return SearchOutcome(np.zeros((0, m), dtype=np.int64), "none", 0, 0, False)
+        return ledger.outcome("none", 0, 0, "none", 0)
+    given = np.zeros((0, m), dtype=np.int64) if starts is None else unique_layouts(
+        np.asarray(starts, dtype=np.int64).reshape(-1, m))
+    given = given[np.all(np.isin(given, usable), axis=1)]
+    if len(given):
+        # the best of the warm starts start local searches (half of search.starts at most)
+        given_keys = ledger.run(given)
+        given = given[np.argsort(np.where(np.isnan(given_keys), np.inf, given_keys),
+                                 kind="stable")[: max(1, sc.starts // 2)]]
 
     exhaustive = sc.strategy == "exhaustive" or (
         sc.strategy == "auto" and combinations <= min(sc.exhaustive_limit, sc.max_layouts))
     if exhaustive:
-        layouts = enumerate_layouts(usable, m, limit=sc.max_layouts)
-        truncated = combinations > sc.max_layouts
-        batch = 4096
-        for s in range(0, len(layouts), batch):
-            score(layouts[s:s + batch])
-            if progress:
-                progress(min(s + batch, len(layouts)), len(layouts))
-            if time.perf_counter() - start > sc.max_seconds and s + batch < len(layouts):
-                truncated = True
-                layouts = layouts[: s + batch]
+        total = min(combinations, sc.max_layouts)
+        for s in range(0, total, 16 * _BATCH):
+            # enumerate lazily: never more than one block of combinations in memory
+            block = enumerate_layouts(usable, m, limit=min(total, s + 16 * _BATCH))[s:]
+            ledger.run(block)
+            if ledger.exhausted:
                 break
-        return SearchOutcome(layouts, "exhaustive", combinations, 0, truncated)
+        stop = "complete" if ledger.count >= combinations or not ledger.exhausted else ledger.stop
+        return ledger.outcome("exhaustive", combinations, 0, stop, 0)
 
-    budget = sc.max_layouts
-    cover_budget = budget if sc.refine_rounds == 0 else max(1, int(budget * 0.6))
-    seen: list[np.ndarray] = []
-    keys: list[np.ndarray] = []
-    seen_set: set[bytes] = set()
+    # 1. face cover
+    cover = _face_starts(usable, face_id, m, rng, max(1, sc.max_layouts // 2), sc.coarse_per_face)
+    ledger.run(cover)
 
-    def run(batch_layouts: np.ndarray) -> np.ndarray:
-        fresh = [row for row in batch_layouts if row.tobytes() not in seen_set]
-        if not fresh:
-            return np.zeros((0, m), dtype=np.int64)
-        arr = np.stack(fresh)[: max(0, budget - sum(len(s) for s in seen))]
-        if len(arr) == 0:
-            return arr
-        for row in arr:
-            seen_set.add(row.tobytes())
-        k = np.asarray(score(arr), dtype=float)
-        seen.append(arr)
-        keys.append(k)
-        if progress:
-            progress(sum(len(s) for s in seen), budget)
-        return arr
-
-    cover, complete = _face_cover(usable, face_id, m, rng, cover_budget, start + sc.max_seconds)
-    truncated = not complete
-    for s in range(0, len(cover), 4096):
-        run(cover[s:s + 4096])
-        if time.perf_counter() - start > sc.max_seconds:
-            truncated = True
+    # 2. starts: warm starts, then the best layout of each of the best face multisets
+    same_face = {int(f): usable[face_id[usable] == f] for f in np.unique(face_id[usable])}
+    coarse = np.concatenate(list(_coarse_pools(usable, face_id, sc.coarse_per_face).values()))
+    pool = np.concatenate([given, cover]) if len(given) else cover
+    keys = ledger.run(pool)
+    finite = np.isfinite(keys)
+    order = np.flatnonzero(finite)[np.argsort(keys[finite], kind="stable")]
+    chosen, multisets = [], set()
+    for i in range(len(given)):
+        chosen.append(pool[i])
+        multisets.add(np.sort(face_id[pool[i]]).tobytes())
+    for i in order:
+        sig = np.sort(face_id[pool[i]]).tobytes()
+        if sig in multisets:
+            continue
+        multisets.add(sig)
+        chosen.append(pool[i])
+        if len(chosen) >= len(given) + sc.starts:
             break
+    if not chosen:
+        return ledger.outcome("local", combinations, 0, "converged", 0)
+
+    # 3. local search from every start at once, neighbours in seeded batches
+    current = [np.sort(c) for c in chosen]
+    current_key = list(ledger.run(np.stack(current)))
+    pending: list[np.ndarray | None] = [None] * len(current)
+    active = list(range(len(current)))
     rounds = 0
-    best_so_far = np.inf
-    for _ in range(sc.refine_rounds):
-        if time.perf_counter() - start > sc.max_seconds or sum(len(s) for s in seen) >= budget:
-            truncated = True
-            break
-        all_layouts = np.concatenate(seen)
-        all_keys = np.concatenate(keys)
-        finite = np.isfinite(all_keys)
-        if not finite.any():
-            break
-        order = np.argsort(all_keys, kind="stable")
-        top = all_layouts[order[: min(64, int(finite.sum()))]]
-        moved = run(_neighbours(top, usable, face_id, points, per_contact=4, rng=rng))
-        rounds += 1
-        best_now = float(np.min(np.concatenate(keys)))
-        if len(moved) == 0 or best_now >= best_so_far:
-            break
-        best_so_far = best_now
-    layouts = np.concatenate(seen) if seen else np.zeros((0, m), dtype=np.int64)
-    return SearchOutcome(layouts, "budgeted", combinations, rounds, truncated)
+    chunk = max(64, _BATCH // max(1, len(current)))
+    while active and not ledger.exhausted:
+        batch_rows, owners = [], []
+        for s in active:
+            if pending[s] is None:
+                hood = unique_layouts(_neighbourhood(current[s], face_id, same_face, coarse))
+                pending[s] = hood[rng.permutation(len(hood))]
+            take, pending[s] = pending[s][:chunk], pending[s][chunk:]
+            batch_rows.append(take)
+            owners.append(np.full(len(take), s))
+        rows = np.concatenate(batch_rows)
+        owner = np.concatenate(owners)
+        keys = ledger.run(rows)
+        still = []
+        for s in active:
+            mine = np.flatnonzero(owner == s)
+            best = mine[np.argmin(np.where(np.isnan(keys[mine]), np.inf, keys[mine]))] if len(mine) else None
+            if best is not None and keys[best] < current_key[s] - 1e-12 * max(1.0, abs(current_key[s])):
+                current[s], current_key[s], pending[s] = rows[best], keys[best], None
+                rounds += 1
+                still.append(s)
+            elif len(pending[s]):
+                still.append(s)
+            # else: the whole neighbourhood was scored without a better layout: a local optimum
+        active = still
+    return ledger.outcome("local", combinations, rounds, "converged", len(current))

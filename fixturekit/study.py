@@ -8,6 +8,7 @@ supplies (the ``check`` command) through the same evaluation.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Callable
@@ -19,9 +20,17 @@ import numpy as np
 import pandas as pd
 
 from . import __version__, status
+from .access import check_candidates, check_layouts
+from .candidates import CandidateSet, keep_free_faces, sample_candidates
+from .closure import ray_shooting_batch
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
+from .faces import segment_faces
+from .part import Part, load_part
+from .refine import FaceSurface, refine_layouts
+from .search import STOP_REASONS, prune_layouts, search_layouts, unique_layouts
 from .tables import CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
+from .wrenches import wrench_margin
 
 __all__ = ["CONTACT_COLUMNS", "LAYOUT_COLUMNS", "StudyResult", "check_layouts_given", "run_study"]
 
@@ -29,6 +38,10 @@ log = logging.getLogger(__name__)
 
 
 Progress = Callable[[str, int, int], None]
+
+#: the search key of a layout that fails an access check is its p plus this (so every accessible
+#: layout comes first)
+_INACCESSIBLE = 1e6
 
 
 @dataclass(frozen=True)
@@ -110,10 +123,6 @@ class _Evaluator:
         self.records: list[dict[str, np.ndarray]] = []
 
     def __call__(self, layouts: np.ndarray) -> np.ndarray:
-        from .access import check_layouts
-        from .closure import ray_shooting_batch
-        from .search import prune_layouts
-
         cfg = self.config
         layouts = np.asarray(layouts, dtype=np.int64)
         K, m = layouts.shape
@@ -169,7 +178,7 @@ class _Evaluator:
         # layouts (c, d) have a p that measures closure: category b's LP value may be < 1 too.
         accessible = rec["access_status"] == status.OK
         full_rank = np.isin(rec["category"], ("c", "d")) & np.isfinite(rec["p"])
-        key = np.where(full_rank, rec["p"], np.inf) + np.where(accessible, 0.0, 1e6)
+        key = np.where(full_rank, rec["p"], np.inf) + np.where(accessible, 0.0, _INACCESSIBLE)
         return key
 
     def merged(self) -> dict[str, np.ndarray]:
@@ -222,19 +231,44 @@ def _final_status(rec: dict[str, np.ndarray], config: StudyConfig) -> tuple[np.n
     return st, reason
 
 
-def _rank(table: pd.DataFrame, rank_by: str) -> pd.Series:
-    """Ranks 1..N of the OK rows by the chosen criterion; ties broken by p, then layout id."""
-    ok = table[table["status"] == status.OK]
+def _rank(table: pd.DataFrame, ranking) -> pd.Series:
+    """Ranks 1..N of the OK rows by the chosen criterion; ties broken by p, then layout id.
+
+    "By p" means by p rounded up to ``ranking.p_tie``: p values at or below it tie, and tied
+    layouts are ranked by their margin (larger first; layouts without one after), then by p.
+    """
+    ok = table[table["status"] == status.OK].assign(
+        _p=lambda t: np.maximum(t["p"].to_numpy(), ranking.p_tie),
+        _margin=lambda t: -t["margin"].fillna(-np.inf).to_numpy())
+    p_keys = ["_p", "_margin", "p"]
     keys = {
-        "p": (["p", "layout_id"], [True, True]),
-        "accessibility": (["accessibility", "p", "layout_id"], [False, True, True]),
-        "fixels": (["n_contacts", "p", "layout_id"], [True, True, True]),
-        "clearance": (["min_clearance", "p", "layout_id"], [False, True, True]),
-    }[rank_by]
+        "p": ([*p_keys, "layout_id"], [True, True, True, True]),
+        "accessibility": (["accessibility", *p_keys, "layout_id"], [False, True, True, True, True]),
+        "fixels": (["n_contacts", *p_keys, "layout_id"], [True, True, True, True, True]),
+        "clearance": (["min_clearance", *p_keys, "layout_id"], [False, True, True, True, True]),
+    }[ranking.rank_by]
     ordered = ok.sort_values(keys[0], ascending=keys[1], kind="mergesort")
     rank = pd.Series(pd.NA, index=table.index, dtype="Int64")
     rank.loc[ordered.index] = np.arange(1, len(ordered) + 1)
     return rank
+
+
+def _tie_margins(table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfig) -> np.ndarray:
+    """(K,) the Ferrari-Canny margin of the accessible force-closure layouts whose p ties (NaN elsewhere)."""
+    rk = config.ranking
+    margin = np.full(len(table), np.nan)
+    tied = np.flatnonzero((table["status"] == status.OK).to_numpy() & (table["p"].to_numpy() <= rk.p_tie))
+    if len(tied) == 0 or rk.p_tie == 0 or rk.tie_limit == 0:
+        return margin
+    tied = tied[np.argsort(table["p"].to_numpy()[tied], kind="stable")[: rk.tie_limit]]
+    by_layout = contacts.groupby("layout_id", sort=False)
+    for m in np.unique(table["n_contacts"].to_numpy()[tied]):
+        rows = tied[table["n_contacts"].to_numpy()[tied] == m]
+        groups = [by_layout.get_group(i) for i in table["layout_id"].to_numpy()[rows]]
+        pts = np.stack([g[["x", "y", "z"]].to_numpy(float) for g in groups])
+        nrm = np.stack([g[["nx", "ny", "nz"]].to_numpy(float) for g in groups])
+        margin[rows] = wrench_margin(pts, nrm, mu=config.mu, cone_sides=config.cone_sides)
+    return margin
 
 
 def contact_roles(normals: np.ndarray) -> np.ndarray:
@@ -257,8 +291,13 @@ def contact_roles(normals: np.ndarray) -> np.ndarray:
 
 
 def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
-                first_id: int) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The layouts and contacts of one set of records (one layout size), ids from ``first_id``."""
+                first_id: int, origin: str = "search") -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The layouts and contacts of one set of records, ids from ``first_id``.
+
+    ``origin`` says where the layouts came from: "search" (candidate indices into the study's
+    candidates), "refined" (moved on the surface from a searched layout), "seed" (a warm start
+    given to the study) or "given" (``check``); only "search" rows list candidate indices.
+    """
     layouts = rec["layouts"]
     K, m = layouts.shape
     st, reason = _final_status(rec, config)
@@ -280,7 +319,8 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
         "accessibility": rec["accessibility"].astype(float),
         "n_contacts": np.full(K, m, dtype=np.int64),
         "faces": [";".join(str(f) for f in row) for row in face_id],
-        "candidates": [";".join(str(c) for c in row) for row in layouts],
+        "candidates": [";".join(str(c) for c in row) for row in layouts] if origin == "search" else [""] * K,
+        "origin": pd.array([origin] * K, dtype="str"),
         "reason": pd.array(reason.astype(str), dtype="str"),
         "closure_reason": pd.array(rec["closure_reason"].astype(str), dtype="str"),
     })
@@ -299,18 +339,19 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
     return table, contacts
 
 
-def _tables(recs: list[dict[str, np.ndarray]], candidates, config: StudyConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """layouts.csv and contacts.csv from the records of every layout size, ranked."""
+def _tables(recs: list[tuple[dict[str, np.ndarray], Any, str]], config: StudyConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """layouts.csv and contacts.csv from (records, their candidate set, origin) triples, ranked."""
     tables, contact_tables = [], []
     next_id = 1
-    for rec in recs:
-        t, c = _raw_tables(rec, candidates, config, next_id)
+    for rec, candidates, origin in recs:
+        t, c = _raw_tables(rec, candidates, config, next_id, origin)
         next_id += len(t)
         tables.append(t)
         contact_tables.append(c)
     table = pd.concat(tables, ignore_index=True)
     contacts = pd.concat(contact_tables, ignore_index=True)
-    table.insert(0, "rank", _rank(table, config.ranking.rank_by))
+    table["margin"] = _tie_margins(table, contacts, config)
+    table.insert(0, "rank", _rank(table, config.ranking))
     # ranked layouts first, then the rejected ones by status order, then p
     order_status = {s: i for i, s in enumerate(status.STATUSES)}
     table["_s"] = table["status"].map(order_status)
@@ -345,8 +386,8 @@ def _counts(recs, table: pd.DataFrame, faces, candidates, cand_access, usable, o
         "candidates_by_status": {str(k): int(v) for k, v in cstat.items()},
         "combinations": int(sum(o.combinations for o in outcomes)),
         "layouts_evaluated": len(table),
-        "layouts_pruned": int(sum(r["pruned"].sum() for r in recs)),
-        "layouts_scored": int(sum((~r["pruned"]).sum() for r in recs)),
+        "layouts_pruned": int(sum(r["pruned"].sum() for r, _, _ in recs)),
+        "layouts_scored": int(sum((~r["pruned"]).sum() for r, _, _ in recs)),
         "accessible": int(table["accessible"].sum()),
         "force_closure": int(table["force_closure"].sum()),
         "accessible_force_closure": int((table["accessible"] & table["force_closure"]).sum()),
@@ -398,9 +439,6 @@ def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None,
     surface is a PartError when ``require_solid`` (the access checks need inside and outside).
     """
     timer = _Timer() if timer is None else timer
-    from .candidates import keep_free_faces, sample_candidates
-    from .faces import segment_faces
-    from .part import Part, load_part
 
     with timer("load"):
         part = part_or_path if isinstance(part_or_path, Part) else load_part(part_or_path, units=config.units)
@@ -421,8 +459,155 @@ def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None,
     return part, config, faces, candidates, kept
 
 
+def _search_info(sizes, outcomes, refinements, seeds) -> dict:
+    """summary.json's "search": what was searched, why it stopped, and the best key's history."""
+    order = ["time", "budget", "converged", "complete", "none"]
+    stops = [o.stop for o in outcomes]
+    # the study stopped for the most limiting reason of its sizes
+    stop = min(stops, key=order.index) if stops else "none"
+    history, offset = [], 0
+    for o in outcomes:
+        for n, best in o.history:
+            history.append([int(n + offset), float(best) if best < _INACCESSIBLE else None])
+        offset += int(o.history[-1, 0]) if len(o.history) else 0
+    return {
+        "strategy": ",".join(sorted({o.strategy for o in outcomes})),
+        "sizes": sizes,
+        "stop": stop,
+        "stop_reason": STOP_REASONS[stop],
+        "stops": dict(zip([str(m) for m in sizes], stops, strict=True)),
+        "starts": int(sum(o.starts for o in outcomes)),
+        "rounds": int(sum(o.rounds for o in outcomes)),
+        "truncated": bool(any(o.truncated for o in outcomes)),
+        "refined": int(sum(len(r.p) for r in refinements)),
+        "refine_evaluated": int(sum(r.evaluated for r in refinements)),
+        "refine_converged": bool(all(r.converged.all() for r in refinements)),
+        "seed_layouts": int(sum(len(s[0]) for s in seeds.values())),
+        "history": history,
+    }
+
+
+def _seed_contacts(part, faces, surface: FaceSurface, seed_layouts: pd.DataFrame) -> dict[int, tuple]:
+    """Warm-start layouts on this part's surface, by size: {m: (points, normals, face_id)}."""
+    missing = [c for c in ("layout_id", "x", "y", "z") if c not in seed_layouts.columns]
+    if missing:
+        raise ConfigError(f"seed layouts lack column(s) {', '.join(missing)}")
+    df = seed_layouts.copy()
+    if "contact" not in df.columns:
+        df["contact"] = df.groupby("layout_id").cumcount()
+    df = df.sort_values(["layout_id", "contact"], kind="mergesort")
+    xyz = df[["x", "y", "z"]].to_numpy(dtype=float)
+    if not np.all(np.isfinite(xyz)):
+        raise ConfigError("seed layouts have non-finite coordinates")
+    _, _, tri = part.mesh.nearest.on_surface(xyz)
+    face = np.asarray(faces.triangle_face)[tri]
+    pts, nrm, _ok = surface.project(xyz, face)
+    bad = ~np.isfinite(nrm).all(axis=1)
+    nrm[bad] = -np.asarray(part.mesh.face_normals)[tri[bad]]
+    sizes = df.groupby("layout_id", sort=False).size()
+    out: dict[int, list] = {}
+    start = 0
+    for size in sizes.to_numpy():
+        rows = slice(start, start + int(size))
+        out.setdefault(int(size), []).append((pts[rows], nrm[rows], face[rows]))
+        start += int(size)
+    return {m: tuple(np.stack([r[i] for r in rows]) for i in range(3)) for m, rows in out.items()}
+
+
+def _snap_to_candidates(points: np.ndarray, face_id: np.ndarray, candidates, usable: np.ndarray) -> np.ndarray:
+    """(K, m) the nearest usable candidate of each contact's face (of any face where it has none)."""
+    m = points.shape[1]
+    if len(usable) == 0:
+        return np.zeros((0, m), dtype=np.int64)
+    flat_p, flat_f = points.reshape(-1, 3), face_id.reshape(-1)
+    out = np.empty(len(flat_p), dtype=np.int64)
+    for i, (p, f) in enumerate(zip(flat_p, flat_f, strict=True)):
+        pool = usable[candidates.face_id[usable] == f]
+        pool = pool if len(pool) else usable
+        out[i] = pool[np.argmin(np.linalg.norm(candidates.points[pool] - p, axis=1))]
+    return unique_layouts(out.reshape(-1, m))
+
+
+def _extend(previous, candidates, usable: np.ndarray, evaluator, config: StudyConfig) -> np.ndarray:
+    """Layouts of one more contact: the smaller size's best layouts plus a coarse candidate."""
+    ok = np.flatnonzero(previous.keys < _INACCESSIBLE)
+    if len(ok) == 0 or len(usable) == 0:
+        return np.zeros((0, previous.layouts.shape[1] + 1), dtype=np.int64)
+    top = previous.layouts[ok[np.argsort(previous.keys[ok], kind="stable")[:4]]]
+    coarse = np.concatenate([usable[candidates.face_id[usable] == f][: config.search.coarse_per_face]
+                             for f in np.unique(candidates.face_id[usable])])
+    rows = np.concatenate([np.column_stack([np.repeat(t[None], len(coarse), axis=0), coarse]) for t in top])
+    return unique_layouts(rows)
+
+
+def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig, diagonal: float,
+                 extra=None):
+    """Refine the best searched layouts (and any seeds) on the surface; None when there are none.
+
+    The best layout of each of the best face multisets comes first, so the refinement works on
+    different faces rather than on near-copies of one layout.
+    """
+    sc = config.search
+    if sc.refine_top == 0:
+        return None
+    ok = np.flatnonzero(outcome.keys < _INACCESSIBLE)
+    order = ok[np.argsort(outcome.keys[ok], kind="stable")]
+    chosen, signatures = [], set()
+    for i in order:
+        sig = np.sort(candidates.face_id[outcome.layouts[i]]).tobytes()
+        if sig not in signatures:
+            signatures.add(sig)
+            chosen.append(i)
+        if len(chosen) >= sc.refine_top:
+            break
+    for i in order:
+        if len(chosen) >= sc.refine_top:
+            break
+        if i not in chosen:
+            chosen.append(i)
+    layouts = outcome.layouts[np.asarray(chosen, dtype=np.int64)] if chosen else \
+        np.zeros((0, outcome.layouts.shape[1]), dtype=np.int64)
+    pts, nrm, fid = candidates.points[layouts], candidates.normals[layouts], candidates.face_id[layouts]
+    if extra is not None:
+        pts, nrm, fid = (np.concatenate([a, b]) for a, b in zip((pts, nrm, fid), extra, strict=True))
+    if len(pts) == 0:
+        return None
+    result = refine_layouts(surface, pts, nrm, fid, mu=config.mu, cone_sides=config.cone_sides,
+                            closure_config=config.closure, step=float(candidates.spacing),
+                            min_step=sc.refine_min_step * diagonal, iterations=sc.refine_rounds,
+                            p_floor=config.closure.certificate_tol, seed=config.seed)
+    better = result.p < result.p_start
+    if not better.any():
+        return None
+    return dataclasses.replace(result, points=result.points[better], normals=result.normals[better],
+                               face_id=result.face_id[better], p_start=result.p_start[better],
+                               p=result.p[better], iterations=result.iterations[better],
+                               converged=result.converged[better])
+
+
+def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: StudyConfig, timer: _Timer,
+                       keep_free_triangles: np.ndarray, origin: str):
+    """Score and access-check layouts given as contacts (K, m, 3) off the candidate set.
+
+    Returns ``(records, candidate set, origin)`` for :func:`_tables`; every contact gets the same
+    per-candidate FCL checks as the candidates had.
+    """
+    K, m, _ = points.shape
+    flat_p = np.ascontiguousarray(points.reshape(-1, 3))
+    flat_n = np.ascontiguousarray(normals.reshape(-1, 3))
+    usable = np.zeros(n_faces, dtype=bool)
+    usable[np.unique(face_id)] = True
+    contacts = CandidateSet(points=flat_p, normals=flat_n, face_id=face_id.reshape(-1).astype(np.int64),
+                            spacing=float("nan"), inset=0.0, usable=usable)
+    with timer("access"):
+        access = check_candidates(part.mesh, flat_p, flat_n, config, keep_free_triangles=keep_free_triangles)
+    evaluator = _Evaluator(contacts, access, config, timer, prune=False)
+    evaluator(np.arange(K * m, dtype=np.int64).reshape(K, m))
+    return evaluator.merged(), contacts, origin
+
+
 def run_study(part_or_path, config: StudyConfig | None = None, *,
-              progress: Progress | None = None) -> StudyResult:
+              progress: Progress | None = None, seed_layouts: pd.DataFrame | None = None) -> StudyResult:
     """Design fixture layouts for one part.
 
     Parameters
@@ -433,6 +618,13 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         Defaults to ``StudyConfig()``. Relative lengths are resolved against the part.
     progress : callable, optional
         ``progress(stage, done, total)`` during long stages.
+    seed_layouts : DataFrame, optional
+        Warm starts: layouts with columns ``layout_id, x, y, z`` (``contact`` optional; normals
+        are ignored: each contact is moved to the nearest point of the part's surface and takes
+        the surface's normal there), for example the best layouts of another study. Each seed is
+        scored under this study's configuration and reported (origin "seed"), starts a local
+        search and a continuous refinement, so the best layout reported is never worse than an
+        accessible seed. Seeds whose size is not searched are ignored.
 
     Returns
     -------
@@ -445,9 +637,6 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     ConfigError
         A bad configuration (for example an unknown keep-free selector or solver).
     """
-    from .access import check_candidates
-    from .search import search_layouts
-
     config = StudyConfig() if config is None else config
     if not isinstance(config, StudyConfig):
         raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
@@ -462,27 +651,47 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
                                        keep_free_triangles=keep_tris)
     usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
     sizes = list(range(config.search.min_contacts or config.contacts, config.contacts + 1))
+    surface = FaceSurface(part.mesh, faces, candidates.inset)
     t_search = time.perf_counter()
-    recs, outcomes = [], []
+    recs, outcomes, refinements = [], [], []
+    seeds = _seed_contacts(part, faces, surface, seed_layouts) if seed_layouts is not None else {}
+    previous = None
     for m in sizes:
         # the budget is shared evenly by the layout sizes searched
         sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
                              max_seconds=config.search.max_seconds / len(sizes))
         evaluator = _Evaluator(candidates, cand_access, sub, timer)
         report = (lambda d, t, m=m: progress(f"search ({m} fixels)", d, t)) if progress else None
-        outcomes.append(search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
-                                       progress=report))
-        recs.append(evaluator.merged())
+        seed_here = seeds.get(m)
+        starts = []
+        if seed_here is not None:
+            starts.append(_snap_to_candidates(seed_here[0], seed_here[2], candidates, usable))
+        if previous is not None:
+            # a larger layout starts from the smaller size's best layouts plus one contact
+            starts.append(_extend(previous, candidates, usable, evaluator, sub))
+        starts = np.concatenate(starts) if starts else None
+        outcome = search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
+                                 starts=starts, progress=report)
+        outcomes.append(outcome)
+        recs.append((evaluator.merged(), candidates, "search"))
+        if seed_here is not None:
+            recs.append(_evaluate_contacts(part, len(faces.area), seed_here[0], seed_here[1], seed_here[2], sub, timer,
+                                           keep_tris, "seed"))
+        with timer("refine"):
+            refined = _refine_best(surface, outcome, candidates, sub, part.diagonal,
+                                   extra=seed_here)
+        if refined is not None:
+            refinements.append(refined)
+            recs.append(_evaluate_contacts(part, len(faces.area), refined.points, refined.normals, refined.face_id, sub,
+                                           timer, keep_tris, "refined"))
+        previous = outcome
     timer.timings["search"] = time.perf_counter() - t_search
     with timer("rank"):
-        table, contacts = _tables(recs, candidates, config)
+        table, contacts = _tables(recs, config)
     face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
     counts = _counts(recs, table, faces, candidates, cand_access, usable, outcomes)
-    search_info = {"strategy": ",".join(sorted({o.strategy for o in outcomes})),
-                   "sizes": sizes,
-                   "rounds": int(sum(o.rounds for o in outcomes)),
-                   "truncated": bool(any(o.truncated for o in outcomes))}
+    search_info = _search_info(sizes, outcomes, refinements, seeds)
     summary = _summary(part, config, table, counts, timer.timings, search_info)
     log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary)
@@ -511,9 +720,6 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
         Missing columns, non-finite values, layouts of different sizes, a contact off the
         part's surface, or a normal pointing out of the material.
     """
-    from .access import check_candidates
-    from .candidates import CandidateSet
-
     config = StudyConfig() if config is None else config
     needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
     missing = [c for c in needed if c not in contacts.columns]
@@ -569,14 +775,14 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     evaluator(layouts)
     rec = evaluator.merged()
     with timer("rank"):
-        table, contacts_out = _tables([rec], candidates, config)
+        table, contacts_out = _tables([(rec, candidates, "given")], config)
     user_ids = df["layout_id"].drop_duplicates().to_numpy()
     id_map = dict(zip(range(1, len(user_ids) + 1), user_ids, strict=True))
     table["layout_id"] = table["layout_id"].map(id_map)
     contacts_out["layout_id"] = contacts_out["layout_id"].map(id_map)
     face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
-    counts = _counts([rec], table, faces, candidates, cand_access, np.arange(len(points)), [])
+    counts = _counts([(rec, candidates, "given")], table, faces, candidates, cand_access, np.arange(len(points)), [])
     summary = _summary(part, config, table, counts, timer.timings, {"strategy": "given", "rounds": 0,
                                                                    "truncated": False})
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, face_rows, summary)

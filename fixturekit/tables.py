@@ -62,9 +62,15 @@ FACE_COLUMNS: dict[str, str] = {
     "candidates": "int64",
 }
 
-#: layouts.csv columns after the documented ones: the candidate indices of the layout (';'-joined)
-#: and the closure verdict in words (kept even when an access check gave the status)
+#: layouts.csv columns after the documented ones: the candidate indices of the layout (';'-joined;
+#: empty for layouts whose contacts are not candidates), the closure verdict in words (kept even
+#: when an access check gave the status), and where the layout came from: "search" (the discrete
+#: search over the candidates), "refined" (its contacts moved over their faces to lower p),
+#: "seed" (a warm start given to the study) or "given" (a layout scored by ``check``); and the
+#: Ferrari-Canny margin that ranks layouts whose p ties below ``ranking.p_tie`` (NaN elsewhere)
 LAYOUT_EXTRAS: dict[str, str] = {
     "candidates": "str",
     "closure_reason": "str",
+    "origin": "str",
+    "margin": "float64",
 }

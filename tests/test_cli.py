@@ -80,13 +80,18 @@ def test_summary_best_is_the_least_p_of_the_ranked_layouts(study_run):
     ranked = layouts[layouts["rank"].notna()]
     assert len(ranked) == summary["counts"]["ranked"] > 0
     assert (ranked["status"] == OK).all() and ranked["force_closure"].all() and ranked["accessible"].all()
-    assert summary["best"]["p"] == pytest.approx(ranked["p"].min(), rel=1e-12)
+    # rank 1 has the least p, or ties with it below ranking.p_tie (then the largest margin)
+    tie = summary["config"]["ranking"]["p_tie"]
     rank1 = ranked[ranked["rank"] == 1].iloc[0]
     assert int(rank1["layout_id"]) == summary["best"]["layout_id"]
-    assert rank1["p"] == ranked["p"].min()
-    # the budget in the TOML file was honoured and recorded
+    assert summary["best"]["p"] == pytest.approx(rank1["p"], rel=1e-12)
+    assert max(rank1["p"], tie) == max(ranked["p"].min(), tie)
+    if rank1["p"] <= tie:
+        assert rank1["margin"] == ranked.loc[ranked["p"] <= tie, "margin"].max()
+    # the budget in the TOML file was honoured and recorded (refined layouts come on top of it)
     assert summary["config"]["search"]["max_layouts"] == 1500
-    assert summary["counts"]["layouts_evaluated"] == len(layouts) <= 1500
+    assert summary["counts"]["layouts_evaluated"] == len(layouts)
+    assert (layouts["origin"] == "search").sum() <= 1500
     assert summary["version"] == fixturekit.__version__
     assert {"load", "segment", "search", "total"} <= set(summary["timings"])
 

@@ -44,11 +44,16 @@ def _reverify(result) -> None:
     diag = result.part.diagonal
     layouts = result.layouts
 
-    # the table is ranked: OK rows and only they have ranks 1..N, in order of p
+    # the table is ranked: OK rows and only they have ranks 1..N, in order of p (p at or below
+    # ranking.p_tie ties, and tied layouts go by their margin, larger first)
     ranked = layouts[layouts["rank"].notna()]
     assert (ranked["status"] == OK).all() and (layouts.loc[layouts["rank"].isna(), "status"] != OK).all()
     assert ranked["rank"].tolist() == list(range(1, len(ranked) + 1))
-    assert np.all(np.diff(ranked["p"].to_numpy()) >= 0)
+    tie = cfg.ranking.p_tie
+    assert np.all(np.diff(np.maximum(ranked["p"].to_numpy(), tie)) >= 0)
+    tied = ranked[ranked["p"] <= tie]
+    margins = tied["margin"].dropna().to_numpy()
+    assert np.all(np.diff(margins) <= 0) and tied["margin"].notna().is_monotonic_decreasing
     assert set(layouts["status"]) <= set(STATUSES)
     assert (layouts.loc[layouts["status"] != OK, "reason"].str.len() > 0).all()
     assert len(ranked) > 0, f"{result.part.name}: no accessible force-closure layout"
@@ -70,7 +75,8 @@ def _reverify(result) -> None:
         assert not np.any(mesh.contains(pts - step * nrm)), "outward step stays in the material"
         # closure verdict and p from the hull's facets
         closed, p = qhull_closure(pts, nrm, cfg.mu, cfg.cone_sides)
-        assert closed and p == pytest.approx(row["p"], rel=1e-6, abs=1e-9)
+        # p below the LP's certified accuracy (about closure.certificate_tol) is reported as 0
+        assert closed and p == pytest.approx(row["p"], rel=1e-6, abs=1e-7)
         # the fixels' approach axes are clear of the part over their length and stroke
         reach = cfg.fixel.length + cfg.fixel.stroke
         for q, n in zip(pts, nrm, strict=True):
@@ -104,9 +110,9 @@ def test_units_do_not_change_the_verdicts(tmp_path, parts_dir):
     config = StudyConfig().replace(max_layouts=1500)
     mm = run_study(parts_dir / "l_bracket.stl", config)
     m = run_study(path, config.replace(units="m"))
-    # the same layouts were evaluated (rows equal in p up to rounding may swap places)
-    a = mm.layouts.sort_values("candidates").reset_index(drop=True)
-    b = m.layouts.sort_values("candidates").reset_index(drop=True)
+    # the same layouts were searched (rows equal in p up to rounding may swap places)
+    a = mm.layouts[mm.layouts["origin"] == "search"].sort_values("candidates").reset_index(drop=True)
+    b = m.layouts[m.layouts["origin"] == "search"].sort_values("candidates").reset_index(drop=True)
     assert a["candidates"].tolist() == b["candidates"].tolist()
     assert a["category"].tolist() == b["category"].tolist()
     assert a["status"].tolist() == b["status"].tolist()
