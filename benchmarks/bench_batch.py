@@ -34,9 +34,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fixturekit import __version__  # noqa: E402
-from fixturekit.batch import run_batch  # noqa: E402
 from fixturekit.config import StudyConfig  # noqa: E402
-from fixturekit.engines import DaskEngine, LocalEngine  # noqa: E402
+from fixturekit.runs.batch import run_batch  # noqa: E402
+from fixturekit.runs.engines import DaskEngine, LocalEngine  # noqa: E402
 
 REALPARTS = (ROOT / ".." / "shared" / "realparts").resolve()
 #: real parts of a few hundred to a few thousand triangles, in a fixed order

@@ -25,6 +25,8 @@ _EXPORTS = {
     "CandidateSet": "candidates",
     "run_study": "study",
     "StudyResult": "study",
+    "run_batch": "runs.batch",
+    "run_sweep": "runs.sweep",
     "StudyConfig": "config",
     "PartError": "errors",
     "ConfigError": "errors",

@@ -54,7 +54,7 @@ import numpy as np
 import trimesh
 
 from . import collision
-from .config import FixelConfig, StudyConfig
+from .config import SIDES, FixelConfig, StudyConfig
 from .errors import ConfigError
 from .fixels import FixelSolids, _as_points, _resolved, fixel_solids, fixel_transforms
 from .status import (
@@ -71,8 +71,6 @@ __all__ = ["CandidateAccess", "LayoutAccess", "check_candidates", "check_layouts
 
 logger = logging.getLogger(__name__)
 
-_SIDES = {"+x": (1.0, 0, 0), "-x": (-1.0, 0, 0), "+y": (0, 1.0, 0), "-y": (0, -1.0, 0),
-          "+z": (0, 0, 1.0), "-z": (0, 0, -1.0)}
 #: contact points kept per corridor collision, enough to locate the blockage along the axis
 _CORRIDOR_CONTACTS = 64
 #: one fixed-width string type for every status array (wide enough for the longest status)
@@ -434,7 +432,7 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
 
     # 5. baseplate
     if ac.baseplate and n:
-        side = np.array(_SIDES[ac.baseplate_side])
+        side = np.array(SIDES[ac.baseplate_side])
         plane = float(np.max(np.asarray(mesh.vertices) @ side))
         standing = ((axis @ side) >= np.cos(np.radians(ac.standing_angle_deg))) & \
                    (points @ side >= plane - allowance)

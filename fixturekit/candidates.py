@@ -33,13 +33,12 @@ Normals
 from __future__ import annotations
 
 import logging
-import re
 from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
-from .config import StudyConfig, resolve_lengths
+from .config import SIDES, StudyConfig, parse_face_selector, resolve_lengths
 from .errors import ConfigError
 from .faces import FaceSet
 from .fixels import contact_radius
@@ -66,9 +65,6 @@ MIN_DENSE, MAX_DENSE = 64, 4096
 #: boundary distances are computed this many point-segment pairs at a time (memory bound)
 _CHUNK = 2_000_000
 
-_DIRECTIONS = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0),
-               "+z": (0, 0, 1), "-z": (0, 0, -1)}
-_FACE_ID = re.compile(r"^\d+$")
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,20 +133,16 @@ def keep_free_faces(faces: FaceSet, selectors: tuple[str, ...] | list[str],
     chosen: list[np.ndarray] = []
     cos_tol = np.cos(np.radians(angle_deg))
     for selector in selectors:
-        text = str(selector).strip().lower()
-        if _FACE_ID.match(text):
-            face = int(text)
+        face = parse_face_selector(selector)
+        if isinstance(face, int):
             if face >= len(faces):
                 raise ConfigError(f"candidates.keep_free: face id {face} does not exist "
                                   f"(the part has faces 0 to {len(faces) - 1})")
             chosen.append(np.array([face]))
-        elif text in _DIRECTIONS:
-            with np.errstate(invalid="ignore"):
-                hit = faces.normal @ np.array(_DIRECTIONS[text], dtype=np.float64) >= cos_tol
-            chosen.append(np.flatnonzero(hit & (faces.kind == "planar")))
         else:
-            raise ConfigError(f"candidates.keep_free: unknown selector {selector!r} (use face ids "
-                              "such as '12' or directions +x -x +y -y +z -z)")
+            with np.errstate(invalid="ignore"):
+                hit = faces.normal @ np.array(SIDES[face], dtype=np.float64) >= cos_tol
+            chosen.append(np.flatnonzero(hit & (faces.kind == "planar")))
     if not chosen:
         return np.zeros(0, dtype=np.int64)
     return np.unique(np.concatenate(chosen)).astype(np.int64)

@@ -15,7 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
+import types
+import typing
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -23,6 +27,7 @@ from typing import Any
 from .errors import ConfigError
 
 __all__ = [
+    "SIDES",
     "UNITS",
     "AccessConfig",
     "CandidateConfig",
@@ -32,12 +37,46 @@ __all__ = [
     "RankingConfig",
     "SearchConfig",
     "StudyConfig",
+    "apply_sets",
+    "field_type",
+    "format_field_value",
+    "format_settings",
+    "parse_face_selector",
+    "parse_field_value",
+    "parse_sets",
     "read_toml",
     "resolve_lengths",
 ]
 
 #: length units a part can be given in, with their size in millimetres
 UNITS = {"mm": 1.0, "m": 1000.0, "in": 25.4}
+
+#: the axis directions a selector names ("+z": along the +z axis), as unit vectors. Keep-free
+#: selectors and the baseplate side are parsed with these and nowhere else.
+SIDES: dict[str, tuple[float, float, float]] = {
+    "+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0),
+    "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0),
+    "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0),
+}
+
+_FACE_ID = re.compile(r"[0-9]+")
+
+
+def parse_face_selector(selector: Any, name: str = "candidates.keep_free") -> int | str:
+    """A face selector as a face id (``"12"`` -> 12) or an axis direction (``" +Z"`` -> ``"+z"``).
+
+    Raises
+    ------
+    ConfigError
+        Anything else, naming ``name`` and the selector.
+    """
+    text = str(selector).strip().lower()
+    if _FACE_ID.fullmatch(text):
+        return int(text)
+    if text in SIDES:
+        return text
+    raise ConfigError(f"{name} has an unknown selector {selector!r} (use face ids such as '12' or "
+                      f"directions {' '.join(SIDES)})")
 
 
 def _check(cond: bool, name: str, message: str) -> None:
@@ -156,10 +195,7 @@ class CandidateConfig:
         _check(isinstance(self.keep_free, tuple) and all(isinstance(s, str) for s in self.keep_free),
                "candidates.keep_free", f"must be a list of face ids or selectors, got {self.keep_free!r}")
         for selector in self.keep_free:
-            text = selector.strip().lower()
-            _check(text.isdigit() or text in ("+x", "-x", "+y", "-y", "+z", "-z"), "candidates.keep_free",
-                   f"has an unknown selector {selector!r} (use face ids such as '12' or directions "
-                   "+x -x +y -y +z -z)")
+            parse_face_selector(selector)
         _check(isinstance(self.other_faces, bool), "candidates.other_faces",
                f"must be true or false, got {self.other_faces!r}")
 
@@ -233,8 +269,8 @@ class AccessConfig:
             _check(isinstance(v, int) and not isinstance(v, bool) and low <= v <= 1_000_000,
                    f"access.{name}", f"must be an integer from {low} to 1000000, got {v!r}")
         _check(isinstance(self.baseplate, bool), "access.baseplate", f"must be true or false, got {self.baseplate!r}")
-        _check(self.baseplate_side in ("+x", "-x", "+y", "-y", "+z", "-z"), "access.baseplate_side",
-               f"must be one of +x -x +y -y +z -z, got {self.baseplate_side!r}")
+        _check(self.baseplate_side in SIDES, "access.baseplate_side",
+               f"must be one of {' '.join(SIDES)}, got {self.baseplate_side!r}")
 
 
 @dataclass(frozen=True)
@@ -456,6 +492,136 @@ def _locate(name: str) -> tuple[str | None, str]:
         raise ConfigError(f"configuration field '{name}' is ambiguous: use one of "
                           + ", ".join(f"{s}.{name}" for s in owners))
     raise ConfigError(f"unknown configuration field '{name}'")
+
+
+# -- NAME=VALUE settings (the command line's --set, a sweep's grid) -------------------------------
+
+_TRUE = {"true", "yes", "on", "1"}
+_FALSE = {"false", "no", "off", "0"}
+_NONE = {"none", "null", ""}
+
+
+def field_type(name: str) -> Any:
+    """The type hint of a configuration field named as :meth:`StudyConfig.replace` takes it.
+
+    Raises
+    ------
+    ConfigError
+        An unknown or ambiguous name.
+    """
+    section, key = _locate(name)
+    return typing.get_type_hints(StudyConfig if section is None else _SECTIONS[section])[key]
+
+
+def parse_field_value(name: str, value: Any, *, what: str = "value") -> Any:
+    """``value`` as the type of the field ``name``: text from the command line, or a TOML value.
+
+    Text is parsed as int, float, bool (true/false, yes/no, on/off, 1/0), ``none`` for an optional
+    field, a ``;``-separated list for a tuple field, or kept as text. ``what`` starts the message
+    of a bad value (``"--set"``: "--set mu='x' is not a number").
+
+    Raises
+    ------
+    ConfigError
+        An unknown field, or a value that is not of its type.
+    """
+    hint = field_type(name)
+    union = isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union
+    args = typing.get_args(hint) if union else ()
+    optional = type(None) in args
+    base = next((a for a in args if a is not type(None)), hint) if args else hint
+    if isinstance(value, str):
+        text = value.strip()
+        if optional and text.lower() in _NONE:
+            return None
+        try:
+            if base is bool:
+                if text.lower() in _TRUE:
+                    return True
+                if text.lower() in _FALSE:
+                    return False
+                raise ValueError
+            if base is int:
+                return int(text)
+            if base is float:
+                return float(text)
+            if typing.get_origin(base) is tuple:
+                return tuple(s.strip() for s in text.split(";") if s.strip())
+        except ValueError:
+            kind = {bool: "true or false", int: "an integer", float: "a number"}.get(base, base)
+            raise ConfigError(f"{what} {name}={value!r} is not {kind}") from None
+        return text
+    if value is None:
+        if not optional:
+            raise ConfigError(f"{what} {name}=None: the field cannot be omitted")
+        return None
+    if base is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if typing.get_origin(base) is tuple and isinstance(value, list):
+        return tuple(value)
+    return value
+
+
+def format_field_value(value: Any) -> str:
+    """A field value as :func:`parse_field_value` reads it back (``none``, ``+z;3``, ``0.2``)."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "none"
+    if isinstance(value, tuple):
+        return ";".join(map(str, value))
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def format_settings(settings: Mapping[str, Any]) -> str:
+    """``{"mu": 0.2, "contacts": 4}`` as ``"mu=0.2, contacts=4"`` (how a variant is named in words)."""
+    return ", ".join(f"{k}={format_field_value(v)}" for k, v in settings.items())
+
+
+def parse_sets(items: Sequence[str], *, several: bool = True, option: str = "--set") -> dict[str, Any]:
+    """``NAME=V1,V2,...`` options (``several``) or ``NAME=VALUE`` options as {name: text}.
+
+    With ``several`` each name maps to its list of (unparsed) values, as a sweep's grid; without,
+    to its one value. Values are parsed later, with the field's type (:func:`parse_field_value`).
+
+    Raises
+    ------
+    ConfigError
+        A malformed option, an empty value, a name given twice, or (not ``several``) a list.
+    """
+    form = "NAME=V1,V2,..." if several else "NAME=VALUE"
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, values = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ConfigError(f"{option} {item!r}: expected {form}")
+        if name in out:
+            raise ConfigError(f"{option} {name} is given twice")
+        parts = [v.strip() for v in values.split(",")]
+        if any(v == "" for v in parts):
+            raise ConfigError(f"{option} {item!r}: expected {form} with no empty value")
+        if not several and len(parts) > 1:
+            raise ConfigError(f"{option} {item!r}: one value only (a sweep takes several)")
+        out[name] = parts if several else parts[0]
+    return out
+
+
+def apply_sets(config: StudyConfig, settings: Mapping[str, Any], *, option: str = "--set") -> StudyConfig:
+    """``config`` with each ``name: value`` of ``settings`` set, values parsed with the field's type.
+
+    Raises
+    ------
+    ConfigError
+        An unknown field or a bad value, the message starting with ``option`` and the setting.
+    """
+    for name, raw in settings.items():
+        try:
+            config = config.replace(**{name: parse_field_value(name, raw, what=option)})
+        except ConfigError as exc:
+            text = str(exc)
+            raise ConfigError(text if text.startswith(option) else f"{option} {name}={raw!r}: {text}") from None
+    return config
 
 
 def _coerce(value: Any) -> Any:

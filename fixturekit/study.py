@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,16 +18,20 @@ import numpy as np
 import pandas as pd
 
 from . import __version__, status
+from .access import check_candidates, check_layouts
+from .candidates import CandidateSet, keep_free_faces, sample_candidates
+from .closure import ray_shooting_batch
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
-from .tables import CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
+from .faces import segment_faces
+from .part import Part, load_part
+from .progress import Progress
+from .search import prune_layouts, search_layouts
+from .tables import CONTACT_COLUMNS, GIVEN_CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
 
 __all__ = ["CONTACT_COLUMNS", "LAYOUT_COLUMNS", "StudyResult", "check_layouts_given", "run_study"]
 
 log = logging.getLogger(__name__)
-
-
-Progress = Callable[[str, int, int], None]
 
 
 @dataclass(frozen=True)
@@ -110,10 +113,6 @@ class _Evaluator:
         self.records: list[dict[str, np.ndarray]] = []
 
     def __call__(self, layouts: np.ndarray) -> np.ndarray:
-        from .access import check_layouts
-        from .closure import ray_shooting_batch
-        from .search import prune_layouts
-
         cfg = self.config
         layouts = np.asarray(layouts, dtype=np.int64)
         K, m = layouts.shape
@@ -398,10 +397,6 @@ def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None,
     surface is a PartError when ``require_solid`` (the access checks need inside and outside).
     """
     timer = _Timer() if timer is None else timer
-    from .candidates import keep_free_faces, sample_candidates
-    from .faces import segment_faces
-    from .part import Part, load_part
-
     with timer("load"):
         part = part_or_path if isinstance(part_or_path, Part) else load_part(part_or_path, units=config.units)
     if part.units != config.units:
@@ -432,7 +427,8 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     config : StudyConfig, optional
         Defaults to ``StudyConfig()``. Relative lengths are resolved against the part.
     progress : callable, optional
-        ``progress(stage, done, total)`` during long stages.
+        ``progress(done, total, info)`` during the search (:mod:`fixturekit.progress`;
+        ``info["stage"]`` is ``"search (M fixels)"``).
 
     Returns
     -------
@@ -445,9 +441,6 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     ConfigError
         A bad configuration (for example an unknown keep-free selector or solver).
     """
-    from .access import check_candidates
-    from .search import search_layouts
-
     config = StudyConfig() if config is None else config
     if not isinstance(config, StudyConfig):
         raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
@@ -469,7 +462,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
                              max_seconds=config.search.max_seconds / len(sizes))
         evaluator = _Evaluator(candidates, cand_access, sub, timer)
-        report = (lambda d, t, m=m: progress(f"search ({m} fixels)", d, t)) if progress else None
+        report = (lambda d, t, info={"stage": f"search ({m} fixels)"}: progress(d, t, info)) if progress else None
         outcomes.append(search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
                                        progress=report))
         recs.append(evaluator.merged())
@@ -511,11 +504,8 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
         Missing columns, non-finite values, layouts of different sizes, a contact off the
         part's surface, or a normal pointing out of the material.
     """
-    from .access import check_candidates
-    from .candidates import CandidateSet
-
     config = StudyConfig() if config is None else config
-    needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
+    needed = list(GIVEN_CONTACT_COLUMNS)
     missing = [c for c in needed if c not in contacts.columns]
     if missing:
         raise ConfigError(f"contacts table lacks column(s) {', '.join(missing)}")
@@ -596,7 +586,7 @@ def read_contacts_csv(path: str | Path) -> pd.DataFrame:
         raise ConfigError(f"{path}: no such contacts file") from None
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise ConfigError(f"{path}: cannot read contacts CSV ({str(exc).splitlines()[0]})") from None
-    needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
+    needed = list(GIVEN_CONTACT_COLUMNS)
     missing = [c for c in needed if c not in table.columns]
     if missing:
         raise ConfigError(f"{path}: contacts CSV lacks column(s) {', '.join(missing)} "

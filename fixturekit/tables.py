@@ -6,7 +6,7 @@ then any extras; the writers and readers in :mod:`fixturekit.report` use the sam
 
 from __future__ import annotations
 
-__all__ = ["CONTACT_COLUMNS", "FACE_COLUMNS", "LAYOUT_COLUMNS", "LAYOUT_EXTRAS"]
+__all__ = ["CONTACT_COLUMNS", "FACE_COLUMNS", "GIVEN_CONTACT_COLUMNS", "LAYOUT_COLUMNS", "LAYOUT_EXTRAS"]
 
 #: layouts.csv: documented columns and their dtypes. ``rank`` is 1 for the best accessible
 #: force-closure layout and <NA> for rejected ones; ``category`` is '' and ``wrench_rank`` -1 for
@@ -49,6 +49,10 @@ CONTACT_COLUMNS: dict[str, str] = {
     "normal_force": "float64",
     "xi_bound": "float64",
 }
+
+#: the columns a user's layouts file needs (``fixturekit check --layouts``): the contacts.csv
+#: columns that define a layout; ``contact`` (the order within a layout) is optional
+GIVEN_CONTACT_COLUMNS: tuple[str, ...] = ("layout_id", "x", "y", "z", "nx", "ny", "nz")
 
 #: faces.csv: one row per smooth face; ``centroid`` and ``normal`` are "x y z" strings and
 #: ``normal`` is the OUTWARD normal of a planar face ("" (empty) for curved faces).

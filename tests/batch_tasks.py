@@ -1,6 +1,6 @@
 """Small picklable task functions for the batch machinery's tests (not collected by pytest).
 
-They stand in for :func:`fixturekit.batch.study_task` with the same signature and record shape,
+They stand in for :func:`fixturekit.runs.batch.study_task` with the same signature and record shape,
 so the engines, the store and the runner can be tested in seconds, independently of the study.
 """
 

@@ -24,11 +24,13 @@ import pandas as pd
 import pytest
 
 from fixturekit import cli
-from fixturekit.batch import BATCH_COLUMNS, LogProgress, cli_progress, exit_status, run_batch
+from fixturekit.cli.common import exit_status
+from fixturekit.cli.progress import cli_progress
 from fixturekit.config import StudyConfig
-from fixturekit.engines import Engine, LocalEngine, make_engine
 from fixturekit.errors import ConfigError
-from fixturekit.store import ResultStore, TaskKey, canonical_json, config_sha256, file_sha256
+from fixturekit.runs.batch import BATCH_COLUMNS, LogProgress, run_batch
+from fixturekit.runs.engines import Engine, LocalEngine, make_engine
+from fixturekit.runs.store import ResultStore, TaskKey, canonical_json, config_sha256, file_sha256
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -299,7 +301,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux only")
 def test_workers_die_with_a_killed_parent(tmp_path):
     script = (f"import sys; sys.path[:0] = [{str(ROOT)!r}, {str(ROOT / 'tests')!r}]\n"
-              "import batch_tasks\nfrom fixturekit.engines import LocalEngine\n"
+              "import batch_tasks\nfrom fixturekit.runs.engines import LocalEngine\n"
               "if __name__ == '__main__':\n"
               "    with LocalEngine(2) as e:\n"
               f"        list(e.map_unordered(batch_tasks.sleep_task, [(i, (str(i), {{}}, {str(tmp_path)!r})) "

@@ -18,9 +18,9 @@ import batch_tasks
 import pandas as pd
 import pytest
 
-from fixturekit.batch import BATCH_COLUMNS, run_batch
-from fixturekit.engines import DaskEngine, LocalEngine
 from fixturekit.errors import ConfigError
+from fixturekit.runs.batch import BATCH_COLUMNS, run_batch
+from fixturekit.runs.engines import DaskEngine, LocalEngine
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent

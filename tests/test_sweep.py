@@ -19,9 +19,9 @@ import pandas as pd
 import pytest
 
 from fixturekit import cli
-from fixturekit.config import StudyConfig
+from fixturekit.config import StudyConfig, parse_sets
 from fixturekit.errors import ConfigError
-from fixturekit.sweep import parse_sets, read_sweep_table, run_sweep, sweep_grid
+from fixturekit.runs.sweep import read_sweep_table, run_sweep, sweep_grid
 
 ROOT = Path(__file__).resolve().parents[1]
 

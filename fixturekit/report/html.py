@@ -4,7 +4,7 @@ Everything is inline (styles, the vendored model-viewer, the page's own script, 
 ``data:`` URI, the charts as SVG), so the file works from ``file://`` with no network request.
 The tables are rendered here, in Python, so they read without script; the script only sorts
 them, fills the details panel and switches the 3-D view. Every string that comes from the user
-or the part file goes through :func:`html.escape`, and embedded JSON has ``<``, ``>`` and ``&``
+or the part file goes through :func:`.style.esc` (:func:`html.escape`), and embedded JSON has ``<``, ``>`` and ``&``
 escaped so that nothing in it can close the ``<script>`` element.
 """
 
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import base64
 import hashlib
-import html
 import logging
 from importlib import resources
 from pathlib import Path
@@ -24,6 +23,7 @@ import pandas as pd
 from .. import status as st
 from . import plots
 from .scene import MAX_SCENE_LAYOUTS, SceneInfo, scene_glb
+from .style import esc, fmt_value
 from .writers import json_text
 
 logger = logging.getLogger(__name__)
@@ -47,26 +47,6 @@ CATEGORY_TEXT = {
     "d": "category d: force closure (full rank and p < 1); the safety factor is 1/p",
     "": "not scored (rejected before the force-closure test)",
 }
-
-
-def _e(value: Any) -> str:
-    return html.escape(str(value), quote=True)
-
-
-def _fmt(value: Any, digits: int = 4) -> str:
-    if value is None or value is pd.NA:
-        return "–"
-    if isinstance(value, (bool, np.bool_)):
-        return "yes" if value else "no"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return str(value)
-    if not np.isfinite(v):
-        return "–" if np.isnan(v) else ("∞" if v > 0 else "−∞")
-    return f"{v:.{digits}g}"
 
 
 def _sort_value(value: Any) -> str:
@@ -110,7 +90,7 @@ def viewer_script() -> str:
 
 
 def _definition_list(items: list[tuple[str, str]], cls: str = "facts") -> str:
-    return f'<dl class="{cls}">' + "".join(f"<div><dt>{_e(k)}</dt><dd>{v}</dd></div>"
+    return f'<dl class="{cls}">' + "".join(f"<div><dt>{esc(k)}</dt><dd>{v}</dd></div>"
                                            for k, v in items) + "</dl>"
 
 
@@ -118,12 +98,12 @@ def _counts_table(counts: dict, caption: str) -> str:
     rows = []
     for key, value in counts.items():
         if isinstance(value, dict):
-            inner = ", ".join(f"{_e(k)}: {_e(_fmt(v))}" for k, v in value.items()) or "–"
-            rows.append(f"<tr><th scope=row>{_e(key.replace('_', ' '))}</th><td>{inner}</td></tr>")
+            inner = ", ".join(f"{esc(k)}: {esc(fmt_value(v))}" for k, v in value.items()) or "–"
+            rows.append(f"<tr><th scope=row>{esc(key.replace('_', ' '))}</th><td>{inner}</td></tr>")
         else:
-            rows.append(f"<tr><th scope=row>{_e(str(key).replace('_', ' '))}</th>"
-                        f"<td class=num>{_e(_fmt(value))}</td></tr>")
-    return f'<table class="counts"><caption>{_e(caption)}</caption><tbody>{"".join(rows)}</tbody></table>'
+            rows.append(f"<tr><th scope=row>{esc(str(key).replace('_', ' '))}</th>"
+                        f"<td class=num>{esc(fmt_value(value))}</td></tr>")
+    return f'<table class="counts"><caption>{esc(caption)}</caption><tbody>{"".join(rows)}</tbody></table>'
 
 
 #: ranked table: (column, header, tooltip, kind)
@@ -142,8 +122,8 @@ _RANKED_COLUMNS = [
 
 def _ranked_table(ranked: pd.DataFrame, in_scene: set[int]) -> str:
     head = "".join(
-        f'<th scope=col data-key="{c}" data-kind="{k}" title="{_e(tip)}" tabindex=0>'
-        f'<span>{_e(h)}</span><span class="arrow" aria-hidden="true"></span></th>'
+        f'<th scope=col data-key="{c}" data-kind="{k}" title="{esc(tip)}" tabindex=0>'
+        f'<span>{esc(h)}</span><span class="arrow" aria-hidden="true"></span></th>'
         for c, h, tip, k in _RANKED_COLUMNS)
     body = []
     for row in ranked.itertuples(index=False):
@@ -152,8 +132,8 @@ def _ranked_table(ranked: pd.DataFrame, in_scene: set[int]) -> str:
         cells = []
         for c, _h, _tip, kind in _RANKED_COLUMNS:
             v = rec[c]
-            text = _e(v) if kind == "text" else _e(_fmt(v))
-            dv = _e(v) if kind == "text" else _e(_sort_value(v))
+            text = esc(v) if kind == "text" else esc(fmt_value(v))
+            dv = esc(v) if kind == "text" else esc(_sort_value(v))
             cells.append(f'<td data-v="{dv}" class="{kind}">{text}</td>')
         flag = "" if lid in in_scene else ' data-no-3d="1"'
         body.append(f'<tr data-layout="{lid}" tabindex=0{flag}>{"".join(cells)}</tr>')
@@ -171,19 +151,19 @@ def _rejected_section(layouts: pd.DataFrame) -> str:
     for status in order:
         group = rejected[rejected["status"] == status]
         reasons = group["reason"].replace("", "(no reason given)").value_counts().head(5)
-        reason_list = "".join(f"<li>{_e(r)} <span class=muted>({int(n)})</span></li>"
+        reason_list = "".join(f"<li>{esc(r)} <span class=muted>({int(n)})</span></li>"
                               for r, n in reasons.items())
         shown = group.head(MAX_REJECTED_ROWS)
         rows = "".join(
             f'<tr data-layout="{int(r.layout_id)}"><td class=num>{int(r.layout_id)}</td>'
-            f"<td>{_e(r.category or '–')}</td><td class=num>{_e(_fmt(r.p))}</td>"
-            f"<td class=num>{_e(_fmt(r.min_clearance))}</td><td>{_e(r.faces)}</td><td>{_e(r.reason)}</td></tr>"
+            f"<td>{esc(r.category or '–')}</td><td class=num>{esc(fmt_value(r.p))}</td>"
+            f"<td class=num>{esc(fmt_value(r.min_clearance))}</td><td>{esc(r.faces)}</td><td>{esc(r.reason)}</td></tr>"
             for r in shown.itertuples(index=False))
         more = (f"<p class=muted>… and {len(group) - len(shown)} more of this status in layouts.csv.</p>"
                 if len(group) > len(shown) else "")
         parts.append(
-            f'<section class="status-group" data-status="{_e(status)}"><h3>{_e(status)} '
-            f'<span class=muted>({len(group)}): {_e(st.DESCRIPTIONS.get(status, ""))}</span></h3>'
+            f'<section class="status-group" data-status="{esc(status)}"><h3>{esc(status)} '
+            f'<span class=muted>({len(group)}): {esc(st.DESCRIPTIONS.get(status, ""))}</span></h3>'
             f"<p>Most common reasons:</p><ul>{reason_list}</ul>"
             f'<table class="layouts rejected"><thead><tr><th>layout</th><th>category</th><th>p</th>'
             f"<th>clearance</th><th>faces</th><th>reason</th></tr></thead><tbody>{rows}</tbody></table>{more}"
@@ -196,20 +176,20 @@ def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
     best = summary.get("best")
     if best:
         return (f'<div class="verdict good" id="verdict"><strong>Best layout #{int(best["layout_id"])}</strong>: '
-                f'p = {_e(_fmt(best["p"]))}, safety factor {_e(_fmt(best["safety_factor"]))}'
-                + (f', accessibility {_e(_fmt(best["accessibility"], 3))}' if "accessibility" in best else "")
-                + (f', clearance {_e(_fmt(best["min_clearance"], 3))} {_e(units)}' if "min_clearance" in best else "")
+                f'p = {esc(fmt_value(best["p"]))}, safety factor {esc(fmt_value(best["safety_factor"]))}'
+                + (f', accessibility {esc(fmt_value(best["accessibility"], 3))}' if "accessibility" in best else "")
+                + (f', clearance {esc(fmt_value(best["min_clearance"], 3))} {esc(units)}' if "min_clearance" in best else "")
                 + "</div>")
     rejected = layouts[layouts["status"] != st.OK]
     items = []
     for status, n in rejected["status"].value_counts().head(4).items():
         reasons = rejected.loc[rejected["status"] == status, "reason"]
         reasons = reasons[reasons != ""]
-        common = f": most often “{_e(reasons.value_counts().index[0])}”" if len(reasons) else ""
-        items.append(f"<li><strong>{_e(status)}</strong> ({int(n)}) – "
-                     f"{_e(st.DESCRIPTIONS.get(status, ''))}{common}</li>")
+        common = f": most often “{esc(reasons.value_counts().index[0])}”" if len(reasons) else ""
+        items.append(f"<li><strong>{esc(status)}</strong> ({int(n)}) – "
+                     f"{esc(st.DESCRIPTIONS.get(status, ''))}{common}</li>")
     evaluated = len(layouts)
-    note = f" {_e(summary['note'])}." if summary.get("note") else ""
+    note = f" {esc(summary['note'])}." if summary.get("note") else ""
     return ('<div class="verdict bad" id="verdict"><strong>No accessible force-closure layout found.</strong> '
             f"{evaluated} layout{'s' if evaluated != 1 else ''} evaluated{note}"
             + (f"; the main rejection reasons:<ul>{''.join(items)}</ul>" if items else ".") + "</div>")
@@ -261,6 +241,98 @@ def _charts(layouts: pd.DataFrame, summary: dict) -> str:
             + "</div>")
 
 
+def _facts(result, summary: dict) -> list[tuple[str, str]]:
+    """The header's facts about the part and the study's main settings (name: HTML)."""
+    part, config = result.part, result.config
+    units = str(part.units)
+    extents = np.asarray(part.mesh.extents, dtype=float)
+    size = " × ".join(fmt_value(v, 5) for v in extents) + f" {units}"
+    return [
+        ("part", f'<span id="part-name">{esc(part.name)}</span>'),
+        ("units", esc(units)),
+        ("size", esc(size)),
+        ("triangles", esc(len(part.mesh.faces))),
+        ("smooth faces", esc(len(result.faces.kind))),
+        ("contacts per layout", esc(config.contacts)),
+        ("friction μ", esc(fmt_value(config.mu))),
+        ("cone sides", esc(config.cone_sides)),
+        ("ranked by", esc(config.ranking.rank_by)),
+        ("fixturekit", esc(summary.get("version", ""))),
+    ]
+
+
+def _warnings(summary: dict, part) -> str:
+    warnings = list(summary.get("warnings", part.warnings))
+    if not warnings:
+        return ""
+    return '<ul class="warnings" id="warnings">' + "".join(f"<li>{esc(w)}</li>" for w in warnings) + "</ul>"
+
+
+def _ranked_section(ranked: pd.DataFrame, n_ranked: int, scene: SceneInfo) -> tuple[str, str]:
+    """The ranked table (or a line saying there is none) and notes on what the 3-D view shows."""
+    if len(ranked):
+        shown = (f"the top {len(ranked)} of {n_ranked}" if n_ranked > len(ranked) else f"all {n_ranked}")
+        table = (
+            f"<p class=muted>Showing {shown} accessible force-closure layouts (layouts.csv has every "
+            "evaluated layout). Click a column header to sort, a row to show its fixels and contacts.</p>"
+            + _ranked_table(ranked, set(scene.layout_ids)))
+    else:
+        table = "<p>No accessible force-closure layout to show.</p>"
+    notes = []
+    if scene.simplified:
+        notes.append(f"The part mesh is simplified for display: {scene.part_triangles} of "
+                     f"{scene.source_triangles} triangles.")
+    if len(ranked) > len(scene.layout_ids):
+        notes.append(f"Fixels are drawn for the top {MAX_SCENE_LAYOUTS} layouts.")
+    return table, "".join(f"<p class=note>{esc(n)}</p>" for n in notes)
+
+
+def _head(title: str, viewer_src: str | None) -> str:
+    """The document's head: charset, the offline-only content security policy, the styles."""
+    return "".join([
+        "<!doctype html>\n<html lang=en><head><meta charset=utf-8>",
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        # the page is offline by construction: forbid every network fetch, allow inline and data:
+        '<meta http-equiv="Content-Security-Policy" content="default-src \'none\'; '
+        "script-src 'unsafe-inline' 'wasm-unsafe-eval'" + ("" if not viewer_src else " file:") + "; "
+        "style-src 'unsafe-inline'; img-src data: blob:; connect-src data: blob:; "
+        "worker-src blob:; media-src data: blob:\">",
+        f"<title>{esc(title)}</title><style>{_CSS}</style></head><body>",
+    ])
+
+
+def _viewer(part_name: str, glb: bytes, scene_notes: str) -> str:
+    """The 3-D view of the part and the selected layout's fixels, with its tools and details panel."""
+    glb_uri = "data:model/gltf-binary;base64," + base64.b64encode(glb).decode("ascii")
+    return "".join([
+        '<div class="side"><model-viewer id="viewer" camera-controls interaction-prompt="none" camera-orbit="-35deg 65deg auto" '
+        'shadow-intensity="0.4" exposure="1.05" tone-mapping="neutral" '
+        f'alt="{esc(part_name)} with the fixels of the selected layout" src="{glb_uri}"></model-viewer>',
+        '<div class="viewer-tools"><label><input type="checkbox" id="see-through" checked> see-through '
+        'part</label> <span class=muted>drag to turn, scroll to zoom; faces coloured by face id; '
+        'red arrows: contact normals (longer = larger normal force)</span></div>',
+        scene_notes,
+        '<div id="details" aria-live="polite"></div></div>',
+    ])
+
+
+def _overview(layouts: pd.DataFrame, summary: dict) -> str:
+    """Charts and the count tables: per stage, category, status, and time per stage."""
+    counts = summary.get("counts", {})
+    categories = summary.get("categories", {})
+    statuses = summary.get("statuses", {})
+    timings = summary.get("timings", {})
+    return "".join([
+        '<section id="overview"><h2>Overview</h2>', _charts(layouts, summary),
+        '<div class="count-tables">',
+        _counts_table(counts, "counts per stage") if counts else "",
+        _counts_table(categories, "layouts per category") if categories else "",
+        _counts_table(statuses, "layouts per status") if statuses else "",
+        _counts_table({k: f"{float(v):.3f} s" for k, v in timings.items()}, "time per stage") if timings else "",
+        "</div></section>",
+    ])
+
+
 def render_report(result, *, viewer_src: str | None = None) -> str:
     """The text of report.html for ``result``.
 
@@ -278,86 +350,28 @@ def render_report(result, *, viewer_src: str | None = None) -> str:
     part, config, layouts, contacts = result.part, result.config, result.layouts, result.contacts
     summary = result.summary or {}
     units = str(part.units)
-    top = int(config.ranking.report_top)
-    ranked = layouts[layouts["rank"].notna()].sort_values("rank", kind="mergesort").head(top)
+    ranked = layouts[layouts["rank"].notna()].sort_values("rank", kind="mergesort").head(int(config.ranking.report_top))
     selected = int(ranked["layout_id"].iloc[0]) if len(ranked) else None
     scene: SceneInfo = scene_glb(result, ranked["layout_id"].to_numpy(), selected=selected)
-    glb_uri = "data:model/gltf-binary;base64," + base64.b64encode(scene.glb).decode("ascii")
-
-    extents = np.asarray(part.mesh.extents, dtype=float)
-    size = " × ".join(_fmt(v, 5) for v in extents) + f" {units}"
-    facts = [
-        ("part", f'<span id="part-name">{_e(part.name)}</span>'),
-        ("units", _e(units)),
-        ("size", _e(size)),
-        ("triangles", _e(len(part.mesh.faces))),
-        ("smooth faces", _e(len(result.faces.kind))),
-        ("contacts per layout", _e(config.contacts)),
-        ("friction μ", _e(_fmt(config.mu))),
-        ("cone sides", _e(config.cone_sides)),
-        ("ranked by", _e(config.ranking.rank_by)),
-        ("fixturekit", _e(summary.get("version", ""))),
-    ]
-    warnings = list(summary.get("warnings", part.warnings))
-    warn_html = ('<ul class="warnings" id="warnings">' + "".join(f"<li>{_e(w)}</li>" for w in warnings) + "</ul>"
-                 if warnings else "")
-    counts = summary.get("counts", {})
-    categories = summary.get("categories", {})
-    timings = summary.get("timings", {})
+    ranked_html, scene_notes = _ranked_section(ranked, int(layouts["rank"].notna().sum()), scene)
     config_dict = summary.get("config") or config.to_dict()
-    n_ranked = int(layouts["rank"].notna().sum())
-
-    if len(ranked):
-        shown = (f"the top {len(ranked)} of {n_ranked}" if n_ranked > len(ranked) else f"all {n_ranked}")
-        ranked_html = (
-            f"<p class=muted>Showing {shown} accessible force-closure layouts (layouts.csv has every "
-            "evaluated layout). Click a column header to sort, a row to show its fixels and contacts.</p>"
-            + _ranked_table(ranked, set(scene.layout_ids)))
-    else:
-        ranked_html = "<p>No accessible force-closure layout to show.</p>"
-    scene_note = []
-    if scene.simplified:
-        scene_note.append(f"The part mesh is simplified for display: {scene.part_triangles} of "
-                          f"{scene.source_triangles} triangles.")
-    if len(ranked) > len(scene.layout_ids):
-        scene_note.append(f"Fixels are drawn for the top {MAX_SCENE_LAYOUTS} layouts.")
     data = {"layouts": _layout_details(ranked, contacts), "selected": selected, "units": units,
             "scene_layouts": list(scene.layout_ids)}
-    viewer = (f'<script src="{_e(viewer_src)}"></script>' if viewer_src
+    viewer = (f'<script src="{esc(viewer_src)}"></script>' if viewer_src
               else f"<script>{viewer_script()}</script>")
-    title = f"fixturekit report: {part.name}"
     return "".join([
-        "<!doctype html>\n<html lang=en><head><meta charset=utf-8>",
-        '<meta name="viewport" content="width=device-width, initial-scale=1">',
-        # the page is offline by construction: forbid every network fetch, allow inline and data:
-        '<meta http-equiv="Content-Security-Policy" content="default-src \'none\'; '
-        "script-src 'unsafe-inline' 'wasm-unsafe-eval'" + ("" if not viewer_src else " file:") + "; "
-        "style-src 'unsafe-inline'; img-src data: blob:; connect-src data: blob:; "
-        "worker-src blob:; media-src data: blob:\">",
-        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>",
-        f'<header><h1>Fixture study <span class="name">{_e(part.name)}</span></h1>',
-        _definition_list(facts), warn_html, _verdict(summary, layouts, units), "</header><main>",
+        _head(f"fixturekit report: {part.name}", viewer_src),
+        f'<header><h1>Fixture study <span class="name">{esc(part.name)}</span></h1>',
+        _definition_list(_facts(result, summary)), _warnings(summary, part), _verdict(summary, layouts, units),
+        "</header><main>",
         '<section id="layouts-section"><h2>Ranked layouts</h2><div class="split">',
         f'<div class="table-wrap">{ranked_html}</div>',
-        '<div class="side"><model-viewer id="viewer" camera-controls interaction-prompt="none" camera-orbit="-35deg 65deg auto" '
-        'shadow-intensity="0.4" exposure="1.05" tone-mapping="neutral" '
-        f'alt="{_e(part.name)} with the fixels of the selected layout" src="{glb_uri}"></model-viewer>',
-        '<div class="viewer-tools"><label><input type="checkbox" id="see-through" checked> see-through '
-        'part</label> <span class=muted>drag to turn, scroll to zoom; faces coloured by face id; '
-        'red arrows: contact normals (longer = larger normal force)</span></div>',
-        "".join(f"<p class=note>{_e(n)}</p>" for n in scene_note),
-        '<div id="details" aria-live="polite"></div></div></div></section>',
-        '<section id="overview"><h2>Overview</h2>', _charts(layouts, summary),
-        '<div class="count-tables">',
-        _counts_table(counts, "counts per stage") if counts else "",
-        _counts_table(categories, "layouts per category") if categories else "",
-        _counts_table(summary.get("statuses", {}), "layouts per status") if summary.get("statuses") else "",
-        _counts_table({k: f"{float(v):.3f} s" for k, v in timings.items()}, "time per stage") if timings else "",
-        "</div></section>",
+        _viewer(part.name, scene.glb, scene_notes), "</div></section>",
+        _overview(layouts, summary),
         _rejected_section(layouts),
-        f'<details id="config"><summary><h2>Configuration</h2></summary><pre>{_e(json_text(config_dict))}</pre>'
+        f'<details id="config"><summary><h2>Configuration</h2></summary><pre>{esc(json_text(config_dict))}</pre>'
         "</details>",
-        f"<footer>fixturekit {_e(summary.get('version', ''))} · 3-D view: {_e(VIEWER_VERSION)} (Apache-2.0) "
+        f"<footer>fixturekit {esc(summary.get('version', ''))} · 3-D view: {esc(VIEWER_VERSION)} (Apache-2.0) "
         "· force-closure test: Zheng &amp; Qian 2006</footer></main>",
         f'<script type="application/json" id="fk-data">{script_json(data)}</script>',
         viewer,

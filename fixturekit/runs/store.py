@@ -53,7 +53,7 @@ import uuid
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = [
     "ASSETS",

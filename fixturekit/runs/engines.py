@@ -38,7 +38,7 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["ENGINES", "DaskEngine", "Engine", "LocalEngine", "cores", "failed_record", "make_engine"]
 

@@ -1,0 +1,127 @@
+"""What the commands share: their options, the configuration those build, folders, exit status."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..config import StudyConfig, apply_sets, parse_sets
+from ..errors import ConfigError
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_SOME_FAILED", "add_engine_options", "add_study_options",
+           "check_engine_args", "config_from_args", "default", "exit_status", "out_dir"]
+
+EXIT_OK = 0
+EXIT_SOME_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+_DEFAULTS = StudyConfig()
+
+
+def default(value) -> str:
+    """The ``(default: ...)`` every option's help ends with."""
+    return f" (default: {value})"
+
+
+def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_option: bool = True) -> None:
+    """The options of a study's configuration (``study``, ``check``, ``batch``, ``sweep``).
+
+    ``contacts``: also ``--contacts M`` and ``--min-contacts M`` (not for ``check``, whose layouts
+    fix their size). ``set_option``: also ``--set NAME=VALUE`` (``sweep`` has its own ``--set``).
+    """
+    d = _DEFAULTS
+    p.add_argument("--config", metavar="FILE.toml",
+                   help="study configuration (TOML); the options below override it" + default("none"))
+    if set_option:
+        p.add_argument("--set", action="append", default=[], dest="settings", metavar="NAME=VALUE",
+                       help="set any configuration field, named as in the TOML file (mu, fixel.tip_radius, "
+                            "search.max_layouts, ...); repeatable; the options below win over it"
+                            + default("none"))
+    if contacts:
+        p.add_argument("--contacts", type=int, metavar="M",
+                       help="contacts (fixels) per layout, 3 to 8" + default(d.contacts))
+        p.add_argument("--min-contacts", type=int, metavar="M",
+                       help="also search layouts with fewer fixels, down to M (see --rank-by fixels)"
+                            + default("only --contacts"))
+    p.add_argument("--rank-by", choices=("p", "accessibility", "fixels", "clearance"),
+                   help="ranking criterion of the accessible force-closure layouts" + default(d.ranking.rank_by))
+    p.add_argument("--mu", type=float, metavar="MU", help="Coulomb friction coefficient" + default(d.mu))
+    p.add_argument("--cone-sides", type=int, metavar="N",
+                   help="sides of the linearised friction cone" + default(d.cone_sides))
+    p.add_argument("--units", choices=("mm", "m", "in"), help="units of the part file" + default(d.units))
+    p.add_argument("--seed", type=int, metavar="S", help="seed of every random choice" + default(d.seed))
+    p.add_argument("--keep-free", action="append", metavar="FACE",
+                   help="face kept free for machining: a face id or an outward-normal selector "
+                        "such as +z (repeatable)" + default("none"))
+    p.add_argument("--solver", metavar="NAME",
+                   help="LP solver (CVXPY name), e.g. DAQP, HIGHS" + default(d.closure.lp_solver))
+    p.add_argument("--baseplate", action=argparse.BooleanOptionalAction, default=None,
+                   help="a baseplate under the part (-z side) that fixels must not cross"
+                        + default("on" if d.access.baseplate else "off"))
+
+
+def add_engine_options(p: argparse.ArgumentParser) -> None:
+    """Where a batch's or sweep's studies run."""
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="worker processes" + default("one per core"))
+    p.add_argument("--engine", choices=("local", "dask"), default="local",
+                   help="where the studies run: worker processes here, or a Dask cluster" + default("local"))
+    p.add_argument("--scheduler", metavar="ADDR",
+                   help="dask scheduler address (tcp://host:port) or scheduler file, with --engine dask"
+                        + default("a local cluster"))
+
+
+#: flag (argparse dest) -> the configuration field it sets
+_FLAGS = {"contacts": "contacts", "mu": "mu", "cone_sides": "cone_sides", "units": "units", "seed": "seed",
+          "solver": "closure.lp_solver", "min_contacts": "search.min_contacts", "rank_by": "ranking.rank_by",
+          "baseplate": "access.baseplate"}
+
+
+def config_from_args(args: argparse.Namespace) -> StudyConfig:
+    """The StudyConfig an invocation asks for: the TOML file, then ``--set``, then the flags.
+
+    Raises
+    ------
+    ConfigError
+        A bad file, setting or flag value; the message names the option.
+    """
+    config = StudyConfig.from_toml(args.config) if getattr(args, "config", None) else StudyConfig()
+    config = apply_sets(config, parse_sets(getattr(args, "settings", None) or [], several=False))
+    changes = {}
+    for flag, name in _FLAGS.items():
+        value = getattr(args, flag, None)
+        if value is not None:
+            changes[flag] = (name, value)
+    if getattr(args, "keep_free", None):
+        changes["keep_free"] = ("candidates.keep_free",
+                                tuple(config.candidates.keep_free) + tuple(args.keep_free))
+    # one flag at a time, so that a bad value's message names the flag the user typed
+    for flag, (name, value) in changes.items():
+        try:
+            config = config.replace(**{name: value})
+        except ConfigError as exc:
+            raise ConfigError(f"--{flag.replace('_', '-')}: {exc}") from None
+    return config
+
+
+def check_engine_args(args: argparse.Namespace) -> None:
+    """Refuse ``--workers`` below 1 and ``--scheduler`` without ``--engine dask`` (ConfigError)."""
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    if args.scheduler is not None and args.engine != "dask":
+        raise ConfigError("--scheduler needs --engine dask")
+
+
+def out_dir(path: str) -> Path:
+    """An output folder, created if needed; an unusable one is a ConfigError."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot create output folder ({exc.strerror})") from None
+    return p
+
+
+def exit_status(table) -> int:
+    """A batch's or sweep's exit status: 0 when every row succeeded, else 1."""
+    return EXIT_OK if bool((table["status"] == "ok").all()) else EXIT_SOME_FAILED

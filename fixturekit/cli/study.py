@@ -1,0 +1,69 @@
+"""``fixturekit study PART --out DIR``: design fixture layouts for one part and write its report."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+from pathlib import Path
+
+from .common import EXIT_OK, add_study_options, config_from_args, out_dir
+
+log = logging.getLogger("fixturekit")
+
+HELP = "design fixture layouts for one part"
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("study", help=HELP, description=HELP[0].upper() + HELP[1:] + ": report.html, "
+                       "layouts.csv, contacts.csv, faces.csv and summary.json in --out.")
+    p.add_argument("part", help="part file (STL, OBJ, PLY, OFF, 3MF, STEP, IGES)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (required)")
+    add_study_options(p)
+    p.set_defaults(run=run)
+    return p
+
+
+def say_result(result, out: Path | None) -> None:
+    """The study's outcome in one line (and the part's load warnings), on the log."""
+    for warning in result.part.warnings:
+        log.warning("%s: warning: %s", result.part.name, warning)
+    best = result.summary["best"]
+    counts = result.summary["counts"]
+    if best is None:
+        log.info("%s: no accessible force-closure layout among %d evaluated%s", result.part.name,
+                 counts["layouts_evaluated"], f" (report: {out / 'report.html'})" if out else "")
+    else:
+        log.info("%s: %d accessible force-closure layouts; best p = %.4g (safety factor %.3g)%s",
+                 result.part.name, counts["ranked"], best["p"], best["safety_factor"],
+                 f"; report: {out / 'report.html'}" if out else "")
+
+
+def run(args: argparse.Namespace) -> int:
+    # imported here, not at the top: `fixturekit --help` and a bad option should not wait for
+    # numpy, trimesh, fcl and cvxpy to load
+    from ..report import write_report
+    from ..study import run_study
+    from .progress import stage_progress
+
+    config = config_from_args(args)
+    # the folder is made before the study, so that a bad --out fails at once, not after the work;
+    # one made here is removed again if the study fails, so bad input leaves nothing behind
+    existed = Path(args.out).exists()
+    out = out_dir(args.out)
+    progress, close = stage_progress(args.quiet)
+    try:
+        result = run_study(args.part, config, progress=progress)
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+    finally:
+        close()
+    write_report(result, out)
+    say_result(result, out)
+    return EXIT_OK
+
+
+__all__ = ["add_parser", "run", "say_result"]
