@@ -8,6 +8,7 @@ qhull's half-space intersection (scipy), independently of fixturekit's geometry 
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import subprocess
@@ -227,3 +228,50 @@ def test_outward_normal_is_an_error(part_d, tmp_path, capsys):
     csv = write_contacts(tmp_path / "outward.csv", R_D, normals, layout_id=5)
     code, out, err = call(capsys, "check", part_d, "--contacts", csv, "--mu", MU)
     _assert_one_line_error(code, out, err, "contact 1", "layout 5", "out of the material")
+
+
+# -- the command line of check: --layouts, the deprecated --contacts, the study's options -----------
+
+
+def test_check_takes_layouts_and_contacts_is_a_deprecated_alias(part_d, tmp_path, capsys):
+    csv = write_contacts(tmp_path / "layouts.csv", R_D, N_D, layout_id=42)
+    code, out, err = call(capsys, "check", part_d, "--layouts", csv, "--mu", MU, "--cone-sides", SIDES, "-q")
+    assert code == EXIT_OK, err
+    assert re.search(r"^\s*42\s+OK\s+d\s", out, flags=re.M) and "deprecated" not in err
+    code, out_old, err = call(capsys, "check", part_d, "--contacts", csv, "--mu", MU, "--cone-sides", SIDES, "-q")
+    assert code == EXIT_OK, err
+    assert out_old == out  # the old spelling still works, with the same result
+    notes = [line for line in err.splitlines() if "deprecated" in line]
+    assert len(notes) == 1 and "--layouts" in notes[0]
+
+
+@pytest.mark.parametrize("args, needle", [
+    ([], "--layouts"),
+    (["--layouts", "a.csv", "--contacts", "b.csv"], "--layouts"),
+    (["--layouts", "a.csv", "--set", "friction=1"], "friction"),
+    (["--layouts", "a.csv", "--set", "mu"], "--set"),
+])
+def test_check_bad_layouts_options_are_one_line(part_d, tmp_path, capsys, args, needle):
+    code, out, err = call(capsys, "check", part_d, *args)
+    assert code == EXIT_BAD_INPUT and "Traceback" not in out + err
+    assert len(err.splitlines()) == 1 and needle in err
+
+
+def test_check_takes_the_study_options(part_d, tmp_path, capsys):
+    csv = write_contacts(tmp_path / "layouts.csv", R_D, N_D, layout_id=42)
+    toml = tmp_path / "check.toml"
+    toml.write_text("mu = 0.1\n[fixel]\nkind = \"rest\"\n")
+    out = tmp_path / "report"
+    code, _, err = call(capsys, "check", part_d, "--layouts", csv, "--out", out, "--config", toml,
+                        "--mu", MU, "--cone-sides", SIDES, "--keep-free", "+z", "--baseplate", "--seed", 7,
+                        "--solver", "HIGHS", "--rank-by", "clearance", "--set", "search.max_layouts=77", "-q")
+    assert code == EXIT_OK, err
+    config = json.loads((out / "summary.json").read_text())["config"]
+    assert config["mu"] == MU and config["fixel"]["kind"] == "rest"  # the flag over the file
+    assert config["candidates"]["keep_free"] == ["+z"] and config["access"]["baseplate"] is True
+    assert config["seed"] == 7 and config["closure"]["lp_solver"] == "HIGHS"
+    assert config["ranking"]["rank_by"] == "clearance" and config["search"]["max_layouts"] == 77
+    code, _, err = call(capsys, "check", part_d, "--layouts", csv, "--out", out, "--config", toml,
+                        "--baseplate", "--no-baseplate", "-q")
+    assert code == EXIT_OK, err
+    assert json.loads((out / "summary.json").read_text())["config"]["access"]["baseplate"] is False

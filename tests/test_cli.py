@@ -6,6 +6,7 @@ run ``python -m fixturekit`` as a subprocess, so that what a user's shell sees i
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
 import shutil
@@ -19,7 +20,8 @@ import pytest
 import trimesh
 
 import fixturekit
-from fixturekit.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from fixturekit.cli import EXIT_BAD_INPUT, EXIT_OK, build_parser, main
+from fixturekit.cli.common import config_from_args
 from fixturekit.report import FACE_COLUMNS, REPORT_FILES, read_contacts, read_faces, read_layouts
 from fixturekit.status import OK
 
@@ -287,3 +289,79 @@ def test_study_flags_reach_the_configuration(parts_dir, small_toml, tmp_path, ca
     ranked = layouts[layouts["rank"].notna()].sort_values("rank")
     assert (ranked["n_contacts"].diff().dropna() >= 0).all()
     assert "CROSSES_BASEPLATE" in summary["counts"]["candidates_by_status"]
+
+
+# -- the options: help, defaults, --no-baseplate, --set ----------------------------------------------
+
+
+def test_help_describes_the_tool_for_its_users(capsys):
+    code, out, _ = call(capsys, "--help")
+    assert code == 0
+    description = out.split("\n\n")[1]  # the paragraph after the usage line
+    assert "fixture" in description.lower() and "force-closure" in description
+    for developer_words in ("thin layer", "Python API", "subcommand", "argparse"):
+        assert developer_words not in out
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    (action,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(action.choices)
+
+
+@pytest.mark.parametrize("command", [None, "study", "check", "faces", "batch", "sweep"])
+def test_every_option_help_shows_its_default(command):
+    parser = build_parser()
+    if command is not None:
+        parser = _subparsers(parser)[command]
+    missing = []
+    for action in parser._actions:
+        if not action.option_strings or action.help == argparse.SUPPRESS:
+            continue  # arguments, and the hidden deprecated spelling of check --layouts
+        if isinstance(action, (argparse._HelpAction, argparse._VersionAction)):
+            continue
+        if "(default: " not in action.help and "(required)" not in action.help:
+            missing.append(action.option_strings[-1])
+    assert not missing, f"{command}: no default in the help of {', '.join(missing)}"
+
+
+def _config(*argv):
+    return config_from_args(build_parser().parse_args([str(a) for a in argv]))
+
+
+def test_baseplate_and_no_baseplate(tmp_path):
+    toml = tmp_path / "plate.toml"
+    toml.write_text("[access]\nbaseplate = true\n")
+    for command in (["study", "p.stl", "--out", tmp_path], ["batch", "p.stl", "--out", tmp_path],
+                    ["sweep", "p.stl", "--out", tmp_path], ["check", "p.stl", "--layouts", "l.csv"]):
+        assert _config(*command).access.baseplate is False
+        assert _config(*command, "--baseplate").access.baseplate is True
+        assert _config(*command, "--config", toml).access.baseplate is True
+        assert _config(*command, "--config", toml, "--no-baseplate").access.baseplate is False
+
+
+@pytest.mark.parametrize("command", [["study", "p.stl", "--out", "o"], ["check", "p.stl", "--layouts", "l.csv"],
+                                     ["batch", "p.stl", "q.stl", "--out", "o"]])
+def test_set_reaches_the_configuration_with_the_fields_type(command):
+    config = _config(*command, "--set", "mu=0.2", "--set", "fixel.tip_radius=none",
+                     "--set", "access.baseplate=true", "--set", "keep_free=+z;3", "--set", "max_layouts=500")
+    assert config.mu == 0.2 and isinstance(config.mu, float) and config.fixel.tip_radius is None
+    assert config.access.baseplate is True and config.candidates.keep_free == ("+z", "3")
+    assert config.search.max_layouts == 500
+    assert _config(*command, "--set", "mu=0.2", "--mu", "0.4").mu == 0.4  # a flag wins over --set
+
+
+@pytest.mark.parametrize("setting, needle", [
+    ("friction=0.1", "unknown configuration field 'friction'"),
+    ("mu=lots", "mu='lots' is not a number"),
+    ("contacts=4.5", "contacts='4.5' is not an integer"),
+    ("mu=0.2,0.3", "one value"),
+    ("mu", "expected NAME=VALUE"),
+    ("mu=-1", "mu"),
+])
+def test_bad_set_is_one_line_naming_the_option(setting, needle, parts_dir, tmp_path, capsys):
+    for command in (["study", parts_dir / PART, "--out", tmp_path / "out"],
+                    ["batch", parts_dir / PART, "--out", tmp_path / "out"]):
+        code, out, err = call(capsys, *command, "--set", setting)
+        _assert_one_line_error(code, out, err, needle)
+        assert "--set" in err
+        assert not (tmp_path / "out").exists()
