@@ -389,7 +389,7 @@ class StudyConfig:
     def from_dict(cls, data: dict[str, Any], *, source: str = "configuration") -> StudyConfig:
         """Build a configuration from nested dictionaries (the shape of a TOML study file).
 
-        A ``sweep`` table is ignored here (see :func:`fixturekit.sweep.sweep_grid`). Unknown keys
+        A ``sweep`` table is ignored here (see :func:`fixturekit.runs.sweep.sweep_grid`). Unknown keys
         and bad values raise :class:`ConfigError` naming the key and ``source``.
         """
         if not isinstance(data, dict):

@@ -454,3 +454,15 @@ def test_kill_9_mid_batch_then_rerun_finishes_each_part_once(realparts_dir, tmp_
     report_dirs = {p.name for p in out.iterdir() if p.is_dir() and p.name not in (".fixturekit", "assets")}
     assert report_dirs == {r.split("/")[0] for r in table["report"]} and len(report_dirs) == 6
     assert _leftovers(out) == []
+
+
+def test_progress_follows_the_one_protocol(tmp_path):
+    """``progress(done, total, info)``: the part's row plus ``info["stage"]``, as a study reports it."""
+    paths = _parts(tmp_path / "in", {f"p{i}.stl": f"part {i}".encode() for i in range(2)} | {"bad.stl": b"bad"})
+    calls = []
+    table = run_batch(paths, tmp_path / "out", workers=1, task=batch_tasks.digest_task,
+                      progress=lambda d, t, info: calls.append((d, t, dict(info))))
+    assert [(d, t) for d, t, _ in calls] == [(1, 3), (2, 3), (3, 3)]
+    assert {info["stage"] for _, _, info in calls} == {"batch"}
+    assert sorted(info["part"] for _, _, info in calls) == sorted(table["part"])
+    assert "stage" not in table.columns

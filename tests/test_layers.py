@@ -117,3 +117,21 @@ def test_runs_and_report_do_not_reach_up_into_the_command_line():
             assert not {d for d in deps if _in(d, ("fixturekit.runs", "fixturekit.cli", "fixturekit.study"))}, name
         if _in(name, ("fixturekit.runs",)):
             assert not {d for d in deps if _in(d, ("fixturekit.cli",))}, name
+
+
+def test_the_old_module_paths_still_work_with_a_deprecation_warning():
+    import importlib
+    import sys
+
+    from fixturekit.runs import batch as runs_batch
+    from fixturekit.runs import sweep as runs_sweep
+
+    for old, new in (("fixturekit.batch", runs_batch), ("fixturekit.sweep", runs_sweep)):
+        sys.modules.pop(old, None)
+        with pytest.warns(DeprecationWarning, match=old.replace(".", r"\.")):
+            module = importlib.import_module(old)
+        for name in new.__all__:
+            assert getattr(module, name) is getattr(new, name)
+    import fixturekit
+
+    assert fixturekit.run_batch is runs_batch.run_batch and fixturekit.run_sweep is runs_sweep.run_sweep

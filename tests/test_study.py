@@ -183,3 +183,13 @@ def test_part_units_must_match_the_configuration(parts_dir):
     part = load_part(parts_dir / "ingot.stl", units="in")
     with pytest.raises(ConfigError, match="the part is in in but the configuration says units = 'mm'"):
         run_study(part, StudyConfig())
+
+
+def test_progress_follows_the_one_protocol(parts_dir):
+    """``progress(done, total, info)`` with ``info["stage"]``, as batches and sweeps report it."""
+    calls = []
+    config = StudyConfig().replace(min_contacts=3, max_layouts=400)
+    run_study(parts_dir / "l_bracket.stl", config, progress=lambda d, t, info: calls.append((d, t, dict(info))))
+    assert calls
+    assert {info["stage"] for _, _, info in calls} == {"search (3 fixels)", "search (4 fixels)"}
+    assert all(0 <= d <= t for d, t, _ in calls)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+from ..fixels import export_assembly, fixture_assembly
 from .html import VIEWER_FILE, asset_relative, render_report, viewer_asset_bytes
 from .writers import (
     CONTACT_COLUMNS,
@@ -56,8 +57,6 @@ _NEEDED = ("part", "faces", "config", "layouts", "contacts", "faces_table", "sum
 
 def _write_best_fixture(result, out: Path) -> dict[str, Path]:
     """The part and the rank-1 layout's fixels as one assembly, GLB and STL (nothing if no rank 1)."""
-    from ..fixels import export_assembly, fixture_assembly
-
     ranked = result.layouts[result.layouts["rank"] == 1]
     if ranked.empty:
         for name in FIXTURE_FILES.values():  # a rerun must not leave an old layout's assembly

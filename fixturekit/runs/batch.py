@@ -8,9 +8,9 @@ copy of the 3-D viewer's script in ``DIR/assets/`` (each report.html refers to
 
 - Tasks are coarse: :func:`study_task` runs one part with one configuration inside a worker and
   returns a plain record; workers build their own FCL and CVXPY objects.
-- Results are committed to the :class:`~fixturekit.store.ResultStore` of ``DIR`` by this (the
+- Results are committed to the :class:`~fixturekit.runs.store.ResultStore` of ``DIR`` by this (the
   parent) process only, so a rerun skips finished work, and a run killed at any moment is finished
-  by the next one with nothing lost and nothing repeated (see :mod:`fixturekit.store`).
+  by the next one with nothing lost and nothing repeated (see :mod:`fixturekit.runs.store`).
 - A bad part (missing, unreadable, malformed) is a failed row with its one-line error; the batch
   goes on. A worker that crashes fails its part ("internal error: ..."), not the batch.
 - Folders are named from the file stem (``bracket.stl`` -> ``bracket/``); parts that share a stem
@@ -298,12 +298,7 @@ def run_jobs(jobs: Sequence[Job], store: ResultStore, engine: Engine, *,
         else:
             waiting.setdefault(job.key, []).append(i)
     staging: dict[TaskKey, Path] = {key: store.new_staging() for key in waiting}
-    # absolute paths: a worker may run in another folder (or on another machine, same file system)
-    assets = str((store.out_dir / ASSETS).resolve())
-    tasks = [(key, (os.path.abspath(jobs[idx[0]].path), jobs[idx[0]].config_dict, str(staging[key].resolve()),
-                    assets)) for key, idx in waiting.items()]
-    # biggest files first: a long study started last would leave the other workers idle at the end
-    tasks.sort(key=lambda task: -_size(task[1][0]))
+    tasks = _tasks(jobs, waiting, staging, store)
     if tasks:
         log.info("%d task(s) to run on %d worker(s), %d done before", len(tasks), engine.workers, done)
     results = engine.map_unordered(task, tasks)
@@ -319,19 +314,34 @@ def run_jobs(jobs: Sequence[Job], store: ResultStore, engine: Engine, *,
                 for i in waiting.pop(key):
                     report(i, _row(jobs[i], lost, cached=False))
             break
-        first = jobs[waiting[key][0]]
-        ok = record.get("status") == "ok"
-        if not ok:
-            _discard(staging[key])
-        store.commit(key, part=first.part, path=first.path, folder=first.folder if ok else None,
-                     config_json=canonical_json(first.config_dict), record=record,
-                     staging=staging[key] if ok else None)
-        if ok:
-            store.promote(key)
+        _commit(store, key, jobs[waiting[key][0]], record, staging[key])
         for i in waiting.pop(key):
             report(i, _row(jobs[i], record, cached=False))
     store.recover()  # nothing in flight now: any staging entry left is an orphan
     return [r for r in rows if r is not None]
+
+
+def _tasks(jobs: Sequence[Job], waiting: dict[TaskKey, list[int]], staging: dict[TaskKey, Path],
+           store: ResultStore) -> list[tuple[TaskKey, tuple]]:
+    """One engine task per unfinished key: ``(key, (part, config_dict, staging folder, assets))``."""
+    # absolute paths: a worker may run in another folder (or on another machine, same file system)
+    assets = str((store.out_dir / ASSETS).resolve())
+    tasks = [(key, (os.path.abspath(jobs[idx[0]].path), jobs[idx[0]].config_dict, str(staging[key].resolve()),
+                    assets)) for key, idx in waiting.items()]
+    # biggest files first: a long study started last would leave the other workers idle at the end
+    tasks.sort(key=lambda task: -_size(task[1][0]))
+    return tasks
+
+
+def _commit(store: ResultStore, key: TaskKey, job: Job, record: dict, staging: Path) -> None:
+    """Record a finished task; an ok one's staged report folder becomes the job's folder."""
+    ok = record.get("status") == "ok"
+    if not ok:
+        _discard(staging)
+    store.commit(key, part=job.part, path=job.path, folder=job.folder if ok else None,
+                 config_json=canonical_json(job.config_dict), record=record, staging=staging if ok else None)
+    if ok:
+        store.promote(key)
 
 
 def _size(path: str) -> int:
@@ -415,7 +425,7 @@ def run_batch(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, co
     workers : int, optional
         Worker processes (default: one per core).
     engine : "local" or "dask" or Engine
-        Where the tasks run (see :mod:`fixturekit.engines`).
+        Where the tasks run (see :mod:`fixturekit.runs.engines`).
     scheduler : str, optional
         Dask scheduler address or scheduler file; None with ``engine="dask"`` starts a local cluster.
     progress : callable, optional
