@@ -66,7 +66,6 @@ MIN_DENSE, MAX_DENSE = 64, 4096
 _CHUNK = 2_000_000
 
 
-
 @dataclass(frozen=True, eq=False)
 class CandidateSet:
     """Candidate contact points, one row each.

@@ -8,7 +8,7 @@ import sys
 from ..errors import ConfigError
 from .common import EXIT_OK, add_study_options, config_from_args, default, out_dir
 
-HELP = "score and check the layouts given in a contacts CSV"
+HELP = "score and check the layouts given in a CSV file"
 
 #: the table printed on stdout, one row per layout
 COLUMNS = ["layout_id", "status", "category", "p", "safety_factor", "min_clearance", "reason"]

@@ -1,4 +1,8 @@
-"""Reports of a study: layouts.csv, contacts.csv, faces.csv, summary.json and report.html.
+"""Reports: a study's files and page, a batch's index page, a sweep's page.
+
+A study's report is layouts.csv, contacts.csv, faces.csv, summary.json and report.html
+(:func:`write_report`; the page is :mod:`.html`). A batch's index.html is :mod:`.batch_page`, a
+sweep's sweep.html :mod:`.sweep_page`; the three pages share :mod:`.style`.
 
 Writers only write: :func:`write_report` takes a finished study result and puts its tables on
 disk, each file atomically (temporary file in the same folder, fsync, rename), so an interrupted
