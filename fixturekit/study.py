@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,17 +26,16 @@ from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
 from .faces import segment_faces
 from .part import Part, load_part
+from .progress import Progress
 from .refine import FaceSurface, refine_layouts
 from .search import STOP_REASONS, prune_layouts, search_layouts, unique_layouts
-from .tables import CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
+from .tables import CONTACT_COLUMNS, GIVEN_CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
 from .wrenches import wrench_margin
 
 __all__ = ["CONTACT_COLUMNS", "LAYOUT_COLUMNS", "StudyResult", "check_layouts_given", "run_study"]
 
 log = logging.getLogger(__name__)
 
-
-Progress = Callable[[str, int, int], None]
 
 #: the search key of a layout that fails an access check is its p plus this (so every accessible
 #: layout comes first)
@@ -439,7 +437,6 @@ def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None,
     surface is a PartError when ``require_solid`` (the access checks need inside and outside).
     """
     timer = _Timer() if timer is None else timer
-
     with timer("load"):
         part = part_or_path if isinstance(part_or_path, Part) else load_part(part_or_path, units=config.units)
     if part.units != config.units:
@@ -617,7 +614,8 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     config : StudyConfig, optional
         Defaults to ``StudyConfig()``. Relative lengths are resolved against the part.
     progress : callable, optional
-        ``progress(stage, done, total)`` during long stages.
+        ``progress(done, total, info)`` during the search (:mod:`fixturekit.progress`;
+        ``info["stage"]`` is ``"search (M fixels)"``).
     seed_layouts : DataFrame, optional
         Warm starts: layouts with columns ``layout_id, x, y, z`` (``contact`` optional; normals
         are ignored: each contact is moved to the nearest point of the part's surface and takes
@@ -661,7 +659,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
                              max_seconds=config.search.max_seconds / len(sizes))
         evaluator = _Evaluator(candidates, cand_access, sub, timer)
-        report = (lambda d, t, m=m: progress(f"search ({m} fixels)", d, t)) if progress else None
+        report = (lambda d, t, info={"stage": f"search ({m} fixels)"}: progress(d, t, info)) if progress else None
         seed_here = seeds.get(m)
         starts = []
         if seed_here is not None:
@@ -721,7 +719,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
         part's surface, or a normal pointing out of the material.
     """
     config = StudyConfig() if config is None else config
-    needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
+    needed = list(GIVEN_CONTACT_COLUMNS)
     missing = [c for c in needed if c not in contacts.columns]
     if missing:
         raise ConfigError(f"contacts table lacks column(s) {', '.join(missing)}")
@@ -802,7 +800,7 @@ def read_contacts_csv(path: str | Path) -> pd.DataFrame:
         raise ConfigError(f"{path}: no such contacts file") from None
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise ConfigError(f"{path}: cannot read contacts CSV ({str(exc).splitlines()[0]})") from None
-    needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
+    needed = list(GIVEN_CONTACT_COLUMNS)
     missing = [c for c in needed if c not in table.columns]
     if missing:
         raise ConfigError(f"{path}: contacts CSV lacks column(s) {', '.join(missing)} "

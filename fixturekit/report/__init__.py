@@ -1,4 +1,8 @@
-"""Reports of a study: layouts.csv, contacts.csv, faces.csv, summary.json and report.html.
+"""Reports: a study's files and page, a batch's index page, a sweep's page.
+
+A study's report is layouts.csv, contacts.csv, faces.csv, summary.json and report.html
+(:func:`write_report`; the page is :mod:`.html`). A batch's index.html is :mod:`.batch_page`, a
+sweep's sweep.html :mod:`.sweep_page`; the three pages share :mod:`.style`.
 
 Writers only write: :func:`write_report` takes a finished study result and puts its tables on
 disk, each file atomically (temporary file in the same folder, fsync, rename), so an interrupted
@@ -10,6 +14,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+from ..fixels import export_assembly, fixture_assembly
 from .html import VIEWER_FILE, asset_relative, render_report, viewer_asset_bytes
 from .writers import (
     CONTACT_COLUMNS,
@@ -56,8 +61,6 @@ _NEEDED = ("part", "faces", "config", "layouts", "contacts", "faces_table", "sum
 
 def _write_best_fixture(result, out: Path) -> dict[str, Path]:
     """The part and the rank-1 layout's fixels as one assembly, GLB and STL (nothing if no rank 1)."""
-    from ..fixels import export_assembly, fixture_assembly
-
     ranked = result.layouts[result.layouts["rank"] == 1]
     if ranked.empty:
         for name in FIXTURE_FILES.values():  # a rerun must not leave an old layout's assembly
