@@ -231,7 +231,7 @@ def _surface_gradient(surface: FaceSurface, points, normals, face_id, gradient, 
 
 def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float, cone_sides: int,
                    closure_config, step: float, min_step: float, iterations: int = 40,
-                   p_floor: float = 0.0, seed: int = 0) -> RefineOutcome:
+                   p_floor: float = 0.0, seed: int = 0, first_index: int = 0) -> RefineOutcome:
     """Move every contact of K layouts over its face to lower p (eq. 37 of the paper).
 
     Parameters
@@ -254,6 +254,9 @@ def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float,
         A layout whose p is at or below this is not refined further.
     seed : int
         Seed of the random joint moves (the result is deterministic for a given seed).
+    first_index : int
+        Index of the first layout in a larger list: layout k's random moves are seeded by
+        (seed, first_index + k), so refining a list in pieces (in parallel) gives the same result.
 
     Returns
     -------
@@ -271,7 +274,7 @@ def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float,
     evaluated = K
     history = [(evaluated, float(np.min(p)) if K else np.inf)]
     h = 1e-3 * float(min_step) if min_step > 0 else 1e-9
-    rng = np.random.default_rng(seed)
+    rngs = [np.random.default_rng([seed, first_index + k]) for k in range(K)]
     for _ in range(int(iterations)):
         active = np.flatnonzero((steps >= min_step) & np.isfinite(p) & (p > p_floor))
         if len(active) == 0:
@@ -281,7 +284,7 @@ def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float,
         evaluated += len(active)
         G, J, w_c, e1, e2 = _surface_gradient(surface, P[active], N[active], F[active], np.nan_to_num(grad),
                                               centroid, length, mu, cone_sides, h)
-        moves = [np.concatenate([_moves(G[j], N[k], steps[k], rng),
+        moves = [np.concatenate([_moves(G[j], N[k], steps[k], rngs[k]),
                                  _centroid_moves(J[j], w_c[j], e1[j], e2[j], steps[k])])
                  for j, k in enumerate(active)]
         owner = np.repeat(active, [len(mv) for mv in moves])

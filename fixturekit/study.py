@@ -21,15 +21,15 @@ import pandas as pd
 from . import __version__, status
 from .access import check_candidates, check_layouts
 from .candidates import CandidateSet, keep_free_faces, sample_candidates
-from .closure import ray_shooting_batch
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
 from .faces import segment_faces
 from .part import Part, load_part
 from .progress import Progress
-from .refine import FaceSurface, refine_layouts
+from .refine import FaceSurface
 from .search import STOP_REASONS, prune_layouts, search_layouts, unique_layouts
 from .tables import CONTACT_COLUMNS, GIVEN_CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
+from .workers import StudyWorkers
 from .wrenches import wrench_margin
 
 __all__ = ["CONTACT_COLUMNS", "LAYOUT_COLUMNS", "StudyResult", "check_layouts_given", "run_study"]
@@ -40,6 +40,9 @@ log = logging.getLogger(__name__)
 #: the search key of a layout that fails an access check is its p plus this (so every accessible
 #: layout comes first)
 _INACCESSIBLE = 1e6
+
+#: at most this many warm-start layouts are used (the first ones given)
+_MAX_SEEDS = 64
 
 
 @dataclass(frozen=True)
@@ -112,8 +115,10 @@ class _Timer:
 class _Evaluator:
     """Scores layouts (exact pruning, closure, per-layout access) and keeps every record."""
 
-    def __init__(self, candidates, access, config: StudyConfig, timer: _Timer, *, prune: bool = True):
+    def __init__(self, candidates, access, config: StudyConfig, timer: _Timer, *, prune: bool = True,
+                 workers: StudyWorkers | None = None):
         self.prune = prune
+        self.workers = StudyWorkers(1) if workers is None else workers
         self.candidates = candidates
         self.access = access
         self.config = config
@@ -151,8 +156,8 @@ class _Evaluator:
         idx = np.flatnonzero(keep)
         if len(idx):
             with self.timer("closure"):
-                res = ray_shooting_batch(pts[idx], nrm[idx], mu=cfg.mu, cone_sides=cfg.cone_sides,
-                                         config=cfg.closure)
+                res = self.workers.closure(pts[idx], nrm[idx], mu=cfg.mu, cone_sides=cfg.cone_sides,
+                                           config=cfg.closure)
             rec["category"][idx] = res.category
             rec["wrench_rank"][idx] = res.rank
             rec["residual"][idx] = res.residual
@@ -492,7 +497,9 @@ def _seed_contacts(part, faces, surface: FaceSurface, seed_layouts: pd.DataFrame
     df = seed_layouts.copy()
     if "contact" not in df.columns:
         df["contact"] = df.groupby("layout_id").cumcount()
-    df = df.sort_values(["layout_id", "contact"], kind="mergesort")
+    # keep the file's order of layouts (a study's contacts.csv is ranked), contacts in order
+    first = {lid: i for i, lid in enumerate(pd.unique(df["layout_id"]))}
+    df = df.assign(_o=df["layout_id"].map(first)).sort_values(["_o", "contact"], kind="mergesort")
     xyz = df[["x", "y", "z"]].to_numpy(dtype=float)
     if not np.all(np.isfinite(xyz)):
         raise ConfigError("seed layouts have non-finite coordinates")
@@ -502,6 +509,11 @@ def _seed_contacts(part, faces, surface: FaceSurface, seed_layouts: pd.DataFrame
     bad = ~np.isfinite(nrm).all(axis=1)
     nrm[bad] = -np.asarray(part.mesh.face_normals)[tri[bad]]
     sizes = df.groupby("layout_id", sort=False).size()
+    if len(sizes) > _MAX_SEEDS:
+        # a study's contacts.csv lists its ranked layouts first: keep the best
+        log.info("using the first %d of %d seed layouts", _MAX_SEEDS, len(sizes))
+        keep = int(sizes.iloc[:_MAX_SEEDS].sum())
+        sizes, pts, nrm, face = sizes.iloc[:_MAX_SEEDS], pts[:keep], nrm[:keep], face[:keep]
     out: dict[int, list] = {}
     start = 0
     for size in sizes.to_numpy():
@@ -525,12 +537,16 @@ def _snap_to_candidates(points: np.ndarray, face_id: np.ndarray, candidates, usa
     return unique_layouts(out.reshape(-1, m))
 
 
-def _extend(previous, candidates, usable: np.ndarray, evaluator, config: StudyConfig) -> np.ndarray:
-    """Layouts of one more contact: the smaller size's best layouts plus a coarse candidate."""
-    ok = np.flatnonzero(previous.keys < _INACCESSIBLE)
-    if len(ok) == 0 or len(usable) == 0:
-        return np.zeros((0, previous.layouts.shape[1] + 1), dtype=np.int64)
-    top = previous.layouts[ok[np.argsort(previous.keys[ok], kind="stable")[:4]]]
+def _best_of(outcome, count: int = 4) -> np.ndarray:
+    """(k, m) the best accessible layouts of a search outcome."""
+    ok = np.flatnonzero(outcome.keys < _INACCESSIBLE)
+    return outcome.layouts[ok[np.argsort(outcome.keys[ok], kind="stable")[:count]]]
+
+
+def _extend(top: np.ndarray, candidates, usable: np.ndarray, config: StudyConfig) -> np.ndarray:
+    """Layouts of one more contact: each of the given (k, m) layouts plus a coarse candidate."""
+    if len(top) == 0 or len(usable) == 0:
+        return np.zeros((0, top.shape[1] + 1), dtype=np.int64)
     coarse = np.concatenate([usable[candidates.face_id[usable] == f][: config.search.coarse_per_face]
                              for f in np.unique(candidates.face_id[usable])])
     rows = np.concatenate([np.column_stack([np.repeat(t[None], len(coarse), axis=0), coarse]) for t in top])
@@ -538,7 +554,7 @@ def _extend(previous, candidates, usable: np.ndarray, evaluator, config: StudyCo
 
 
 def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig, diagonal: float,
-                 extra=None):
+                 workers: StudyWorkers, extra=None):
     """Refine the best searched layouts (and any seeds) on the surface; None when there are none.
 
     The best layout of each of the best face multisets comes first, so the refinement works on
@@ -569,7 +585,7 @@ def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig,
         pts, nrm, fid = (np.concatenate([a, b]) for a, b in zip((pts, nrm, fid), extra, strict=True))
     if len(pts) == 0:
         return None
-    result = refine_layouts(surface, pts, nrm, fid, mu=config.mu, cone_sides=config.cone_sides,
+    result = workers.refine(surface, pts, nrm, fid, mu=config.mu, cone_sides=config.cone_sides,
                             closure_config=config.closure, step=float(candidates.spacing),
                             min_step=sc.refine_min_step * diagonal, iterations=sc.refine_rounds,
                             p_floor=config.closure.certificate_tol, seed=config.seed)
@@ -583,7 +599,7 @@ def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig,
 
 
 def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: StudyConfig, timer: _Timer,
-                       keep_free_triangles: np.ndarray, origin: str):
+                       keep_free_triangles: np.ndarray, origin: str, workers: StudyWorkers | None = None):
     """Score and access-check layouts given as contacts (K, m, 3) off the candidate set.
 
     Returns ``(records, candidate set, origin)`` for :func:`_tables`; every contact gets the same
@@ -598,13 +614,14 @@ def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stu
                             spacing=float("nan"), inset=0.0, usable=usable)
     with timer("access"):
         access = check_candidates(part.mesh, flat_p, flat_n, config, keep_free_triangles=keep_free_triangles)
-    evaluator = _Evaluator(contacts, access, config, timer, prune=False)
+    evaluator = _Evaluator(contacts, access, config, timer, prune=False, workers=workers)
     evaluator(np.arange(K * m, dtype=np.int64).reshape(K, m))
     return evaluator.merged(), contacts, origin
 
 
 def run_study(part_or_path, config: StudyConfig | None = None, *,
-              progress: Progress | None = None, seed_layouts: pd.DataFrame | None = None) -> StudyResult:
+              progress: Progress | None = None, seed_layouts: pd.DataFrame | None = None,
+              workers: int = 1) -> StudyResult:
     """Design fixture layouts for one part.
 
     Parameters
@@ -622,7 +639,11 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         the surface's normal there), for example the best layouts of another study. Each seed is
         scored under this study's configuration and reported (origin "seed"), starts a local
         search and a continuous refinement, so the best layout reported is never worse than an
-        accessible seed. Seeds whose size is not searched are ignored.
+        accessible seed. Seeds whose size is not searched are ignored; at most the first 64
+        layouts are used.
+    workers : int
+        Processes that score the LP batches and refine layouts (1: this process only). The
+        result does not depend on it.
 
     Returns
     -------
@@ -638,6 +659,13 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     config = StudyConfig() if config is None else config
     if not isinstance(config, StudyConfig):
         raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    with StudyWorkers(workers) as pool:
+        return _run_study(part_or_path, config, progress, seed_layouts, pool)
+
+
+def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: StudyWorkers) -> StudyResult:
     timer = _Timer()
     t0 = time.perf_counter()
     part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer)
@@ -658,15 +686,19 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         # the budget is shared evenly by the layout sizes searched
         sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
                              max_seconds=config.search.max_seconds / len(sizes))
-        evaluator = _Evaluator(candidates, cand_access, sub, timer)
+        evaluator = _Evaluator(candidates, cand_access, sub, timer, workers=pool)
         report = (lambda d, t, info={"stage": f"search ({m} fixels)"}: progress(d, t, info)) if progress else None
         seed_here = seeds.get(m)
         starts = []
         if seed_here is not None:
             starts.append(_snap_to_candidates(seed_here[0], seed_here[2], candidates, usable))
-        if previous is not None:
-            # a larger layout starts from the smaller size's best layouts plus one contact
-            starts.append(_extend(previous, candidates, usable, evaluator, sub))
+        # a larger layout starts from the smaller size's best layouts plus one contact (those
+        # searched here, and seeds one contact short)
+        smaller = [] if previous is None else [_best_of(previous)]
+        if seeds.get(m - 1) is not None:
+            smaller.append(_snap_to_candidates(seeds[m - 1][0], seeds[m - 1][2], candidates, usable))
+        for top in smaller:
+            starts.append(_extend(top, candidates, usable, sub))
         starts = np.concatenate(starts) if starts else None
         outcome = search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
                                  starts=starts, progress=report)
@@ -674,14 +706,14 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         recs.append((evaluator.merged(), candidates, "search"))
         if seed_here is not None:
             recs.append(_evaluate_contacts(part, len(faces.area), seed_here[0], seed_here[1], seed_here[2], sub, timer,
-                                           keep_tris, "seed"))
+                                           keep_tris, "seed", pool))
         with timer("refine"):
-            refined = _refine_best(surface, outcome, candidates, sub, part.diagonal,
+            refined = _refine_best(surface, outcome, candidates, sub, part.diagonal, pool,
                                    extra=seed_here)
         if refined is not None:
             refinements.append(refined)
             recs.append(_evaluate_contacts(part, len(faces.area), refined.points, refined.normals, refined.face_id, sub,
-                                           timer, keep_tris, "refined"))
+                                           timer, keep_tris, "refined", pool))
         previous = outcome
     timer.timings["search"] = time.perf_counter() - t_search
     with timer("rank"):
@@ -786,24 +818,33 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, face_rows, summary)
 
 
-def read_contacts_csv(path: str | Path) -> pd.DataFrame:
+def read_seed_layouts(path: str | Path) -> pd.DataFrame:
+    """Read warm-start layouts for :func:`run_study` (``--seed-layouts``).
+
+    Any CSV with ``layout_id, x, y, z`` (``contact`` optional), for example another study's
+    contacts.csv (its ranked layouts come first). Errors as :func:`read_contacts_csv`.
+    """
+    return read_contacts_csv(path, columns=("layout_id", "x", "y", "z"), what="seed layouts")
+
+
+def read_contacts_csv(path: str | Path, *, columns=GIVEN_CONTACT_COLUMNS, what: str = "contacts") -> pd.DataFrame:
     """Read a user's contacts CSV for :func:`check_layouts_given`.
 
-    The file needs ``layout_id, x, y, z, nx, ny, nz`` (``contact`` optional); coordinates are
-    returned as floats. A missing or unreadable file, a missing column or a non-numeric value is a
-    ConfigError naming the file (and the column and row).
+    The file needs ``layout_id, x, y, z, nx, ny, nz`` (``contact`` optional; ``columns`` says
+    otherwise); coordinates are returned as floats. A missing or unreadable file, a missing
+    column or a non-numeric value is a ConfigError naming the file (and the column and row).
     """
     path = Path(path)
     try:
         table = pd.read_csv(path)
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such contacts file") from None
+        raise ConfigError(f"{path}: no such {what} file") from None
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise ConfigError(f"{path}: cannot read contacts CSV ({str(exc).splitlines()[0]})") from None
-    needed = list(GIVEN_CONTACT_COLUMNS)
+        raise ConfigError(f"{path}: cannot read {what} CSV ({str(exc).splitlines()[0]})") from None
+    needed = list(columns)
     missing = [c for c in needed if c not in table.columns]
     if missing:
-        raise ConfigError(f"{path}: contacts CSV lacks column(s) {', '.join(missing)} "
+        raise ConfigError(f"{path}: {what} CSV lacks column(s) {', '.join(missing)} "
                           f"(needs {', '.join(needed)})")
     for col in needed[1:]:
         values = pd.to_numeric(table[col], errors="coerce")

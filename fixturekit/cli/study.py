@@ -7,7 +7,8 @@ import contextlib
 import logging
 from pathlib import Path
 
-from .common import EXIT_OK, add_study_options, config_from_args, out_dir
+from ..errors import ConfigError
+from .common import EXIT_OK, add_study_options, config_from_args, default, out_dir
 
 log = logging.getLogger("fixturekit")
 
@@ -19,6 +20,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
                        "layouts.csv, contacts.csv, faces.csv and summary.json in --out.")
     p.add_argument("part", help="part file (STL, OBJ, PLY, OFF, 3MF, STEP, IGES)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (required)")
+    p.add_argument("--seed-layouts", metavar="FILE.csv",
+                   help="warm starts: layouts (layout_id, x, y, z; e.g. another study's contacts.csv, "
+                        "whose first 64 layouts are used) scored and searched from; the best reported "
+                        "is never worse than an accessible seed" + default("none"))
+    p.add_argument("--workers", type=int, metavar="W",
+                   help="processes that score layouts (the LPs) in parallel; the result does not "
+                        "depend on it" + default(1))
     add_study_options(p)
     p.set_defaults(run=run)
     return p
@@ -43,17 +51,21 @@ def run(args: argparse.Namespace) -> int:
     # imported here, not at the top: `fixturekit --help` and a bad option should not wait for
     # numpy, trimesh, fcl and cvxpy to load
     from ..report import write_report
-    from ..study import run_study
+    from ..study import read_seed_layouts, run_study
     from .progress import stage_progress
 
     config = config_from_args(args)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    seeds = read_seed_layouts(args.seed_layouts) if args.seed_layouts else None
     # the folder is made before the study, so that a bad --out fails at once, not after the work;
     # one made here is removed again if the study fails, so bad input leaves nothing behind
     existed = Path(args.out).exists()
     out = out_dir(args.out)
     progress, close = stage_progress(args.quiet)
     try:
-        result = run_study(args.part, config, progress=progress)
+        result = run_study(args.part, config, progress=progress, seed_layouts=seeds,
+                           workers=args.workers or 1)
     except BaseException:
         if not existed:
             with contextlib.suppress(OSError):

@@ -64,7 +64,8 @@ _RESERVED = {"batch.csv", "index.html", "sweep.csv", "sweep.html", ".fixturekit"
 # -- the task a worker runs ---------------------------------------------------------------------
 
 
-def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "inline") -> dict[str, Any]:
+def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "inline",
+               seed_layouts: list | None = None) -> dict[str, Any]:
     """Study one part and write its report; the one function every engine runs.
 
     Parameters
@@ -78,6 +79,9 @@ def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "i
     assets : str
         ``"inline"`` (report.html holds its viewer script) or a folder shared by the reports of
         a batch (see :func:`fixturekit.report.write_report`).
+    seed_layouts : list of dict, optional
+        Warm-start layouts (contacts rows with ``layout_id, contact, x, y, z``), see
+        :func:`fixturekit.run_study`.
 
     Returns
     -------
@@ -100,7 +104,8 @@ def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "i
     t0 = time.perf_counter()
     try:
         config = StudyConfig.from_dict(config_dict)
-        result = run_study(part_path, config)
+        seeds = pd.DataFrame(seed_layouts) if seed_layouts else None
+        result = run_study(part_path, config, seed_layouts=seeds)
         paths = write_report(result, out_dir, assets=assets)
     except PartError as exc:
         record = failed_record(str(exc), "part")
@@ -118,10 +123,23 @@ def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "i
                   "n_force_closure": counts.get("force_closure"),
                   "best_p": best.get("p"), "best_layout_id": best.get("layout_id"),
                   "best_safety_factor": best.get("safety_factor"),
+                  "top_layouts": _top_layouts(result),
                   "report": str(paths.get("report", Path(out_dir) / "report.html"))}
     record["part"] = Path(part_path).name
     record["seconds"] = time.perf_counter() - t0
     return record
+
+
+#: ranked layouts a record carries (their contacts), the warm starts a sweep passes on
+TOP_LAYOUTS = 3
+
+
+def _top_layouts(result) -> list[dict]:
+    """The contacts (layout_id, contact, x, y, z) of a study's best ranked layouts, as plain rows."""
+    ranked = result.ranked.head(TOP_LAYOUTS)
+    rows = result.contacts[result.contacts["layout_id"].isin(ranked["layout_id"])]
+    return [{"layout_id": int(r.layout_id), "contact": int(r.contact), "x": float(r.x), "y": float(r.y),
+             "z": float(r.z)} for r in rows.itertuples()]
 
 
 # -- jobs and the runner shared by batch and sweep ----------------------------------------------
@@ -142,6 +160,8 @@ class Job:
     key: TaskKey | None = None
     error: str = ""
     folder: str | None = None
+    #: warm-start layouts for the study (contacts rows: layout_id, contact, x, y, z), or None
+    seeds: list | None = None
 
     @property
     def part(self) -> str:
@@ -149,10 +169,14 @@ class Job:
 
 
 def make_job(path: str | os.PathLike, config_dict: dict, *, stem: str | None = None,
-             extra: dict | None = None) -> Job:
-    """A :class:`Job` with its key (the part's content hash), or its read error."""
+             extra: dict | None = None, seeds: list | None = None) -> Job:
+    """A :class:`Job` with its key (the part's content hash), or its read error.
+
+    ``seeds`` (warm-start layouts, as contacts rows) are part of the key: a seeded study is
+    another task than the same study without them.
+    """
     path = str(path)
-    job = Job(path, config_dict, stem or Path(path).stem, dict(extra or {}))
+    job = Job(path, config_dict, stem or Path(path).stem, dict(extra or {}), seeds=seeds or None)
     p = Path(path)
     try:
         if p.is_dir():
@@ -165,7 +189,8 @@ def make_job(path: str | os.PathLike, config_dict: dict, *, stem: str | None = N
     except OSError as exc:
         job.error = f"{path}: cannot read ({exc.strerror or exc})"
     else:
-        job.key = TaskKey(part_sha, config_sha256(config_dict), __version__)
+        identity = config_dict if not job.seeds else {"config": config_dict, "seed_layouts": job.seeds}
+        job.key = TaskKey(part_sha, config_sha256(identity), __version__)
     return job
 
 
@@ -327,7 +352,8 @@ def _tasks(jobs: Sequence[Job], waiting: dict[TaskKey, list[int]], staging: dict
     # absolute paths: a worker may run in another folder (or on another machine, same file system)
     assets = str((store.out_dir / ASSETS).resolve())
     tasks = [(key, (os.path.abspath(jobs[idx[0]].path), jobs[idx[0]].config_dict, str(staging[key].resolve()),
-                    assets)) for key, idx in waiting.items()]
+                    assets) + ((jobs[idx[0]].seeds,) if jobs[idx[0]].seeds else ()))
+             for key, idx in waiting.items()]
     # biggest files first: a long study started last would leave the other workers idle at the end
     tasks.sort(key=lambda task: -_size(task[1][0]))
     return tasks

@@ -31,6 +31,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..config import (
     StudyConfig,
     field_type,
@@ -42,8 +44,8 @@ from ..config import (
 from ..errors import ConfigError
 from ..progress import Progress
 from ..report.sweep_page import sweep_html
-from .batch import BATCH_COLUMNS, make_job, rows_frame, run_on_engine, study_task
-from .store import ResultStore, atomic_write_text
+from .batch import BATCH_COLUMNS, LogProgress, _row, make_job, open_engine, rows_frame, run_jobs, study_task
+from .store import ResultStore, atomic_write_text, canonical_json
 
 __all__ = ["read_sweep_table", "run_sweep", "sweep_grid"]
 
@@ -194,8 +196,12 @@ def _run(part, variants, out: Path, workers, engine, scheduler, progress, task):
         stem = _variant_stem(i, len(variants), params)
         jobs.append(make_job(part, cfg.to_dict(), stem=stem, extra={"variant": stem, **params}))
     with ResultStore(out) as store:
-        rows = run_on_engine(jobs, store, engine, workers, scheduler, task=task, progress=progress,
-                             stage="sweep")
+        eng, own = open_engine(engine, workers, scheduler)
+        try:
+            jobs, rows = _run_warm(jobs, variants, store, eng, task, progress)
+        finally:
+            if own:
+                eng.close()
         for job, row in zip(jobs, rows, strict=True):
             row["variant"] = job.folder or job.stem
         columns = ["variant", *names, *[c for c in BATCH_COLUMNS if c not in ("part", "path")]]
@@ -209,3 +215,101 @@ def _run(part, variants, out: Path, workers, engine, scheduler, progress, task):
                                                          base_config=base.to_dict()),
                           tmp_dir=store.tmp_dir)
     return table
+
+
+# -- warm starts between variants ---------------------------------------------------------------
+
+#: rounds of warm starts after the first run of every variant (each reruns only the variants
+#: that another variant's best layouts could still improve)
+WARM_ROUNDS = 3
+
+
+def _key(row: dict, cfg: StudyConfig) -> float:
+    """A variant's best p as the ranking compares it (p at or below ranking.p_tie ties); inf: none."""
+    p = row.get("best_p") if row.get("status") == "ok" else None
+    return np.inf if p is None or not np.isfinite(p) else max(float(p), cfg.ranking.p_tie)
+
+
+def _run_warm(jobs, variants, store: ResultStore, engine, task, progress):
+    """Run every variant, then warm-start the variants another variant has beaten.
+
+    A variant whose best p is worse than another's (with the same number of contacts, or one
+    fewer: a larger layout starts from a smaller one plus a contact) is studied again seeded with
+    the best layouts of those variants and its own (``seed_layouts`` of :func:`run_study`): the
+    seeds are re-scored under its own configuration, so its best can only get better. Until no
+    variant is beaten or WARM_ROUNDS rounds: a friction sweep's best p then never rises with mu
+    (the p of a fixed layout never does). The seeded study replaces the variant's folder; the
+    records of the studies before it stay in the store, so a rerun of the sweep follows the same
+    chain without running anything again.
+    """
+    progress = progress or LogProgress()
+    final = list(jobs)
+    rows = _run_or_recall(final, store, engine, task, progress)
+    records = [_record(store, j) for j in final]
+    tried: list[set[bytes]] = [set() for _ in final]
+    for _ in range(WARM_ROUNDS):
+        redo = []
+        for i, (_params, cfg) in enumerate(variants):
+            mine = _key(rows[i], cfg)
+            donors = [j for j, (_p, other) in enumerate(variants) if j != i
+                      and other.contacts in (cfg.contacts, cfg.contacts - 1)
+                      and _key(rows[j], other) < mine - 1e-12 and records[j].get("top_layouts")]
+            seeds = _seed_rows([records[k] for k in donors])
+            signature = canonical_json(seeds).encode()
+            if not donors or signature in tried[i]:
+                continue
+            tried[i].add(signature)
+            job = make_job(final[i].path, final[i].config_dict, stem=final[i].stem, extra=final[i].extra,
+                           seeds=_seed_rows([records[i]]) + _renumber(seeds, len(records[i].get("top_layouts") or [])))
+            redo.append((i, job))
+        if not redo:
+            break
+        new_rows = _run_or_recall([job for _, job in redo], store, engine, task, progress)
+        for (i, job), row in zip(redo, new_rows, strict=True):
+            final[i], rows[i], records[i] = job, row, _record(store, job)
+    # the last study of each variant owns its folder; one recalled from the store gets it back
+    lost = [i for i, job in enumerate(final) if job.key is not None and rows[i].get("status") == "ok"
+            and store.finished(job.key) is None]
+    for i, row in zip(lost, run_jobs([final[i] for i in lost], store, engine, task=task, progress=progress,
+                                     stage="sweep"), strict=True):
+        rows[i] = row
+    return final, rows
+
+
+def _run_or_recall(jobs, store: ResultStore, engine, task, progress) -> list[dict]:
+    """Rows of the jobs: run, served from the store, or recalled from a record whose folder a
+    later warm-started study of the same variant has taken over (not run again)."""
+    rows: list[dict | None] = [None] * len(jobs)
+    todo = []
+    for i, job in enumerate(jobs):
+        row = store.get(job.key) if job.key is not None else None
+        if row is not None and row["status"] == "ok" and row["staging"] is None and store.finished(job.key) is None:
+            rows[i] = _row(job, row["record"], cached=True)
+        else:
+            todo.append(i)
+    for i, row in zip(todo, run_jobs([jobs[i] for i in todo], store, engine, task=task, progress=progress,
+                                     stage="sweep"), strict=True):
+        rows[i] = row
+    return rows
+
+
+def _record(store: ResultStore, job) -> dict:
+    row = store.get(job.key) if job.key is not None else None
+    return row["record"] if row is not None else {}
+
+
+def _renumber(rows: list[dict], offset: int) -> list[dict]:
+    return [{**r, "layout_id": r["layout_id"] + offset} for r in rows]
+
+
+def _seed_rows(records: list[dict]) -> list[dict]:
+    """The top layouts of several variants as one seed table (layout ids made unique, in order)."""
+    rows, next_id = [], 1
+    for record in records:
+        ids: dict[int, int] = {}
+        for r in record.get("top_layouts") or []:
+            if r["layout_id"] not in ids:
+                ids[r["layout_id"]] = next_id
+                next_id += 1
+            rows.append({**r, "layout_id": ids[r["layout_id"]]})
+    return rows
