@@ -167,8 +167,26 @@ def _solids_cached(fixel: FixelConfig) -> FixelSolids:
                           f"({exc}); change {names}") from exc
 
 
+#: the thinnest feature a fixel may have, relative to its size (length or largest radius). The
+#: solid modeller's own tolerance decides what it collapses and changes between releases
+#: (manifold3d 3.x collapsed a 1e-9 pad on a 0.25 fixel, 4.0 builds it): this bound, far above
+#: both, makes "degenerate" this module's decision, the same whatever manifold3d is installed.
+_MIN_FEATURE = 1e-6
+
+
+def _check_features(profile: np.ndarray, length: float) -> None:
+    """Raise SolidError when an edge of the (r, z) profile is thinner than the modelling bound."""
+    size = max(length, float(profile[:, 0].max()))
+    edges = np.linalg.norm(np.diff(profile, axis=0), axis=1)
+    steps = edges[edges > 0]
+    if steps.size and steps.min() < _MIN_FEATURE * size:
+        raise solids.SolidError(f"a profile edge of {steps.min():.3g} is thinner than the modelling bound "
+                                f"{_MIN_FEATURE * size:.3g} ({_MIN_FEATURE:g} of the fixel's size)")
+
+
 def _build_solids(fixel: FixelConfig) -> FixelSolids:
     profile, i_tip = fixel_profile(fixel)
+    _check_features(profile, float(fixel.length))
     seg = fixel.segments
     h = float(profile[i_tip, 1])
     length = float(fixel.length)

@@ -4,7 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-python3 -m pip install --quiet --disable-pip-version-check -e '.[test]'
+# The library's dependencies at their newest releases (what a fresh install gets); the test tools
+# at the versions in tests/constraints.txt (a new ruff release brings new lint rules).
+python3 -m pip install --quiet --disable-pip-version-check -c tests/constraints.txt -e '.[test]'
 
 # The report tests drive a real headless Chromium (Debian's package; no browser download).
 if ! command -v chromium >/dev/null 2>&1; then

@@ -173,18 +173,55 @@ def test_baseplate_crossing(pocket_block):
     assert top.status.tolist() == [OK, OK, OK, OK, CROSSES_BASEPLATE]
 
 
+#: Candidates placed on the slotted L by hand, each with the status derived from the drawing
+#: (pin: tip 0.5, body 1.0 from 1.0 above the contact, corridor 1.0 wide out to 20; part
+#: clearance 0.1). Slab x 0-40, y 0-20, z 0-5; tower x 0-15, z 5-20; slot x 25-35, y 9.2-10.8,
+#: z 2-5; pocket x 3-11, y 6-14, z 15-20.
+SLOTTED_L_CANDIDATES = [
+    ((30, 4, 5), DOWN, OK),             # the ledge, far from the tower
+    ((32.3, 4, 5), DOWN, OK),           # 0.3 from the last one's body: a too-close pair
+    ((38, 16, 5), DOWN, OK),
+    ((20, 10, 0), UP, OK),              # under the slab
+    ((34, 3, 0), UP, OK),
+    ((5, 15, 0), UP, OK),
+    ((7, 2, 20), DOWN, OK),             # the tower's top, beside the pocket
+    ((7, 10, 15), DOWN, OK),            # the pocket's floor, 3 from its walls
+    ((40, 10, 2.5), MINUS_X, OK),       # the slab's end
+    ((15, 10, 12), MINUS_X, OK),        # the tower's wall, 6 above the ledge
+    ((25, 0, 2.5), (0, 1.0, 0), OK),    # the slab's front
+    ((30, 10, 2), DOWN, NO_ACCESS),     # the slot's floor: the tip fits, the 2-wide body does not
+    ((15.6, 10, 5), DOWN, NO_ACCESS),   # the ledge, 0.6 from the tower: the body's corridor meets it
+    ((15, 10, 5.8), MINUS_X, NO_ACCESS),  # the tower's wall, 0.8 above the ledge
+    ((16.05, 10, 5), DOWN, COLLIDES),   # the body passes 0.05 from the tower (clearance 0.1)
+    ((30, 9.4, 2), DOWN, COLLIDES),     # the slot's floor beside its wall: the tip digs in
+]
+
+
+def _placed(candidates=SLOTTED_L_CANDIDATES):
+    points = np.array([c[0] for c in candidates], float)
+    inward = np.array([c[1] for c in candidates], float)
+    return points, inward, [c[2] for c in candidates]
+
+
+def test_placed_candidates_get_the_statuses_derived_by_hand(slotted_l):
+    points, inward, expected = _placed()
+    acc = check_candidates(slotted_l, points, inward, _config())
+    assert acc.status.tolist() == expected
+    assert "passes 0.05 mm from the part" in acc.reason[-2]
+    assert "tip digs" in acc.reason[-1]
+
+
 def test_checks_do_not_depend_on_where_the_part_sits(slotted_l):
-    pts, fi = trimesh.sample.sample_surface(slotted_l, 80, seed=5)
-    inward = -slotted_l.face_normals[fi]
+    pts, inward, expected = _placed()
     shift = np.array([123.4567, -89.01, 42.42])
     moved = slotted_l.copy()
     moved.apply_translation(shift)
     a = check_candidates(slotted_l, pts, inward, _config())
     b = check_candidates(moved, pts + shift, inward, _config())
-    assert a.status.tolist() == b.status.tolist()
+    assert a.status.tolist() == b.status.tolist() == expected
     assert b.clearance == pytest.approx(a.clearance, abs=1e-9)
     assert b.pair_clearance == pytest.approx(a.pair_clearance, abs=1e-9)
-    assert {OK, COLLIDES, NO_ACCESS} <= set(a.status.tolist())
+    assert {OK, COLLIDES, NO_ACCESS} <= set(expected)
 
 
 def test_accessibility_of_a_pin_over_a_ledge_matches_the_area_it_shades(l_block):
@@ -199,8 +236,9 @@ def test_accessibility_of_a_pin_over_a_ledge_matches_the_area_it_shades(l_block)
     assert la.accessibility[1] == 1.0  # a pin under the slab shades nothing
 
 
-def _brute_force(mesh, acc, layouts, config):
-    """Per layout, independently: FCL through trimesh's CollisionManager, rays through trimesh."""
+def _brute_force(mesh, acc, layouts, config, expected):
+    """Per layout, independently: the candidates' hand-derived statuses ``expected``, fixel
+    distances through trimesh's CollisionManager, rays through trimesh."""
     fixel = fixel_solids(config.fixel)
     order = {code: i for i, code in enumerate(STATUSES)}
     cylinder = trimesh.creation.cylinder(radius=fixel.max_radius, height=fixel.length, sections=256)
@@ -213,9 +251,9 @@ def _brute_force(mesh, acc, layouts, config):
         for k, c in enumerate(layout):
             manager.add_object(f"f{k}", fixel.full, transform=acc.transforms[c])
         pair = manager.min_distance_internal() if len(layout) > 1 else np.inf
-        bad = [c for c in layout if acc.status[c] != OK]
+        bad = [c for c in layout if expected[c] != OK]
         if bad:
-            status = acc.status[min(bad, key=lambda c: order[acc.status[c]])]
+            status = expected[min(bad, key=lambda c: order[expected[c]])]
         else:
             status = TOO_CLOSE if pair < config.access.fixel_clearance else OK
         shade = trimesh.util.concatenate([cylinder.copy().apply_transform(acc.transforms[c]) for c in layout])
@@ -229,15 +267,17 @@ def _brute_force(mesh, acc, layouts, config):
 
 def test_check_layouts_agrees_with_brute_force(slotted_l, rng):
     cfg = _config(**{"access.accessibility_samples": 1024})
-    pts, fi = trimesh.sample.sample_surface(slotted_l, 80, seed=11)
-    acc = check_candidates(slotted_l, pts, -slotted_l.face_normals[fi], cfg)
+    pts, inward, expected = _placed()
+    n = len(pts)
+    acc = check_candidates(slotted_l, pts, inward, cfg)
     # half the layouts pair a candidate with its nearest neighbour, so that some are too close
     near = np.argsort(np.linalg.norm(pts[:, None] - pts[None], axis=2), axis=1)[:, 1]
-    layouts = np.array([rng.choice(80, 4, replace=False) for _ in range(60)])
+    layouts = np.array([rng.choice(n, 4, replace=False) for _ in range(60)])
     layouts[::2, 1] = near[layouts[::2, 0]]
+    layouts = np.concatenate([layouts, [[0, 1, 3, 6]]])  # the too-close pair, every other fixel OK
     layouts = layouts[[len(set(row)) == 4 for row in layouts]]
     la = check_layouts(acc, layouts, cfg)
-    brute = _brute_force(slotted_l, acc, layouts, cfg)
+    brute = _brute_force(slotted_l, acc, layouts, cfg, expected)
     statuses = [b[0] for b in brute]
     assert la.status.tolist() == statuses
     assert {OK, TOO_CLOSE, NO_ACCESS} <= set(statuses)
