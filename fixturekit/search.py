@@ -28,7 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .wrenches import COLLINEAR, SHARED_NORMAL, degenerate_layouts, frictionless_shortfall
+from .wrenches import (
+    COLLINEAR,
+    SHARED_NORMAL,
+    check_tolerance,
+    degenerate_layouts,
+    frictionless_shortfall,
+    validate_contacts,
+)
 
 __all__ = ["SearchOutcome", "enumerate_layouts", "prune_layouts", "search_layouts", "unique_layouts"]
 
@@ -66,7 +73,7 @@ def prune_layouts(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_si
     Parameters
     ----------
     points, normals : (K, m, 3) float
-        Contact positions and unit inward normals.
+        Contact positions and inward normals (normalised here; any positive length).
     mu, cone_sides : float, int
         The friction model scored later (edges of the same polyhedral cones).
     angle_tol : float
@@ -79,7 +86,15 @@ def prune_layouts(points: np.ndarray, normals: np.ndarray, *, mu: float, cone_si
         False where the layout is provably not force-closure.
     reason : (K,) object
         Why a layout was pruned ('' where kept).
+
+    Raises
+    ------
+    ValueError
+        Bad input, naming the argument.
     """
+    points, normals, _ = validate_contacts(points, normals, mu=mu, cone_sides=cone_sides, batched=True)
+    normals = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    angle_tol = check_tolerance(angle_tol, "angle_tol")
     K = len(points)
     keep = np.ones(K, dtype=bool)
     reason = np.full(K, "", dtype=object)

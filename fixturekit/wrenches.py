@@ -31,6 +31,7 @@ __all__ = [
     "COLLINEAR",
     "SHARED_NORMAL",
     "characteristic_length",
+    "check_tolerance",
     "conditioned_wrenches",
     "cone_edges",
     "contact_frames",
@@ -285,9 +286,27 @@ def degenerate_layouts(points: np.ndarray, normals: np.ndarray, rtol: float) -> 
     Returns
     -------
     shared_normal, collinear : (K,) bool
+        One contact (m = 1) has a shared normal and lies on a line: both are True.
+
+    Raises
+    ------
+    ValueError
+        Bad input, naming the argument.
     """
+    points, normals, _ = validate_contacts(points, normals, mu=0.0, cone_sides=1, batched=True)
+    rtol = check_tolerance(rtol, "rtol")
     unit = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     shared = np.max(np.linalg.norm(unit - unit[:, :1], axis=-1), axis=1) <= rtol
+    if points.shape[1] < 3:  # one or two points always lie on one line
+        return shared, np.ones(len(points), dtype=bool)
     sv = np.linalg.svd(points - points.mean(axis=1, keepdims=True), compute_uv=False)
     collinear = sv[:, 1] <= rtol * np.maximum(sv[:, 0], np.finfo(float).tiny)
     return shared, collinear
+
+
+def check_tolerance(value, name: str) -> float:
+    """``value`` as a float tolerance, finite and ``>= 0``, else ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite tolerance >= 0, got {value!r}")
+    return float(value)

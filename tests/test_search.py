@@ -126,3 +126,52 @@ def test_budgeted_search_stays_in_budget_on_many_faces(rng):
     assert time.perf_counter() - t0 < 20.0
     assert 0 < len(out.layouts) <= 800 and out.truncated
     assert len(unique_layouts(out.layouts)) == len(out.layouts)
+
+
+def test_pruning_does_not_depend_on_the_length_of_the_normals(rng):
+    """Normals scaled by 5 used to prune hundreds of force-closure layouts (they were used raw)."""
+    pts, nrm = _box_contacts(rng, 60)
+    layouts = unique_layouts(rng.integers(60, size=(3000, 4)))
+    P, N = pts[layouts], nrm[layouts]
+    closed = np.asarray(ray_shooting_batch(P, N, mu=0.3, cone_sides=8).force_closure, dtype=bool)
+    assert closed.sum() > 100
+    keep_unit, _ = prune_layouts(P, N, mu=0.3, cone_sides=8)
+    for scale in (5.0, 0.01):
+        keep, _ = prune_layouts(P, scale * N, mu=0.3, cone_sides=8)
+        assert np.array_equal(keep, keep_unit)
+        assert not np.any(closed & ~keep)
+
+
+def test_degenerate_layouts_of_one_and_two_contacts():
+    from fixturekit.wrenches import degenerate_layouts
+
+    shared, collinear = degenerate_layouts(np.zeros((2, 1, 3)), np.array([[[0, 0, 1.0]], [[1.0, 0, 0]]]), 1e-9)
+    assert shared.tolist() == [True, True] and collinear.tolist() == [True, True]
+    pts = np.array([[[0, 0, 0], [1.0, 0, 0]]])
+    shared, collinear = degenerate_layouts(pts, np.array([[[0, 0, 1.0], [0, 1.0, 0]]]), 1e-9)
+    assert shared.tolist() == [False] and collinear.tolist() == [True]
+    keep, reason = prune_layouts(np.zeros((1, 1, 3)), np.array([[[0, 0, 1.0]]]), mu=0.3, cone_sides=8)
+    assert not keep[0] and "below 6-D" in reason[0]
+
+
+@pytest.mark.parametrize(("points", "normals", "kw", "message"), [
+    (np.zeros((1, 3)), np.zeros((1, 3)), {}, r"points must have shape \(K, m, 3\)"),
+    (np.zeros((1, 4, 3)), np.zeros((1, 4, 3)), {}, "normals must be nonzero"),
+    (np.zeros((1, 4, 3)), np.ones((1, 3, 3)), {}, "normals must have the same shape"),
+    (np.full((1, 4, 3), np.nan), np.ones((1, 4, 3)), {}, "points must be finite"),
+    (np.zeros((1, 4, 3)), np.ones((1, 4, 3)), {"mu": -1.0}, "mu must be"),
+    (np.zeros((1, 4, 3)), np.ones((1, 4, 3)), {"cone_sides": 2}, "cone_sides must be"),
+    (np.zeros((1, 4, 3)), np.ones((1, 4, 3)), {"angle_tol": float("nan")}, "angle_tol must be"),
+])
+def test_pruning_validates_its_inputs(points, normals, kw, message):
+    with pytest.raises(ValueError, match=message):
+        prune_layouts(points, normals, **{"mu": 0.3, "cone_sides": 8, **kw})
+
+
+def test_degenerate_layouts_validates_its_inputs():
+    from fixturekit.wrenches import degenerate_layouts
+
+    with pytest.raises(ValueError, match="normals must be nonzero"):
+        degenerate_layouts(np.zeros((1, 3, 3)), np.zeros((1, 3, 3)), 1e-9)
+    with pytest.raises(ValueError, match="rtol must be"):
+        degenerate_layouts(np.zeros((1, 3, 3)), np.ones((1, 3, 3)), -1.0)
