@@ -31,12 +31,12 @@ from fixturekit.access import _fixel_models, check_candidates, check_layouts
 from fixturekit.config import StudyConfig, resolve_lengths
 
 HERE = Path(__file__).resolve().parent
-REALPARTS = (HERE.parent / ".." / "shared" / "realparts").resolve()
+REALPARTS = HERE.parent / "tests" / "data" / "realparts"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", action="append", help="a file of ../shared/realparts (repeatable; "
+    parser.add_argument("--part", action="append", help="a file of tests/data/realparts (repeatable; "
                         "default featuretype.STL and plate_holes.STL)")
     parser.add_argument("--candidates", type=int, default=300)
     parser.add_argument("--layouts", type=int, default=200_000)

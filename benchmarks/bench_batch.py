@@ -3,7 +3,7 @@
 Run: ``python benchmarks/bench_batch.py [--parts N] [--tasks N]``. Prints a summary and writes
 ``benchmarks/results/batch.json``.
 
-1. Speed-up: the same batch of real parts (from ../shared/realparts, each with translated copies
+1. Speed-up: the same batch of real parts (from tests/data/realparts, each with translated copies
    so that the batch is long enough to amortise the workers' start-up) studied from scratch with
    the local engine and 1 worker (in the calling process) and then 2 workers (spawned processes,
    their start-up included). The studies use a layout budget, not a time budget, so that each task
@@ -38,7 +38,7 @@ from fixturekit.batch import run_batch  # noqa: E402
 from fixturekit.config import StudyConfig  # noqa: E402
 from fixturekit.engines import DaskEngine, LocalEngine  # noqa: E402
 
-REALPARTS = (ROOT / ".." / "shared" / "realparts").resolve()
+REALPARTS = ROOT / "tests" / "data" / "realparts"
 #: real parts of a few hundred to a few thousand triangles, in a fixed order
 PARTS = ["7_8ths_cube.stl", "20mm-xyz-cube.stl", "angle_block.STL", "idler_riser.STL", "round.stl",
          "plate_holes.STL", "featuretype.STL", "busted.STL"]

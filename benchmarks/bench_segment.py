@@ -37,7 +37,7 @@ from fixturekit.config import StudyConfig  # noqa: E402
 from fixturekit.faces import segment_faces  # noqa: E402
 from fixturekit.part import load_part  # noqa: E402
 
-DEFAULT_SOURCE = ROOT.parent / "shared" / "realparts" / "numpystl_rear_case.stl"
+DEFAULT_SOURCE = ROOT / "tests" / "data" / "realparts" / "numpystl_rear_case.stl"
 TARGET_SECONDS = 20.0
 
 

@@ -1,7 +1,7 @@
 """Benchmark of the whole study: time per stage on every valid part, and what the budgeted search buys.
 
 Runs :func:`fixturekit.run_study` with the default settings on every valid solid in
-``../shared/realparts`` (in the units it was drawn in; ``soup.stl`` is an open surface that a study
+``tests/data/realparts`` (in the units it was drawn in; ``soup.stl`` is an open surface that a study
 refuses) and on ``parts/*.stl``, and prints one row per part: triangles, faces, candidates,
 layouts evaluated, ranked (accessible force-closure) layouts, the best p, the seconds of each stage
 (``summary["timings"]``) and the total. The target is at most 30 s per part here.
@@ -37,7 +37,7 @@ from fixturekit.errors import FixturekitError
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-REALPARTS = (ROOT / ".." / "shared" / "realparts").resolve()
+REALPARTS = ROOT / "tests" / "data" / "realparts"
 #: the valid solids among the real parts and the units they were drawn in (realparts/README.md)
 REAL_UNITS = {
     "20mm-xyz-cube.stl": "mm",

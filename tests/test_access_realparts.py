@@ -20,7 +20,7 @@ from fixturekit.config import StudyConfig, resolve_lengths
 from fixturekit.fixels import fixel_profile, fixel_solids
 from fixturekit.status import COLLIDES, NO_ACCESS, OK, STATUSES, TOO_CLOSE
 
-#: the watertight single-body parts of ../shared/realparts (multibody.stl and soup.stl excluded)
+#: the watertight single-body parts of tests/data/realparts (multibody.stl and soup.stl excluded)
 PARTS = [
     "20mm-xyz-cube.stl", "7_8ths_cube.stl", "angle_block.STL", "busted.STL", "featuretype.STL",
     "idler_riser.STL", "octagonal_pocket.stl", "plate_holes.STL",

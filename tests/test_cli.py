@@ -11,6 +11,7 @@ import re
 import shutil
 import subprocess
 import sys
+import sysconfig
 from pathlib import Path
 
 import numpy as np
@@ -180,9 +181,10 @@ def test_version_as_a_module():
 
 
 def test_console_script():
-    script = shutil.which("fixturekit")
-    if script is None:
-        pytest.skip("the fixturekit console script is not on PATH (package not installed)")
+    # the installed script next to this interpreter (tests/run.sh installs the package), else on PATH
+    beside = Path(sysconfig.get_path("scripts")) / "fixturekit"
+    script = str(beside) if beside.is_file() else shutil.which("fixturekit")
+    assert script is not None, "the fixturekit console script is not installed (pip install -e .)"
     proc = subprocess.run([script, "--version"], capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 0 and proc.stdout.strip() == f"fixturekit {fixturekit.__version__}"
 

@@ -1,4 +1,4 @@
-"""Every real CAD export in ../shared/realparts loads with the warnings it deserves, or is refused.
+"""Every real CAD export in tests/data/realparts loads with the warnings it deserves, or is refused.
 
 The table says, file by file, what the loader must do and why (see realparts/README.md for the
 files' provenance). All twelve load: none is malformed, but five are not what a user should trust

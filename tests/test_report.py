@@ -491,14 +491,12 @@ def test_bad_arguments_are_named(study, tmp_path):
 
 
 def test_run_study_on_a_box_writes_a_report(tmp_path):
-    study_module = pytest.importorskip("fixturekit.study")
+    from fixturekit import study as study_module
+
     path = tmp_path / "block.stl"
     trimesh.creation.box([40.0, 30.0, 20.0]).export(path)
     config = StudyConfig().replace(max_layouts=300, max_seconds=20.0, refine_rounds=0)
-    try:
-        result = study_module.run_study(path, config)
-    except ImportError as exc:  # a stage module not written yet
-        pytest.skip(f"pipeline incomplete: {exc}")
+    result = study_module.run_study(path, config)
     paths = write_report(result, tmp_path / "out")
     layouts = read_layouts(paths["layouts"])
     pd.testing.assert_frame_equal(layouts[list(LAYOUT_COLUMNS)],

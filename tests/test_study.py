@@ -14,7 +14,7 @@ from independent import axis_clear, qhull_closure
 from fixturekit import PartError, StudyConfig, load_part, run_study
 from fixturekit.status import OK, STATUSES
 
-#: real parts and the units they were drawn in (see ../shared/realparts/README.md for the sizes)
+#: real parts and the units they were drawn in (see tests/data/realparts/README.md for the sizes)
 REAL = {
     "20mm-xyz-cube.stl": "mm",
     "7_8ths_cube.stl": "mm",
