@@ -366,6 +366,7 @@ def _check_ascii_stl(data: bytes, label: str) -> tuple[int, np.ndarray | None, n
     if len(bad):
         raise PartError(f"{label}: ASCII STL facet {bad[0] + 1} has {per_facet[bad[0]]} vertices, not 3"
                         + (f" ({len(bad)} such facets)" if len(bad) > 1 else ""))
+    _check_ascii_grammar(text, label)
     coords = _VERTEX.findall(text)
     if len(coords) != int(is_vertex.sum()):
         raise PartError(f"{label}: ASCII STL has a vertex line without three coordinates")
@@ -385,6 +386,47 @@ def _check_ascii_stl(data: bytes, label: str) -> tuple[int, np.ndarray | None, n
     if normals is not None and len(normals) != n_facet:
         normals = None
     return n_facet, normals, values
+
+
+#: one facet of ASCII STL: its keywords in order, and how many numbers follow each
+_FACET_WORDS = (b"facet", b"normal", b"outer", b"loop", b"vertex", b"vertex", b"vertex", b"endloop",
+                b"endfacet")
+_FACET_NUMBERS = (0, 3, 0, 0, 3, 3, 3, 0, 0)
+_KEYWORDS = frozenset(_FACET_WORDS)
+
+
+def _check_ascii_grammar(text: bytes, label: str) -> None:
+    """Every facet reads ``facet normal a b c / outer loop / vertex x y z (3 times) / endloop /
+    endfacet``, with exactly three numbers after ``normal`` and after each ``vertex``.
+
+    ``text`` is the lower-cased file with its ``solid`` and ``endsolid`` lines removed.
+    """
+    tokens = np.array(text.split(), dtype=object)
+    is_word = np.zeros(len(tokens), dtype=bool)
+    for word in _KEYWORDS:
+        is_word |= tokens == word
+    where = np.flatnonzero(is_word)
+    words = tokens[where]
+    numbers = np.diff(np.append(where, len(tokens))) - 1
+    size = len(_FACET_WORDS)
+    n_facet = -(-len(words) // size)
+    want_words = np.array(_FACET_WORDS * n_facet, dtype=object)[: len(words)]
+    want_numbers = np.tile(_FACET_NUMBERS, n_facet)[: len(words)]
+    # the keywords first: a missing line shifts every count after it
+    wrong = np.flatnonzero(words != want_words)
+    if len(wrong):
+        k = int(wrong[0])
+        facet, word, expected = k // size + 1, words[k].decode(), want_words[k].decode()
+        if expected in ("outer", "loop"):
+            raise PartError(f"{label}: ASCII STL facet {facet} has no 'outer loop' line before its vertices")
+        raise PartError(f"{label}: ASCII STL facet {facet} has {word!r} where {expected!r} belongs")
+    wrong = np.flatnonzero(numbers != want_numbers)
+    if len(wrong):
+        k = int(wrong[0])
+        raise PartError(f"{label}: ASCII STL facet {k // size + 1} has a '{words[k].decode()}' line with "
+                        f"{numbers[k]} values, not {want_numbers[k]}")
+    if len(words) % len(_FACET_WORDS):
+        raise PartError(f"{label}: ASCII STL ends inside a facet (truncated)")
 
 
 def _is_float(token: bytes) -> bool:

@@ -63,6 +63,9 @@ def _corpus(mesh: trimesh.Trimesh) -> dict[str, tuple[bytes, str]]:
     first = ascii_text.index("vertex")
     line_end = ascii_text.index("\n", first)
     ascii_two_vertices = ascii_text[:first] + ascii_text[line_end + 1:]
+    ascii_four_numbers = ascii_text[:line_end] + " 7.5" + ascii_text[line_end:]
+    loop = ascii_text.index("outer loop")
+    ascii_no_loop = ascii_text[:loop] + ascii_text[ascii_text.index("\n", loop) + 1:]
     return {
         "truncated.stl": (bytes(binary[:-17]), "truncated"),
         "truncated_header.stl": (bytes(binary[:60]), "too short for a binary STL"),
@@ -77,7 +80,11 @@ def _corpus(mesh: trimesh.Trimesh) -> dict[str, tuple[bytes, str]]:
         "empty.stl": (b"", "empty"),
         "blank.obj": (b"  \n\n\t\n", "empty"),
         "obj_text.stl": (obj.encode(), "not an STL file"),
-        "ascii_nan.stl": (ascii_text.replace("vertex ", "vertex nan ", 1).encode(), "non-finite"),
+        "ascii_nan.stl": (ascii_text.replace("vertex ", "vertex nan ", 1).encode(), "'vertex' line with 4 values"),
+        "ascii_four_numbers.stl": (ascii_four_numbers.encode(), "facet 1 has a 'vertex' line with 4 values, not 3"),
+        "ascii_no_outer_loop.stl": (ascii_no_loop.encode(), "facet 1 has no 'outer loop' line"),
+        "ascii_no_normal.stl": (ascii_text.replace("facet normal", "facet", 1).encode(),
+                                "facet 1 has 'outer' where 'normal' belongs"),
         "ascii_nan_value.stl": (_replace_first_number(ascii_text, "nan").encode(), "non-finite"),
         "ascii_garbage_number.stl": (_replace_first_number(ascii_text, "1.0e+x").encode(), "not a number"),
         "ascii_two_vertices.stl": (ascii_two_vertices.encode(), "has 2 vertices, not 3"),
