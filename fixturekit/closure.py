@@ -53,7 +53,7 @@ import numpy as np
 
 from . import status as _status
 from .config import ClosureConfig
-from .errors import ConfigError
+from .errors import ConfigError, SolverFailed
 from .wrenches import (
     COLLINEAR,
     SHARED_NORMAL,
@@ -63,7 +63,8 @@ from .wrenches import (
     validate_contacts,
 )
 
-__all__ = ["ClosureBatch", "ClosureResult", "ray_shooting_batch", "ray_shooting_test"]
+__all__ = ["MAX_FAILED_SHARE", "ClosureBatch", "ClosureResult", "check_solver_health", "lp_attempts",
+           "ray_shooting_batch", "ray_shooting_test"]
 
 log = logging.getLogger(__name__)
 
@@ -101,12 +102,17 @@ class ClosureResult:
         ``||w_c - T T^+ w_c||`` in force units (per unit total normal force of w_c).
     p : float or None
         LP value p(-w_c); None in category a (the LP is unbounded) and when every solver failed.
+        When the LP value is below the certified accuracy (``config.certificate_tol``), p is that
+        accuracy and ``p_is_bound`` is True: all that is known is ``p <= certificate_tol``.
+    p_is_bound : bool
+        True when ``p`` is an upper bound (the certified accuracy), not a value; then
+        ``safety_factor`` is a lower bound (``>= 1 / certificate_tol``) and ``sigma`` an upper one.
     force_closure : bool
         True iff category d, i.e. rank 6 and ``p < 1 - boundary_tol``.
     on_boundary : bool
         Rank 6 and ``|p - 1| <= boundary_tol``: on the boundary of force closure, not force-closure.
     safety_factor : float
-        1/p (inf for p = 0, NaN without p).
+        1/p (a lower bound when ``p_is_bound``; NaN without p).
     sigma : float
         Least total normal force balancing -w_c: ``1/(1/p - 1)`` for ``p < 1 - boundary_tol``, inf
         otherwise (on the boundary or outside, no useful balancing set exists), NaN without p.
@@ -134,6 +140,7 @@ class ClosureResult:
     xi_bound: np.ndarray
     status: str
     reason: str
+    p_is_bound: bool = False
 
 
 @dataclass(frozen=True)
@@ -146,7 +153,7 @@ class ClosureBatch:
     reason : (K,) object array of str
     rank : (K,) int
     residual, p, safety_factor, sigma : (K,) float (p is NaN where ClosureResult.p is None)
-    force_closure, on_boundary : (K,) bool
+    force_closure, on_boundary, p_is_bound : (K,) bool
     normal_forces, xi_bound : (K, m) float
     """
 
@@ -162,6 +169,7 @@ class ClosureBatch:
     xi_bound: np.ndarray
     status: np.ndarray
     reason: np.ndarray
+    p_is_bound: np.ndarray
 
     def __post_init__(self) -> None:
         for value in self.__dict__.values():
@@ -178,7 +186,8 @@ class ClosureBatch:
             p=None if np.isnan(p) else p, force_closure=bool(self.force_closure[k]),
             on_boundary=bool(self.on_boundary[k]), safety_factor=float(self.safety_factor[k]),
             sigma=float(self.sigma[k]), normal_forces=self.normal_forces[k].copy(),
-            xi_bound=self.xi_bound[k].copy(), status=str(self.status[k]), reason=str(self.reason[k]))
+            xi_bound=self.xi_bound[k].copy(), status=str(self.status[k]), reason=str(self.reason[k]),
+            p_is_bound=bool(self.p_is_bound[k]))
 
 
 # -- public API -----------------------------------------------------------------------------------
@@ -285,6 +294,51 @@ def ray_shooting_batch(points, normals, *, mu: float = 0.3, cone_sides: int = 8,
         p[idx], lam[idx], failed_with[idx] = _solve_lps(A, c, cfg)
 
     return _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_with, cfg)
+
+
+#: when the LP fails with every solver on more than this share of the layouts that reached it,
+#: the solver is broken as a tool (a crash, a bad install, a misconfiguration), not the layouts:
+#: a study raises SolverFailed instead of reporting "no layout found"
+MAX_FAILED_SHARE = 0.5
+
+
+def lp_attempts(batch: ClosureBatch) -> tuple[int, int]:
+    """How many layouts of ``batch`` reached the LP, and on how many every solver failed.
+
+    Returns
+    -------
+    attempted, failed : int
+        Layouts whose LP was bounded (categories b, c, d, or failed), and those of them whose
+        status is SOLVER_FAILED.
+    """
+    failed = np.asarray(batch.status) == _status.SOLVER_FAILED
+    return int(np.sum(failed | np.isfinite(batch.p))), int(np.sum(failed))
+
+
+def check_solver_health(attempted: int, failed: int, config: ClosureConfig | None = None) -> None:
+    """Raise SolverFailed when the LP failed on every layout that reached it, or on a large share.
+
+    Parameters
+    ----------
+    attempted, failed : int
+        From :func:`lp_attempts`, summed over a study.
+    config : ClosureConfig, optional
+        Names the solvers in the message.
+
+    Raises
+    ------
+    SolverFailed
+        One line naming the solver(s), when ``failed > MAX_FAILED_SHARE * attempted`` (so also
+        when every attempt failed); a smaller share is data (SOLVER_FAILED layouts, counted).
+    """
+    cfg = ClosureConfig() if config is None else config
+    if attempted <= 0 or failed <= MAX_FAILED_SHARE * attempted:
+        return
+    names = cfg.lp_solver + (f" (fallback {cfg.fallback_solver})" if cfg.fallback_solver else "")
+    share = "every one" if failed == attempted else f"{failed / attempted:.0%}"
+    raise SolverFailed(f"LP solver {names} failed on {failed} of {attempted} layouts ({share}): the solver is "
+                       "broken or cannot run here; check its installation or choose another with "
+                       "closure.lp_solver")
 
 
 # -- linear algebra -------------------------------------------------------------------------------
@@ -518,9 +572,10 @@ def _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_w
     with np.errstate(divide="ignore", invalid="ignore"):
         force_closure = category == "d"
         on_boundary = full & solved & (np.abs(p - 1) <= tol)
-        # a p below the LP's certified accuracy is zero (a perfectly balanced layout, w_c = 0):
-        # reporting 1e-30 would rank such layouts by rounding noise
-        p = np.where(solved & (p < cfg.certificate_tol), 0.0, p)
+        # a p below the LP's certified accuracy is known only to be at most that accuracy: report
+        # the bound (not 0, not rounding noise), so the safety factor is a bound too, >= 1/accuracy
+        bound = solved & (p < cfg.certificate_tol)
+        p = np.where(bound, cfg.certificate_tol, p)
         inner = solved & (p < 1 - tol)
         safety = np.where(solved, 1.0 / p, np.nan)
         # sigma, like the normal forces, only where the layout is force-closure by the tolerance
@@ -528,11 +583,11 @@ def _assemble(pts, nrm, mu, m, sides, rank, residual, in_range, p, lam, failed_w
         forces = lam.reshape(k, m, sides).sum(axis=2) / (1 - p)[:, None]
         forces = np.where(inner[:, None], forces, np.nan)
         xi = forces / (forces + 1.0 / m) if mu > 0 else np.full_like(forces, np.nan)
-    reasons = _reasons(pts, nrm, mu, m, rank, category, p, status, failed_with, cfg)
+    reasons = _reasons(pts, nrm, mu, m, rank, category, p, bound, status, failed_with, cfg)
     return ClosureBatch(category=category, rank=rank.astype(int), residual=residual, p=p,
                         force_closure=force_closure, on_boundary=on_boundary, safety_factor=safety,
                         sigma=sigma, normal_forces=forces, xi_bound=xi,
-                        status=status.astype(str), reason=reasons)
+                        status=status.astype(str), reason=reasons, p_is_bound=bound)
 
 
 def _causes(pts, nrm, mu, m, cfg) -> np.ndarray:
@@ -551,7 +606,7 @@ def _causes(pts, nrm, mu, m, cfg) -> np.ndarray:
     return causes
 
 
-def _reasons(pts, nrm, mu, m, rank, category, p, status, failed_with, cfg) -> np.ndarray:
+def _reasons(pts, nrm, mu, m, rank, category, p, bound, status, failed_with, cfg) -> np.ndarray:
     k = len(rank)
     reasons = np.empty(k, dtype=object)
     flat = np.flatnonzero(rank < 6)
@@ -561,6 +616,8 @@ def _reasons(pts, nrm, mu, m, rank, category, p, status, failed_with, cfg) -> np
     tol = cfg.boundary_tol
     for i in range(k):
         r, pi = int(rank[i]), float(p[i])
+        # "p = 0.3" or, below the certified accuracy, "p <= 1e-08"
+        p_text = f"p <= {pi:.3g} (below the LP's certified accuracy)" if bound[i] else f"p = {pi:.3g}"
         if status[i] == _status.SOLVER_FAILED:
             reasons[i] = (f"wrench hull is {r}-D; the LP for p failed with every solver "
                           f"({failed_with[i]}), so the layout is not scored")
@@ -571,7 +628,7 @@ def _reasons(pts, nrm, mu, m, rank, category, p, status, failed_with, cfg) -> np
             if category[i] == "a":
                 reasons[i] = head
             elif pi < 1 - tol:
-                reasons[i] = f"{head} (partial closure at most, p = {pi:.3g})"
+                reasons[i] = f"{head} (partial closure at most, {p_text})"
             else:
                 reasons[i] = f"{head} (not even partial closure, p = {pi:.3g})"
         elif abs(pi - 1) <= tol:
@@ -580,6 +637,6 @@ def _reasons(pts, nrm, mu, m, rank, category, p, status, failed_with, cfg) -> np
         elif category[i] == "c":
             reasons[i] = f"origin outside the hull: p = {pi:.3g}, the layout cannot resist some loads"
         else:
-            safety = "inf" if pi == 0 else f"{1 / pi:.3g}"
-            reasons[i] = f"force-closure: p = {pi:.3g}, safety factor {safety}"
+            safety = f">= {1 / pi:.3g}" if bound[i] else f"{1 / pi:.3g}"
+            reasons[i] = f"force-closure: {p_text}, safety factor {safety}"
     return reasons

@@ -108,10 +108,13 @@ class _Evaluator:
         self.config = config
         self.timer = timer
         self.records: list[dict[str, np.ndarray]] = []
+        #: layouts that reached the LP, and those on which every solver failed (SolverFailed check)
+        self.lp_attempted = 0
+        self.lp_failed = 0
 
     def __call__(self, layouts: np.ndarray) -> np.ndarray:
         from .access import check_layouts
-        from .closure import ray_shooting_batch
+        from .closure import lp_attempts, ray_shooting_batch
         from .search import prune_layouts
 
         cfg = self.config
@@ -132,6 +135,7 @@ class _Evaluator:
             "wrench_rank": np.full(K, -1, dtype=np.int64),
             "residual": np.full(K, np.nan),
             "p": np.full(K, np.nan),
+            "p_is_bound": np.zeros(K, dtype=bool),
             "force_closure": np.zeros(K, dtype=bool),
             "on_boundary": np.zeros(K, dtype=bool),
             "safety_factor": np.full(K, np.nan),
@@ -146,10 +150,14 @@ class _Evaluator:
             with self.timer("closure"):
                 res = ray_shooting_batch(pts[idx], nrm[idx], mu=cfg.mu, cone_sides=cfg.cone_sides,
                                          config=cfg.closure)
+            attempted, failed = lp_attempts(res)
+            self.lp_attempted += attempted
+            self.lp_failed += failed
             rec["category"][idx] = res.category
             rec["wrench_rank"][idx] = res.rank
             rec["residual"][idx] = res.residual
             rec["p"][idx] = np.asarray(res.p, dtype=float)
+            rec["p_is_bound"][idx] = res.p_is_bound
             rec["force_closure"][idx] = res.force_closure
             rec["on_boundary"][idx] = res.on_boundary
             rec["safety_factor"][idx] = res.safety_factor
@@ -182,7 +190,8 @@ class _Evaluator:
         return {
             "layouts": np.zeros((0, m), dtype=np.int64), "pruned": np.zeros(0, bool),
             "category": np.zeros(0, object), "wrench_rank": np.zeros(0, np.int64),
-            "residual": np.zeros(0), "p": np.zeros(0), "force_closure": np.zeros(0, bool),
+            "residual": np.zeros(0), "p": np.zeros(0), "p_is_bound": np.zeros(0, bool),
+            "force_closure": np.zeros(0, bool),
             "on_boundary": np.zeros(0, bool), "safety_factor": np.zeros(0), "sigma": np.zeros(0),
             "normal_forces": np.zeros((0, m)), "xi_bound": np.zeros((0, m)),
             "closure_status": np.zeros(0, object), "closure_reason": np.zeros(0, object),
@@ -216,17 +225,22 @@ def _final_status(rec: dict[str, np.ndarray], config: StudyConfig) -> tuple[np.n
     if p_max is not None:
         above = todo & (rec["p"] > p_max)
         st[above] = status.ABOVE_P_MAX
-        reason[above] = [f"p = {p:.4g} is above p_max = {p_max:g}" for p in rec["p"][above]]
+        reason[above] = [f"p = {p:.4g} is above p_max = {p_max:g}" for p in rec["p"][above]]  # never a bound
         todo &= ~above
     reason[todo] = rec["closure_reason"][todo]
     return st, reason
 
 
 def _rank(table: pd.DataFrame, rank_by: str) -> pd.Series:
-    """Ranks 1..N of the OK rows by the chosen criterion; ties broken by p, then layout id."""
+    """Ranks 1..N of the OK rows by the chosen criterion; ties broken by p, then layout id.
+
+    Layouts whose p is only a bound (``p_is_bound``: below the LP's certified accuracy) all
+    carry the same p, the bound; ranked by p they come first, and among themselves by
+    accessibility (larger first), then layout id.
+    """
     ok = table[table["status"] == status.OK]
     keys = {
-        "p": (["p", "layout_id"], [True, True]),
+        "p": (["p", "accessibility", "layout_id"], [True, False, True]),
         "accessibility": (["accessibility", "p", "layout_id"], [False, True, True]),
         "fixels": (["n_contacts", "p", "layout_id"], [True, True, True]),
         "clearance": (["min_clearance", "p", "layout_id"], [False, True, True]),
@@ -283,6 +297,7 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
         "candidates": [";".join(str(c) for c in row) for row in layouts],
         "reason": pd.array(reason.astype(str), dtype="str"),
         "closure_reason": pd.array(rec["closure_reason"].astype(str), dtype="str"),
+        "p_is_bound": rec["p_is_bound"].astype(bool),
     })
     pts = candidates.points[layouts].reshape(-1, 3)
     nrm = candidates.normals[layouts].reshape(-1, 3)
@@ -347,6 +362,8 @@ def _counts(recs, table: pd.DataFrame, faces, candidates, cand_access, usable, o
         "layouts_evaluated": len(table),
         "layouts_pruned": int(sum(r["pruned"].sum() for r in recs)),
         "layouts_scored": int(sum((~r["pruned"]).sum() for r in recs)),
+        # layouts whose LP failed with every solver (status SOLVER_FAILED unless access rejected them)
+        "layouts_solver_failed": int(sum((r["closure_status"] == status.SOLVER_FAILED).sum() for r in recs)),
         "accessible": int(table["accessible"].sum()),
         "force_closure": int(table["force_closure"].sum()),
         "accessible_force_closure": int((table["accessible"] & table["force_closure"]).sum()),
@@ -366,11 +383,18 @@ def _empty_note(counts: dict, m: int) -> str | None:
 
 def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> dict:
     cats = table["category"].value_counts().to_dict()
+    categories = {c: int(cats.get(c, 0)) for c in ("a", "b", "c", "d")}
+    # category '' is both a layout pruned before the LP and a rank-6 layout whose LP failed
+    unscored = int(((table["category"] == "") & (table["wrench_rank"] >= 0)).sum())
+    if counts["layouts_pruned"]:
+        categories["pruned"] = counts["layouts_pruned"]
+    if unscored:
+        categories["solver_failed"] = unscored
     best = None
     ranked = table[table["rank"].notna()]
     if len(ranked):
         row = ranked.sort_values("rank").iloc[0]
-        best = {"layout_id": int(row["layout_id"]), "p": float(row["p"]),
+        best = {"layout_id": int(row["layout_id"]), "p": float(row["p"]), "p_is_bound": bool(row["p_is_bound"]),
                 "safety_factor": float(row["safety_factor"]), "accessibility": float(row["accessibility"]),
                 "min_clearance": float(row["min_clearance"]), "faces": str(row["faces"])}
     return {
@@ -378,8 +402,7 @@ def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> 
         "units": part.units,
         "warnings": list(part.warnings),
         "counts": counts,
-        "categories": {c: int(cats.get(c, 0)) for c in ("a", "b", "c", "d")} | (
-            {"pruned": int(cats.get("", 0))} if cats.get("", 0) else {}),
+        "categories": categories,
         "statuses": {s: int(v) for s, v in table["status"].value_counts().items()},
         "best": best,
         "note": _empty_note(counts, config.search.min_contacts or config.contacts),
@@ -446,6 +469,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         A bad configuration (for example an unknown keep-free selector or solver).
     """
     from .access import check_candidates
+    from .closure import check_solver_health
     from .search import search_layouts
 
     config = StudyConfig() if config is None else config
@@ -464,6 +488,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     sizes = list(range(config.search.min_contacts or config.contacts, config.contacts + 1))
     t_search = time.perf_counter()
     recs, outcomes = [], []
+    lp_attempted = lp_failed = 0
     for m in sizes:
         # the budget is shared evenly by the layout sizes searched
         sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
@@ -473,7 +498,11 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         outcomes.append(search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
                                        progress=report))
         recs.append(evaluator.merged())
+        lp_attempted += evaluator.lp_attempted
+        lp_failed += evaluator.lp_failed
     timer.timings["search"] = time.perf_counter() - t_search
+    # a broken solver is an error, not "no layout found"
+    check_solver_health(lp_attempted, lp_failed, config.closure)
     with timer("rank"):
         table, contacts = _tables(recs, candidates, config)
     face_rows = faces_table(faces, candidates, kept)
@@ -513,6 +542,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     """
     from .access import check_candidates
     from .candidates import CandidateSet
+    from .closure import check_solver_health
 
     config = StudyConfig() if config is None else config
     needed = ["layout_id", "x", "y", "z", "nx", "ny", "nz"]
@@ -567,6 +597,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     # a user's layout gets the full test (category, rank, p), not just a pruning reason
     evaluator = _Evaluator(candidates, cand_access, config, timer, prune=False)
     evaluator(layouts)
+    check_solver_health(evaluator.lp_attempted, evaluator.lp_failed, config.closure)
     rec = evaluator.merged()
     with timer("rank"):
         table, contacts_out = _tables([rec], candidates, config)

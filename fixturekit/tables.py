@@ -62,9 +62,12 @@ FACE_COLUMNS: dict[str, str] = {
     "candidates": "int64",
 }
 
-#: layouts.csv columns after the documented ones: the candidate indices of the layout (';'-joined)
-#: and the closure verdict in words (kept even when an access check gave the status)
+#: layouts.csv columns after the documented ones: the candidate indices of the layout (';'-joined),
+#: the closure verdict in words (kept even when an access check gave the status), and
+#: ``p_is_bound``: True where p fell below the LP's certified accuracy, so ``p`` holds that
+#: accuracy as an upper bound (p <= it) and ``safety_factor`` a lower bound (>= 1/it)
 LAYOUT_EXTRAS: dict[str, str] = {
     "candidates": "str",
     "closure_reason": "str",
+    "p_is_bound": "bool",
 }

@@ -227,3 +227,34 @@ def test_outward_normal_is_an_error(part_d, tmp_path, capsys):
     csv = write_contacts(tmp_path / "outward.csv", R_D, normals, layout_id=5)
     code, out, err = call(capsys, "check", part_d, "--contacts", csv, "--mu", MU)
     _assert_one_line_error(code, out, err, "contact 1", "layout 5", "out of the material")
+
+
+def test_layouts_below_the_certified_accuracy_rank_first_as_bounds(tmp_path):
+    """On a 40 mm cube centred on the origin, two mirror-symmetric layouts balance exactly
+    (every contact's mirror image pushes back: w_c = 0, p = 0 in exact arithmetic); the study
+    reports p as the bound, ranks both before an ordinary layout, and ties by layout id."""
+    from fixturekit.config import StudyConfig
+    from fixturekit.study import check_layouts_given
+
+    path = tmp_path / "cube.stl"
+    trimesh.creation.box((40.0, 40.0, 40.0)).export(path)
+    centres = [(20, 0, 0), (-20, 0, 0), (0, 20, 0), (0, -20, 0), (0, 0, 20), (0, 0, -20)]
+    mirrored = [(20, 5, 0), (-20, 5, 0), (0, 20, 5), (0, -20, 5), (5, 0, 20), (5, 0, -20)]
+    ordinary = [(20, 5, 0), (-20, 5, 0), (0, 20, 5), (0, -20, 5), (8, 3, 20), (5, 0, -20)]
+    rows = []
+    for lid, layout in ((30, ordinary), (10, centres), (20, mirrored)):
+        for x, y, z in layout:
+            n = -np.array([x, y, z], float) * (np.abs([x, y, z]) == 20) / 20
+            rows.append({"layout_id": lid, "x": x, "y": y, "z": z, "nx": n[0], "ny": n[1], "nz": n[2]})
+    config = StudyConfig().replace(mu=0.3)
+    result = check_layouts_given(path, pd.DataFrame(rows), config)
+    t = result.layouts.set_index("layout_id")
+    tol = config.closure.certificate_tol
+    assert t.loc[[10, 20], "p_is_bound"].tolist() == [True, True]
+    assert t.loc[[10, 20], "p"].tolist() == [tol, tol]
+    assert t.loc[[10, 20], "safety_factor"].tolist() == [1 / tol, 1 / tol]
+    assert all(f"p <= {tol:.3g}" in r for r in t.loc[[10, 20], "reason"])
+    assert not t.loc[30, "p_is_bound"] and tol < t.loc[30, "p"] < 1
+    assert t.loc[[10, 20, 30], "rank"].tolist() == [1, 2, 3]
+    assert result.summary["best"]["p_is_bound"] is True
+    assert result.summary["best"]["layout_id"] == 10

@@ -376,3 +376,23 @@ def test_library_never_prints_even_with_highs():
                           timeout=120, env={"PYTHONPATH": str(root), "PATH": ""})
     assert done.returncode == 0, done.stderr
     assert done.stdout == ""
+
+
+def test_p_below_the_certified_accuracy_is_reported_as_a_bound():
+    """Six contacts at the centres of a cube's faces balance exactly (w_c = 0, so p = 0 in exact
+    arithmetic): all the LP can certify is p <= its accuracy, never p = 0 and safety factor inf."""
+    from fixturekit.config import ClosureConfig
+
+    centres = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
+    for cfg in (ClosureConfig(), ClosureConfig(certificate_tol=1e-6)):
+        r = ray_shooting_test(centres * 7 + 3, -centres, mu=0.3, config=cfg)
+        assert r.category == "d" and r.force_closure and r.p_is_bound
+        assert r.p == cfg.certificate_tol and r.safety_factor == 1 / cfg.certificate_tol
+        assert np.isfinite(r.safety_factor)
+        assert f"p <= {cfg.certificate_tol:.3g}" in r.reason and "safety factor >= " in r.reason
+    # an ordinary layout (Example 1(d)) is a value, not a bound
+    s3 = np.sqrt(3)
+    pts = [[0, -30, 10 * s3], [0, 30, 10 * s3], [15 * s3 / 2, 0, 15 * s3], [-15 * s3 / 2, 0, 15 * s3]]
+    nrm = [[0, s3 / 2, 0.5], [0, -s3 / 2, 0.5], [-0.6, 0, -0.8], [0.6, 0, -0.8]]
+    r = ray_shooting_test(pts, nrm, mu=0.3, cone_sides=100)
+    assert not r.p_is_bound and "p = 0.165" in r.reason

@@ -196,7 +196,9 @@ def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
     best = summary.get("best")
     if best:
         return (f'<div class="verdict good" id="verdict"><strong>Best layout #{int(best["layout_id"])}</strong>: '
-                f'p = {_e(_fmt(best["p"]))}, safety factor {_e(_fmt(best["safety_factor"]))}'
+                + (f'p &le; {_e(_fmt(best["p"]))} (below the LP\'s certified accuracy), safety factor '
+                   f'&ge; {_e(_fmt(best["safety_factor"]))}' if best.get("p_is_bound") else
+                   f'p = {_e(_fmt(best["p"]))}, safety factor {_e(_fmt(best["safety_factor"]))}')
                 + (f', accessibility {_e(_fmt(best["accessibility"], 3))}' if "accessibility" in best else "")
                 + (f', clearance {_e(_fmt(best["min_clearance"], 3))} {_e(units)}' if "min_clearance" in best else "")
                 + "</div>")
@@ -302,6 +304,13 @@ def render_report(result, *, viewer_src: str | None = None) -> str:
     warn_html = ('<ul class="warnings" id="warnings">' + "".join(f"<li>{_e(w)}</li>" for w in warnings) + "</ul>"
                  if warnings else "")
     counts = summary.get("counts", {})
+    n_failed = int(counts.get("layouts_solver_failed", 0) or 0)
+    if n_failed:
+        warn_html += (f'<p class="warnings" id="solver-failures">{n_failed} of {int(counts.get("layouts_scored", 0))} '
+                      "scored layouts were not scored: the LP failed with every solver "
+                      f"({_e(config.closure.lp_solver)}"
+                      + (f", then {_e(config.closure.fallback_solver)}" if config.closure.fallback_solver else "")
+                      + "); they are listed as SOLVER_FAILED.</p>")
     categories = summary.get("categories", {})
     timings = summary.get("timings", {})
     config_dict = summary.get("config") or config.to_dict()

@@ -1,0 +1,100 @@
+"""A broken LP solver is an error (SolverFailed, exit 2), a few failed LPs are counted data."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+import fixturekit.closure as closure
+from fixturekit import status
+from fixturekit.cli import EXIT_BAD_INPUT, main
+from fixturekit.config import StudyConfig
+from fixturekit.errors import SolverFailed
+from fixturekit.report import write_report
+from fixturekit.study import run_study
+
+CONFIG = StudyConfig().replace(contacts=4, max_layouts=400, max_seconds=20.0)
+
+
+@pytest.fixture
+def block(tmp_path):
+    path = tmp_path / "block.stl"
+    trimesh.creation.box((40.0, 30.0, 20.0)).export(path)
+    return path
+
+
+@pytest.fixture
+def broken_solvers(monkeypatch):
+    """Every solver fails on every LP: the compiled DAQP path and cvxpy's solve() alike."""
+    def fast(self, A, c, fast=None):
+        k = len(A)
+        return np.full((k, self.dim), np.nan), np.full((k, self.n_rows), np.nan), np.zeros(k, bool)
+
+    monkeypatch.setattr(closure._LinearProgram, "solve_fast", fast)
+    monkeypatch.setattr(closure._LinearProgram, "solve_dpp", lambda self, A, c, solver: (None, None, False))
+    monkeypatch.setattr(closure._LinearProgram, "_build_fast", lambda self: None)
+
+
+@pytest.fixture
+def flaky_solvers(monkeypatch):
+    """Every fourth LP fails with every solver; the others are solved as usual."""
+    original = closure._solve_lps
+
+    def solve(A, c, cfg):
+        p, lam, failed = original(A, c, cfg)
+        bad = np.arange(len(p)) % 4 == 0
+        p, lam, failed = p.copy(), lam.copy(), failed.copy()
+        p[bad], lam[bad], failed[bad] = np.nan, np.nan, "DAQP, HIGHS"
+        return p, lam, failed
+
+    monkeypatch.setattr(closure, "_solve_lps", solve)
+
+
+def test_a_broken_solver_raises_solver_failed_naming_it(block, broken_solvers):
+    with pytest.raises(SolverFailed) as info:
+        run_study(block, CONFIG)
+    message = str(info.value)
+    assert "\n" not in message
+    assert "LP solver DAQP (fallback HIGHS)" in message and "(every one)" in message
+
+
+def test_a_broken_solver_exits_2_with_one_line(block, broken_solvers, tmp_path, capsys):
+    code = main(["study", str(block), "--out", str(tmp_path / "out"), "--contacts", "4", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith("fixturekit: error: LP solver DAQP (fallback HIGHS) failed on ")
+
+
+def test_the_check_command_raises_too(block, broken_solvers):
+    import pandas as pd
+
+    from fixturekit.study import check_layouts_given
+
+    rows = [{"layout_id": 1, "x": x, "y": y, "z": z, "nx": nx, "ny": ny, "nz": nz}
+            for x, y, z, nx, ny, nz in [(20, 0, 0, -1, 0, 0), (-20, 5, 0, 1, 0, 0), (0, 15, 3, 0, -1, 0),
+                                        (3, -15, 0, 0, 1, 0), (0, 0, 10, 0, 0, -1), (5, 5, -10, 0, 0, 1)]]
+    with pytest.raises(SolverFailed, match="LP solver DAQP"):
+        check_layouts_given(block, pd.DataFrame(rows), CONFIG)
+
+
+def test_a_few_failed_lps_are_counted_and_reported(block, flaky_solvers, tmp_path):
+    result = run_study(block, CONFIG)
+    t, counts, cats = result.layouts, result.summary["counts"], result.summary["categories"]
+    failed_rows = t["closure_reason"].str.contains("failed with every solver")
+    assert 0 < failed_rows.sum() < 0.5 * counts["layouts_scored"]
+    assert counts["layouts_solver_failed"] == failed_rows.sum()
+    # layouts.csv: those not rejected by access are SOLVER_FAILED
+    assert (t.loc[failed_rows & t["accessible"], "status"] == status.SOLVER_FAILED).all()
+    # categories: '' covers pruned layouts and failed rank-6 LPs; they are counted apart
+    pruned = (t["category"] == "") & (t["wrench_rank"] == -1)
+    assert cats.get("pruned", 0) == pruned.sum() == counts["layouts_pruned"]
+    assert cats["solver_failed"] == ((t["category"] == "") & (t["wrench_rank"] == 6)).sum() > 0
+    paths = write_report(result, tmp_path / "out")
+    summary = json.loads(paths["summary"].read_text())
+    assert summary["counts"]["layouts_solver_failed"] == failed_rows.sum()
+    html = paths["report"].read_text()
+    assert 'id="solver-failures"' in html and f"{int(failed_rows.sum())} of" in html
