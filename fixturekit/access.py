@@ -10,10 +10,13 @@ check 4, can decide ``COLLIDES``):
 1. buried (``COLLIDES``): a point of the fixel's axis above the tip zone lies inside the part
    (FCL's mesh queries see surfaces only, so a fixel entirely inside the part needs this test);
 2. tip (``COLLIDES``): the tip zone, lifted off its contact by ``access.contact_allowance``, still
-   meets the part (a flat pad on a concave face, a tip wedged in a fillet);
+   meets the part (a flat pad on a concave face, a tip wedged in a fillet), or holds a vertex of
+   the part;
 3. corridor (``NO_ACCESS``): the approach corridor, the fixel body swept out along its axis to
-   ``length + stroke`` (:class:`~fixturekit.fixels.FixelSolids`), meets the part: the contact
-   is at the bottom of a pocket narrower than the fixel, under an overhang, or beside a wall;
+   ``length + stroke`` (:class:`~fixturekit.fixels.FixelSolids`), meets the part or holds a
+   vertex of it: the contact is at the bottom of a pocket narrower than the fixel, under an
+   overhang, beside a wall, or a separate body of the part lies wholly inside the corridor
+   (surfaces that do not cross, so only the volume test sees it);
 4. clearance (``COLLIDES``): the body (the fixel above its tip zone) passes closer than
    ``access.part_clearance`` to the part;
 5. baseplate (``CROSSES_BASEPLATE``, with ``access.baseplate``): the fixel reaches past the plane
@@ -56,7 +59,7 @@ import trimesh
 from . import collision
 from .config import FixelConfig, StudyConfig
 from .errors import ConfigError
-from .fixels import FixelSolids, _as_points, _resolved, fixel_solids, fixel_transforms
+from .fixels import FixelSolids, _as_points, _resolved, fixel_profile, fixel_solids, fixel_transforms
 from .status import (
     BLOCKS_MACHINING,
     COLLIDES,
@@ -259,6 +262,45 @@ def _points_in_prisms(points: np.ndarray, mesh: trimesh.Trimesh, triangles: np.n
     return inside
 
 
+def _vertices_inside(mesh: trimesh.Trimesh, poses: np.ndarray, radius_z: np.ndarray, radius_r: np.ndarray,
+                     z_low: float, z_high: float, inscribed: float) -> np.ndarray:
+    """(n,) bool: whether some vertex of the part lies inside each placed solid of revolution.
+
+    The solid, in the fixel frame, is ``z_low < z < z_high`` and ``r < inscribed * R(z)``, with
+    ``R`` the piecewise-linear radius profile ``(radius_z, radius_r)`` (``radius_z``
+    non-decreasing). ``inscribed`` (the polygon's cos(pi / segments)) keeps every point found
+    inside the polygonal mesh the other checks use. A vertex KD-tree gathers, per fixel, the
+    vertices within a chain of balls covering the solid's bounding capsule.
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(poses)
+    out = np.zeros(n, dtype=bool)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    if n == 0 or len(vertices) == 0 or z_high <= z_low:
+        return out
+    width = float(np.max(radius_r))
+    span = z_high - z_low
+    pieces = max(1, int(np.ceil(span / max(width, span / 64))))
+    step = span / pieces
+    ball = float(np.hypot(step / 2, width)) * (1 + 1e-9)
+    heights = z_low + step * (np.arange(pieces) + 0.5)
+    axis, origin = poses[:, :3, 2], poses[:, :3, 3]
+    centres = origin[:, None, :] + axis[:, None, :] * heights[None, :, None]
+    tree = cKDTree(vertices)
+    found = tree.query_ball_point(centres.reshape(-1, 3), ball)
+    for i in range(n):
+        idx = np.unique(np.concatenate([np.asarray(found[i * pieces + j], dtype=np.intp) for j in range(pieces)]))
+        if idx.size == 0:
+            continue
+        local = (vertices[idx] - origin[i]) @ poses[i, :3, :3]
+        z = local[:, 2]
+        r = np.hypot(local[:, 0], local[:, 1])
+        limit = inscribed * np.interp(z, radius_z, radius_r)
+        out[i] = bool(np.any((z > z_low) & (z < z_high) & (r < limit)))
+    return out
+
+
 def _segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     """Least distance between segments [p0, p1] and [q0, q1], row by row (Ericson, 5.1.9)."""
     d1, d2, r = p1 - p0, q1 - q0, p0 - q0
@@ -406,14 +448,30 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
     lift = np.eye(4)
     lift[2, 3] = allowance
     tip_hit, _ = collision.collide_many(models.tip, poses @ lift, part)
-    decide(tip_hit, COLLIDES,
-           lambda i: f"fixel tip digs into the part beside its contact (lifted by {_fmt(allowance, units)})")
+    # the surfaces of a small separate body inside the tip zone do not cross it: test its volume
+    inscribed = float(np.cos(np.pi / fx.segments))
+    profile, i_tip = fixel_profile(fx)
+    tip_profile = profile[: i_tip + 1]
+    tip_volume = _vertices_inside(mesh, poses @ lift, tip_profile[:, 1], tip_profile[:, 0], 0.0, sol.tip_height,
+                                  inscribed)
+    decide(tip_hit | tip_volume, COLLIDES,
+           lambda i: f"fixel tip digs into the part beside its contact (lifted by {_fmt(allowance, units)})"
+           if tip_hit[i] else "part material lies inside the fixel's tip (a body or feature its surfaces "
+                              "do not cross)")
 
     # 3. approach corridor
     corridor_hit, corridor_pts = collision.collide_many(models.corridor, poses, part,
                                                         max_contacts=_CORRIDOR_CONTACTS)
+    upper = profile[i_tip:]
+    top = float(fx.length + fx.stroke)
+    env_z = np.r_[upper[:, 1], top]
+    env_r = np.maximum.accumulate(np.r_[upper[:, 0], upper[-1, 0]])
+    corridor_volume = _vertices_inside(mesh, poses, env_z, env_r, sol.tip_height, top, inscribed)
 
     def corridor_text(i: int) -> str:
+        if not corridor_hit[i]:
+            return ("no straight approach: part material lies inside the fixel's corridor "
+                    "(a body or feature its surfaces do not cross)")
         if len(corridor_pts[i]):
             z = float(np.min((corridor_pts[i] - points[i]) @ axis[i]))
             where = f"{_fmt(max(z, 0.0), units)} out"
@@ -421,11 +479,13 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
             where = "on its way in"
         return f"no straight approach: the part blocks the fixel's corridor {where} (pocket, wall or overhang)"
 
-    decide(corridor_hit, NO_ACCESS, corridor_text)
+    decide(corridor_hit | corridor_volume, NO_ACCESS, corridor_text)
 
     # 4. body clearance
     clearance, nearest = collision.distance_many(models.body, poses, part)
     clearance[inside.any(axis=1)] = 0.0  # surfaces apart, but the body is (partly) in the material
+    # surfaces apart, but (part of) the part is inside the body
+    clearance[_vertices_inside(mesh, poses, upper[:, 1], upper[:, 0], sol.tip_height, sol.length, inscribed)] = 0.0
     z_near = np.einsum("ij,ij->i", nearest[:, 0] - points, axis) if n else np.zeros(0)
     decide(clearance < ac.part_clearance, COLLIDES,
            lambda i: (f"fixel body hits the part {_fmt(z_near[i], units)} from its tip" if clearance[i] == 0

@@ -34,7 +34,7 @@ UP, DOWN, PLUS_X, MINUS_X = (0, 0, 1.0), (0, 0, -1.0), (1.0, 0, 0), (-1.0, 0, 0)
 
 
 def _config(**changes) -> StudyConfig:
-    return resolve_lengths(StudyConfig().replace(**DIMS, **changes), 100.0)
+    return resolve_lengths(StudyConfig().replace(**{**DIMS, **changes}), 100.0)
 
 
 def _mesh(solid) -> trimesh.Trimesh:
@@ -366,3 +366,34 @@ def test_footprint_table_memory_does_not_grow_with_candidates_times_samples(rng)
     assert peak < 50e6
     first = np.unpackbits(bits[:1].view(np.uint8), axis=1)[0, :100_000].astype(bool)
     assert np.array_equal(first, np.linalg.norm(samples - points[0], axis=1) <= 0.3)
+
+
+def test_part_material_inside_a_fixel_is_found_by_volume():
+    """A 40 x 40 x 10 block with a separate 1 mm cube 1.5 off the axis of a pin (body radius 3)
+    standing on the block: the cube's surfaces cross no fixel surface and the axis misses it,
+    so only a volume test sees it. The same cube higher up, inside the corridor only, and a
+    tiny cube in a rest's pad are caught too; a cube beside the fixels is not."""
+    block = solids.translate(solids.box((40, 40, 10)), (-20, -20, -10))
+
+    def part_with_cube(centre, size=1.0):
+        cube = solids.translate(solids.box((size, size, size), center=True), centre)
+        return trimesh.util.concatenate([solids.to_trimesh(block), solids.to_trimesh(cube)])
+
+    cfg = _config(**{"fixel.body_radius": 3.0, "fixel.tip_radius": 1.0, "fixel.length": 20.0,
+                     "fixel.stroke": 10.0})
+    for centre, expected in [((1.5, 0, 7.3), NO_ACCESS), ((1.5, 0, 26.0), NO_ACCESS), ((5.0, 0, 7.3), OK)]:
+        mesh = part_with_cube(centre)
+        # the surface checks alone see nothing: no fixel surface meets the cube's
+        s = fixel_solids(cfg.fixel)
+        pose = np.eye(4)[None]
+        hit, _ = collision.collide_many(collision.bvh_model(s.corridor), pose, collision.bvh_model(mesh))
+        assert not hit[0]
+        acc = _check(mesh, [[0, 0, 0]], [DOWN], cfg)
+        assert acc.status[0] == expected, centre
+        if expected == NO_ACCESS:
+            assert "part material lies inside the fixel's corridor" in acc.reason[0]
+        if centre[2] < 20:  # inside the body: no clearance at all
+            assert (acc.clearance[0] == 0.0) == (expected != OK)
+    rest = _config(**{"fixel.kind": "rest", "fixel.pad_radius": 3.0, "fixel.pad_thickness": 1.0})
+    acc = _check(part_with_cube((1.5, 0, 0.5), size=0.4), [[0, 0, 0]], [DOWN], rest)
+    assert acc.status[0] == COLLIDES and "inside the fixel's tip" in acc.reason[0]
