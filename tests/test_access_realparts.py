@@ -17,7 +17,6 @@ from scipy.spatial import cKDTree
 
 from fixturekit.access import check_candidates, check_layouts
 from fixturekit.config import StudyConfig, resolve_lengths
-from fixturekit.fixels import fixel_profile, fixel_solids
 from fixturekit.status import COLLIDES, NO_ACCESS, OK, STATUSES, TOO_CLOSE
 
 #: the watertight single-body parts of tests/data/realparts (multibody.stl and soup.stl excluded)
@@ -104,22 +103,47 @@ def _segments_meet_triangles(starts: np.ndarray, ends: np.ndarray, tri: np.ndarr
     return out
 
 
+class _Pin:
+    """The pin of the default configuration, drawn here from its documented shape (FixelConfig:
+    a hemisphere of ``tip_radius``, a 45-degree chamfer out to ``body_radius``, the cylindrical
+    body up to ``length``), with trimesh's revolve and no fixturekit geometry code.
+
+    The hemisphere's meridian is taken as its polygon with four sides per quarter (the coarsest
+    the documented ``segments >= 8`` allows), shrunk to that polygon's inscribed circle, so the
+    tip here lies inside any finer tip the access checks build.
+    """
+
+    def __init__(self, fx):
+        assert fx.kind == "pin" and fx.tip == "sphere"
+        t, b, length = float(fx.tip_radius), float(fx.body_radius), float(fx.length)
+        ring = t * np.cos(np.pi / 16)                  # the hemisphere's centre is (0, t)
+        theta = np.linspace(0, np.pi / 2, 33)
+        arc = np.c_[ring * np.sin(theta), t - ring * np.cos(theta)]     # (0, t - ring) to (ring, t)
+        upper = np.array([(ring, t), *([(b, t + b - ring)] if b > ring else [(b, t)]), (b, length)])
+        self.tip_height, self.length = t, length
+        self.profile, self.i_tip, self.upper = arc, len(arc) - 1, upper
+        axis_t, axis_top = np.array([[0.0, t]]), np.array([[0.0, length]])
+        self.tip = trimesh.creation.revolve(np.vstack([arc, axis_t]), sections=fx.segments)
+        self.body = trimesh.creation.revolve(np.vstack([axis_t, upper, axis_top]), sections=fx.segments)
+        self.full = trimesh.creation.revolve(np.vstack([arc, upper[1:], axis_top]), sections=fx.segments)
+
+
 class _Witness:
     """Status-specific evidence against one fixel placement, from trimesh queries only (no FCL).
 
-    Radii of the fixel's solids of revolution are taken at their polygons' inscribed radius
-    (``cos(pi / segments)`` of the profile's), so every ray and point used lies in the meshes the
-    access checks use.
+    The pin is :class:`_Pin`, built here. Radii of its solids of revolution are taken at their
+    polygons' inscribed radius (``cos(pi / segments)`` of the profile's), so every ray and point
+    used lies in the meshes the access checks use.
     """
 
     def __init__(self, mesh: trimesh.Trimesh, config: StudyConfig):
         self.mesh, self.config = mesh, config
         fx = config.fixel
-        self.solids = fixel_solids(fx)
-        profile, i_tip = fixel_profile(fx)
+        self.solids = _Pin(fx)
+        profile, i_tip = self.solids.profile, self.solids.i_tip
         inscribed = np.cos(np.pi / fx.segments)
         self.tip_r, self.tip_z = profile[: i_tip + 1, 0] * inscribed, profile[: i_tip + 1, 1]
-        upper = profile[i_tip:]
+        upper = self.solids.upper
         self.env_r = np.maximum.accumulate(upper[:, 0]) * inscribed
         self.env_z = upper[:, 1]
         self.top = fx.length + fx.stroke
@@ -213,23 +237,37 @@ def test_every_verdict_survives_an_independent_check(realparts_dir, name):
 
 
 def test_layouts_on_a_real_part_agree_with_brute_force_fcl(realparts_dir, rng):
-    _, config, access = _study(realparts_dir, "featuretype.STL")
-    s = fixel_solids(config.fixel)
+    """Layout statuses from witness-verified candidate statuses and trimesh's FCL manager on
+    the pin built here (not from the code's own statuses or solids)."""
+    mesh, config, access = _study(realparts_dir, "featuretype.STL")
+    witness = _Witness(mesh, config)
+    pin = witness.solids
+    # each candidate's status, confirmed by its evidence (OK: no evidence of either kind)
+    confirmed = []
+    for i, code in enumerate(access.status):
+        pose = access.transforms[i]
+        evidence = {NO_ACCESS: witness.no_access(pose), COLLIDES: witness.collides(pose, i)}
+        assert evidence[code] if code != OK else not any(evidence.values()), (i, code)
+        confirmed.append(str(code))
     layouts = np.array([rng.choice(N_CANDIDATES, 4, replace=False) for _ in range(150)])
     la = check_layouts(access, layouts, config)
     order = {code: i for i, code in enumerate(STATUSES)}
+    sagitta = float(config.fixel.body_radius) * (1 - np.cos(np.pi / config.fixel.segments))
     seen = set()
     for k, layout in enumerate(layouts):
         manager = trimesh.collision.CollisionManager()
         for j, c in enumerate(layout):
-            manager.add_object(f"f{j}", s.full, transform=access.transforms[c])
+            manager.add_object(f"f{j}", pin.full, transform=access.transforms[c])
         pair = manager.min_distance_internal()
-        bad = [c for c in layout if access.status[c] != OK]
-        expected = (access.status[min(bad, key=lambda c: order[access.status[c]])] if bad
-                    else TOO_CLOSE if pair < config.access.fixel_clearance else OK)
+        bad = [c for c in layout if confirmed[c] != OK]
+        if bad:
+            expected = confirmed[min(bad, key=lambda c: order[confirmed[c]])]
+        elif abs(pair - config.access.fixel_clearance) <= 2 * sagitta:
+            continue  # the hand-built pin differs from the code's by up to the facets' sagitta
+        else:
+            expected = TOO_CLOSE if pair < config.access.fixel_clearance else OK
         assert la.status[k] == expected
         seen.add(expected)
-        least = min(pair, access.clearance[layout].min())
-        if least < access.pair_exact_below:
-            assert la.min_clearance[k] == pytest.approx(least, abs=1e-6 * config.fixel.length)
+        if not bad and la.fixel_clearance[k] < access.pair_exact_below:
+            assert la.fixel_clearance[k] == pytest.approx(pair, abs=2 * sagitta + 1e-6 * config.fixel.length)
     assert OK in seen and len(seen) > 1

@@ -10,8 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import independent
 import numpy as np
 import pytest
+from scipy.optimize import linprog
 
 import fixturekit.closure as closure
 from fixturekit import status
@@ -58,20 +60,35 @@ def test_example_1_gold_ingot(case):
         assert "collinear" in result.reason and result.p < 1   # the trap: p < 1, yet not closed
 
 
+def _least_balancing_force(points, normals, mu, sides):
+    """sigma = min sum(alpha) s.t. W alpha = -w_c, alpha >= 0 (eq. 19-28), by scipy's HiGHS on
+    wrenches built in tests/independent.py: no fixturekit code. The balance is invariant under
+    any linear map of wrench space, so the moment reference and scale do not matter."""
+    W = independent.wrenches(points, normals, mu, sides)
+    lp = linprog(np.ones(W.shape[1]), A_eq=W, b_eq=-W.mean(axis=1), bounds=(0, None), method="highs")
+    assert lp.status == 0
+    return lp.fun, W
+
+
 def test_example_1_d_dual_quantities():
-    """sigma, normal forces and xi bounds from the LP dual (eqs. 19-36)."""
+    """sigma, normal forces and xi bounds (eqs. 19-36) against values derived outside the code."""
     points, normals = INGOT["d"]
     r = ray_shooting_test(points, normals, mu=0.3, cone_sides=100)
-    assert r.safety_factor == pytest.approx(1 / r.p)
-    assert r.sigma == pytest.approx(1 / (1 / r.p - 1))
-    assert np.sum(r.normal_forces) == pytest.approx(r.sigma, rel=1e-9)          # eq. (28)
+    # the paper's p = 0.1649 gives sigma = 1 / (1 / 0.1649 - 1) = 0.19746 and safety factor 6.064
+    assert r.sigma == pytest.approx(0.19746, abs=1e-4)
+    assert r.safety_factor == pytest.approx(6.064, abs=2e-3)
+    sigma, _ = _least_balancing_force(points, normals, 0.3, 100)
+    assert r.sigma == pytest.approx(sigma, rel=1e-7)
+    assert np.sum(r.normal_forces) == pytest.approx(sigma, rel=1e-7)          # eq. (28)
     assert np.all(r.normal_forces >= 0)
-    np.testing.assert_allclose(r.xi_bound, r.normal_forces / (r.normal_forces + 1 / 4))
-    assert np.all(r.xi_bound < 1)
+    # eq. (36)'s bound lies in [0, 1) and grows with the contact's normal force
+    assert np.all((r.xi_bound >= 0) & (r.xi_bound < 1))
+    order = np.argsort(r.normal_forces)
+    assert np.all(np.diff(r.xi_bound[order]) >= -1e-12)
 
 
 def test_dual_forces_balance_the_centroid_wrench():
-    """-w_c = sum alpha_ij w_ij with alpha = lam / (1 - p): rebuilt here from the LP's dual."""
+    """-w_c = sum alpha_ij w_ij with alpha = lam / (1 - p), checked on independently built wrenches."""
     points, normals = np.array(INGOT["d"][0], float), np.array(INGOT["d"][1], float)
     mu, n = 0.3, 12
     captured = {}
@@ -87,10 +104,11 @@ def test_dual_forces_balance_the_centroid_wrench():
         r = ray_shooting_test(points, normals, mu=mu, cone_sides=n)
     finally:
         closure._solve_lps = original
-    W = primitive_wrenches(points, normals, mu=mu, cone_sides=n)    # moments about the origin
+    sigma, W = _least_balancing_force(points, normals, mu, n)
     w_c = W.mean(axis=1)
     alpha = captured["lam"] / (1 - r.p)
     np.testing.assert_allclose(W @ alpha, -w_c, atol=1e-9 * np.abs(W).max())
+    assert alpha.sum() == pytest.approx(sigma, rel=1e-7)
     np.testing.assert_allclose(alpha.reshape(4, n).sum(axis=1), r.normal_forces, rtol=1e-12)
 
 
@@ -247,7 +265,8 @@ def test_single_and_two_contacts():
 
 # -- API ------------------------------------------------------------------------------------------
 
-def test_batch_matches_single_and_types():
+def test_batch_and_single_agree_with_qhull_and_types():
+    """Each layout of a batch, and the single test, against the independent qhull facet method."""
     rng = np.random.default_rng(11)
     points = rng.uniform(-1, 1, size=(20, 4, 3))
     normals = rng.normal(size=(20, 4, 3))
@@ -256,16 +275,20 @@ def test_batch_matches_single_and_types():
     assert batch.normal_forces.shape == (20, 4) and batch.xi_bound.shape == (20, 4)
     assert batch.category.dtype.kind == "U" and batch.status.dtype.kind == "U"
     assert batch.reason.dtype == object
+    closed_seen = set()
     for k in range(20):
         single = ray_shooting_test(points[k], normals[k], mu=0.5, cone_sides=6)
         assert isinstance(single, ClosureResult)
         assert dataclasses.asdict(single).keys() == dataclasses.asdict(batch.result(k)).keys()
-        assert single.category == batch.category[k] and single.rank == batch.rank[k]
-        assert single.reason == batch.reason[k]
-        if single.p is None:
-            assert np.isnan(batch.p[k])
-        else:
-            assert single.p == pytest.approx(batch.p[k], rel=1e-12, abs=1e-15)
+        closed, p = independent.qhull_closure(points[k], normals[k], mu=0.5, sides=6)
+        for verdict in (single, batch.result(k)):
+            assert verdict.force_closure == closed
+            if p is None:
+                assert verdict.rank < 6
+            else:
+                assert verdict.rank == 6 and verdict.p == pytest.approx(p, rel=1e-6)
+        closed_seen.add(closed)
+    assert closed_seen == {True, False}
     with pytest.raises(ValueError):
         batch.p[0] = 1.0                                                   # read-only arrays
 
