@@ -3,9 +3,13 @@
 On a real part, candidates are drawn area-weighted from its surface; the per-candidate pass
 (:func:`fixturekit.access.check_candidates`: fixel vs part, corridor, inside test, the pair table
 and the accessibility bit sets) is timed once, then :func:`fixturekit.access.check_layouts` on
-random 4-fixel layouts. The baseline, measured in the same run, checks each layout by itself
-with FCL (the layout's 6 fixel-fixel distances; the candidates' own verdicts are looked up),
-which is what a layout check costs without the pair table.
+random 4-fixel layouts. The baseline, measured in the same run, is what a layout check costs
+without the pair table when done well with FCL itself: one FCL collision object per candidate,
+built once outside the timing, and per layout a broad-phase manager
+(``DynamicAABBTreeCollisionManager``) over the layout's objects answering the least fixel-fixel
+distance (the candidates' own verdicts are looked up). Both answer the same question: each
+layout's status and least fixel-fixel distance; the baseline's distances are compared with
+check_layouts' where the pair table is exact.
 
 Usage::
 
@@ -23,10 +27,10 @@ import platform
 import time
 from pathlib import Path
 
+import fcl
 import numpy as np
 import trimesh
 
-from fixturekit import collision
 from fixturekit.access import _fixel_models, check_candidates, check_layouts
 from fixturekit.config import StudyConfig, resolve_lengths
 
@@ -74,14 +78,31 @@ def run(part: str, args: argparse.Namespace) -> dict:
     result = check_layouts(access, layouts, config)
     t_layouts = time.perf_counter() - t0
 
-    # baseline: each layout on its own with FCL (6 pair distances per layout)
-    full = _fixel_models(config.fixel).full
+    # baseline: FCL's broad-phase manager per layout over collision objects built once
+    geometry = _fixel_models(config.fixel).full.geometry
+    objects = [fcl.CollisionObject(geometry, fcl.Transform(np.ascontiguousarray(t[:3, :3]),
+                                                           np.ascontiguousarray(t[:3, 3])))
+               for t in access.transforms]
     sample = layouts[: args.baseline_layouts]
-    iu, ju = np.triu_indices(4, 1)
+
+    def broad_phase(rows):
+        out = np.empty(len(rows))
+        for k, layout in enumerate(rows):
+            manager = fcl.DynamicAABBTreeCollisionManager()
+            manager.registerObjects([objects[c] for c in layout])
+            manager.setup()
+            data = fcl.DistanceData()
+            manager.distance(data, fcl.defaultDistanceCallback)
+            out[k] = data.result.min_distance
+        return out
+
+    broad_phase(sample[:50])  # warm-up, as check_layouts had
     t0 = time.perf_counter()
-    for layout in sample:
-        collision.distance_pairs(full, access.transforms[layout], np.stack([iu, ju], axis=1))
+    baseline_pair = broad_phase(sample)
     t_baseline = time.perf_counter() - t0
+    exact_rows = result.fixel_clearance[: len(sample)] < access.pair_exact_below
+    max_diff = float(np.max(np.abs(baseline_pair[exact_rows] - result.fixel_clearance[: len(sample)][exact_rows]),
+                            initial=0.0))
 
     i, j = np.triu_indices(n, 1)
     exact = int(np.sum(access.pair_clearance[i, j] < access.pair_exact_below))
@@ -98,7 +119,10 @@ def run(part: str, args: argparse.Namespace) -> dict:
         "layouts": len(layouts),
         "layouts_per_s": len(layouts) / t_layouts,
         "baseline_layouts_per_s": len(sample) / t_baseline,
-        "speedup_vs_per_layout_fcl": (len(layouts) / t_layouts) / (len(sample) / t_baseline),
+        "baseline": "FCL DynamicAABBTreeCollisionManager per layout, objects built once",
+        "speedup_vs_fcl_broad_phase": (len(layouts) / t_layouts) / (len(sample) / t_baseline),
+        "max_abs_fixel_distance_diff": max_diff,
+        "load_average": list(os.getloadavg()),
         "target_layouts_per_s": 20_000,
         "layout_statuses": dict(zip(statuses.tolist(), counts.tolist(), strict=True)),
         "candidate_statuses": dict(zip(*[a.tolist() for a in np.unique(access.status, return_counts=True)],
@@ -110,8 +134,8 @@ def run(part: str, args: argparse.Namespace) -> dict:
     print(f"per-candidate pass: {t_candidates:.2f} s = {report['ms_per_candidate']:.2f} ms/candidate "
           f"(pair table: {exact} of {len(i)} pairs needed FCL)")
     print(f"check_layouts: {report['layouts_per_s']:,.0f} 4-fixel layouts/s (target 20,000/s); "
-          f"per-layout FCL baseline {report['baseline_layouts_per_s']:,.0f}/s; "
-          f"speed-up x{report['speedup_vs_per_layout_fcl']:,.0f}")
+          f"FCL broad-phase baseline {report['baseline_layouts_per_s']:,.0f}/s; "
+          f"speed-up x{report['speedup_vs_fcl_broad_phase']:,.0f}; fixel distances agree to {max_diff:.1e}")
     return report
 
 

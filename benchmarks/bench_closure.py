@@ -11,7 +11,9 @@ Methods, on the same random layouts (contacts on the faces of a box, inward norm
 * ``scipy linprog``: the same steps, LP (15) with ``scipy.optimize.linprog(method="highs")``.
 
 All three share the numpy front end (wrenches, rank, range test); the baselines call it one layout
-at a time, as a per-layout loop would. p of every method is compared with ray_shooting_batch's.
+at a time, as a per-layout loop would. Every method gets the same warm-up (a first call on 5
+layouts, untimed: imports, solver set-up, cvxpy's compilation for ray_shooting_batch) and the
+same timing (best of 2 runs). p of every method is compared with ray_shooting_batch's.
 Single-threaded BLAS ("per core"). Prints a table and writes JSON to benchmarks/results/closure.json.
 (This script imports cvxpy for its baseline; inside the package only fixturekit.closure does.)
 """
@@ -42,6 +44,8 @@ from fixturekit.config import ClosureConfig  # noqa: E402
 from fixturekit.wrenches import conditioned_wrenches  # noqa: E402
 
 MU = 0.3
+#: every method's untimed first call, and the runs of which the best is timed
+WARM_UP, REPEATS = 5, 2
 
 
 def box_layouts(rng: np.random.Generator, k: int, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -118,20 +122,26 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer layouts (a smoke run)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--layouts", type=int, default=None, help="layouts per method (a test run)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "closure.json")
     args = parser.parse_args(argv)
     n_ours, n_fresh, n_scipy = (1000, 100, 300) if args.quick else (8000, 400, 1500)
+    if args.layouts:
+        n_ours, n_fresh, n_scipy = args.layouts, args.layouts, args.layouts
     cfg = ClosureConfig()
     rng = np.random.default_rng(args.seed)
     rows = []
     for m, sides in ((4, 16), (6, 8)):
         points, normals = box_layouts(rng, n_ours, m)
+        # the same warm-up for every method: a first, untimed call on 5 layouts
         t0 = time.perf_counter()
-        ray_shooting_batch(points[:5], normals[:5], mu=MU, cone_sides=sides)   # compile once
+        ray_shooting_batch(points[:WARM_UP], normals[:WARM_UP], mu=MU, cone_sides=sides)   # compile once
         compile_s = time.perf_counter() - t0
-        t_ours, ours = timed(_batch, points, normals, sides, repeats=2)
-        t_fresh, p_fresh = timed(fresh_problem, points[:n_fresh], normals[:n_fresh], sides, cfg)
-        t_scipy, p_scipy = timed(scipy_highs, points[:n_scipy], normals[:n_scipy], sides, cfg)
+        fresh_problem(points[:WARM_UP], normals[:WARM_UP], sides, cfg)
+        scipy_highs(points[:WARM_UP], normals[:WARM_UP], sides, cfg)
+        t_ours, ours = timed(_batch, points, normals, sides, repeats=REPEATS)
+        t_fresh, p_fresh = timed(fresh_problem, points[:n_fresh], normals[:n_fresh], sides, cfg, repeats=REPEATS)
+        t_scipy, p_scipy = timed(scipy_highs, points[:n_scipy], normals[:n_scipy], sides, cfg, repeats=REPEATS)
         rate = {"ray_shooting_batch": n_ours / t_ours, "fresh cp.Problem": n_fresh / t_fresh,
                 "scipy linprog (highs)": n_scipy / t_scipy}
         err_fresh = agreement(p_fresh, ours.p[:n_fresh])
@@ -145,6 +155,8 @@ def main(argv=None) -> int:
             "speedup_vs_fresh_problem": rate["ray_shooting_batch"] / rate["fresh cp.Problem"],
             "speedup_vs_scipy_highs": rate["ray_shooting_batch"] / rate["scipy linprog (highs)"],
             "compile_s": compile_s,
+            # what each method got before and during its timing: the same for all
+            "timing": {method: {"warm_up_layouts": WARM_UP, "repeats": REPEATS} for method in rate},
             "max_rel_p_diff": {"fresh cp.Problem": err_fresh[0], "scipy linprog (highs)": err_scipy[0]},
             "verdict_mismatches": {"fresh cp.Problem": err_fresh[1], "scipy linprog (highs)": err_scipy[1]},
             "categories": counts,
