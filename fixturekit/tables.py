@@ -11,8 +11,8 @@ __all__ = ["CONTACT_COLUMNS", "FACE_COLUMNS", "LAYOUT_COLUMNS", "LAYOUT_EXTRAS"]
 #: layouts.csv: documented columns and their dtypes. ``rank`` is 1 for the best accessible
 #: force-closure layout and <NA> for rejected ones; ``category`` is '' and ``wrench_rank`` -1 for
 #: layouts pruned before the LP (their ``reason`` says why they cannot close); ``p``,
-#: ``safety_factor``, ``sigma`` are NaN where undefined (``safety_factor`` is inf for p = 0,
-#: ``sigma`` inf unless force-closure); ``faces`` joins face ids with ';'.
+#: ``safety_factor``, ``sigma`` are NaN where undefined (a bound where ``p_is_bound``: p <= the
+#: certified accuracy, safety factor >= its inverse; ``sigma`` inf unless force-closure); ``faces`` joins face ids with ';'.
 LAYOUT_COLUMNS: dict[str, str] = {
     "rank": "Int64",
     "layout_id": "int64",
