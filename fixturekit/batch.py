@@ -37,7 +37,7 @@ from typing import Any
 
 from . import __version__
 from .engines import Engine, failed_record, make_engine
-from .errors import ConfigError, PartError
+from .errors import ConfigError, PartError, SolverFailed
 from .store import ASSETS, ResultStore, TaskKey, atomic_write_text, canonical_json, config_sha256, file_sha256
 
 __all__ = ["BATCH_COLUMNS", "Job", "LogProgress", "batch_command", "check_engine_args", "cli_progress",
@@ -107,6 +107,8 @@ def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "i
         record = failed_record(str(exc), "part")
     except ConfigError as exc:
         record = failed_record(str(exc), "config")
+    except SolverFailed as exc:  # a broken solver: its own one line, like any tool failure
+        record = failed_record(str(exc))
     except Exception as exc:  # a bug must fail this part, not the batch
         log.debug("study of %s failed", part_path, exc_info=True)
         record = failed_record(f"internal error: {type(exc).__name__}: {exc}")

@@ -98,3 +98,11 @@ def test_a_few_failed_lps_are_counted_and_reported(block, flaky_solvers, tmp_pat
     assert summary["counts"]["layouts_solver_failed"] == failed_rows.sum()
     html = paths["report"].read_text()
     assert 'id="solver-failures"' in html and f"{int(failed_rows.sum())} of" in html
+
+
+def test_a_batch_records_the_solver_failure_as_the_part_error(block, broken_solvers, tmp_path):
+    from fixturekit.batch import run_batch
+
+    table = run_batch([block], tmp_path / "batch", CONFIG, workers=1)
+    row = table.iloc[0]
+    assert row["status"] == "failed" and str(row["error"]).startswith("LP solver DAQP (fallback HIGHS) failed")
