@@ -11,8 +11,8 @@ __all__ = ["CONTACT_COLUMNS", "FACE_COLUMNS", "GIVEN_CONTACT_COLUMNS", "LAYOUT_C
 #: layouts.csv: documented columns and their dtypes. ``rank`` is 1 for the best accessible
 #: force-closure layout and <NA> for rejected ones; ``category`` is '' and ``wrench_rank`` -1 for
 #: layouts pruned before the LP (their ``reason`` says why they cannot close); ``p``,
-#: ``safety_factor``, ``sigma`` are NaN where undefined (``safety_factor`` is inf for p = 0,
-#: ``sigma`` inf unless force-closure); ``faces`` joins face ids with ';'.
+#: ``safety_factor``, ``sigma`` are NaN where undefined (a bound where ``p_is_bound``: p <= the
+#: certified accuracy, safety factor >= its inverse; ``sigma`` inf unless force-closure); ``faces`` joins face ids with ';'.
 LAYOUT_COLUMNS: dict[str, str] = {
     "rank": "Int64",
     "layout_id": "int64",
@@ -70,11 +70,14 @@ FACE_COLUMNS: dict[str, str] = {
 #: empty for layouts whose contacts are not candidates), the closure verdict in words (kept even
 #: when an access check gave the status), and where the layout came from: "search" (the discrete
 #: search over the candidates), "refined" (its contacts moved over their faces to lower p),
-#: "seed" (a warm start given to the study) or "given" (a layout scored by ``check``); and the
-#: Ferrari-Canny margin that ranks layouts whose p ties below ``ranking.p_tie`` (NaN elsewhere)
+#: "seed" (a warm start given to the study) or "given" (a layout scored by ``check``); the
+#: Ferrari-Canny margin that ranks layouts whose p ties below ``ranking.p_tie`` (NaN elsewhere); and
+#: ``p_is_bound``: True where p fell below the LP's certified accuracy, so ``p`` holds that
+#: accuracy as an upper bound (p <= it) and ``safety_factor`` a lower bound (>= 1/it)
 LAYOUT_EXTRAS: dict[str, str] = {
     "candidates": "str",
     "closure_reason": "str",
     "origin": "str",
     "margin": "float64",
+    "p_is_bound": "bool",
 }

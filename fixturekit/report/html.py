@@ -176,7 +176,9 @@ def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
     best = summary.get("best")
     if best:
         return (f'<div class="verdict good" id="verdict"><strong>Best layout #{int(best["layout_id"])}</strong>: '
-                f'p = {esc(fmt_value(best["p"]))}, safety factor {esc(fmt_value(best["safety_factor"]))}'
+                + (f'p &le; {esc(fmt_value(best["p"]))} (below the LP\'s certified accuracy), safety factor '
+                   f'&ge; {esc(fmt_value(best["safety_factor"]))}' if best.get("p_is_bound") else
+                   f'p = {esc(fmt_value(best["p"]))}, safety factor {esc(fmt_value(best["safety_factor"]))}')
                 + (f', accessibility {esc(fmt_value(best["accessibility"], 3))}' if "accessibility" in best else "")
                 + (f', clearance {esc(fmt_value(best["min_clearance"], 3))} {esc(units)}' if "min_clearance" in best else "")
                 + "</div>")
@@ -261,11 +263,20 @@ def _facts(result, summary: dict) -> list[tuple[str, str]]:
     ]
 
 
-def _warnings(summary: dict, part) -> str:
+def _warnings(summary: dict, part, config) -> str:
+    """The part's load warnings, and how many layouts the LP could not score."""
     warnings = list(summary.get("warnings", part.warnings))
-    if not warnings:
-        return ""
-    return '<ul class="warnings" id="warnings">' + "".join(f"<li>{esc(w)}</li>" for w in warnings) + "</ul>"
+    out = ('<ul class="warnings" id="warnings">' + "".join(f"<li>{esc(w)}</li>" for w in warnings) + "</ul>"
+           if warnings else "")
+    counts = summary.get("counts", {})
+    n_failed = int(counts.get("layouts_solver_failed", 0) or 0)
+    if n_failed:
+        out += (f'<p class="warnings" id="solver-failures">{n_failed} of {int(counts.get("layouts_scored", 0))} '
+                "scored layouts were not scored: the LP failed with every solver "
+                f"({esc(config.closure.lp_solver)}"
+                + (f", then {esc(config.closure.fallback_solver)}" if config.closure.fallback_solver else "")
+                + "); they are listed as SOLVER_FAILED.</p>")
+    return out
 
 
 def _ranked_section(ranked: pd.DataFrame, n_ranked: int, scene: SceneInfo) -> tuple[str, str]:
@@ -362,7 +373,7 @@ def render_report(result, *, viewer_src: str | None = None) -> str:
     return "".join([
         _head(f"fixturekit report: {part.name}", viewer_src),
         f'<header><h1>Fixture study <span class="name">{esc(part.name)}</span></h1>',
-        _definition_list(_facts(result, summary)), _warnings(summary, part), _verdict(summary, layouts, units),
+        _definition_list(_facts(result, summary)), _warnings(summary, part, config), _verdict(summary, layouts, units),
         "</header><main>",
         '<section id="layouts-section"><h2>Ranked layouts</h2><div class="split">',
         f'<div class="table-wrap">{ranked_html}</div>',
