@@ -25,6 +25,7 @@ from .errors import ConfigError
 __all__ = [
     "UNITS",
     "AccessConfig",
+    "CadConfig",
     "CandidateConfig",
     "ClosureConfig",
     "FaceConfig",
@@ -129,6 +130,24 @@ class FaceConfig:
                f"must be in (0, 1], got {self.split_fraction!r}")
         _check(_is_number(self.normal_tol_deg) and 0 < self.normal_tol_deg < 90, "faces.normal_tol_deg",
                f"must be in (0, 90) degrees, got {self.normal_tol_deg!r}")
+
+
+@dataclass(frozen=True)
+class CadConfig:
+    """Tessellation of STEP and IGES parts (their faces are the B-rep faces, not segmented)."""
+
+    #: linear deflection of the tessellation (greatest distance of a triangle from the surface)
+    #: as a fraction of the part's bounding-box diagonal
+    linear_rtol: float = 5e-4
+    #: angular deflection of the tessellation: greatest angle between neighbouring facets of a
+    #: curved face, degrees
+    angular_deg: float = 20.0
+
+    def __post_init__(self) -> None:
+        _check(_is_number(self.linear_rtol) and 1e-6 <= self.linear_rtol <= 0.1, "cad.linear_rtol",
+               f"must be in [1e-6, 0.1], got {self.linear_rtol!r}")
+        _check(_is_number(self.angular_deg) and 1 <= self.angular_deg <= 60, "cad.angular_deg",
+               f"must be in [1, 60] degrees, got {self.angular_deg!r}")
 
 
 @dataclass(frozen=True)
@@ -302,6 +321,7 @@ _SECTIONS = {
     "access": AccessConfig,
     "search": SearchConfig,
     "ranking": RankingConfig,
+    "cad": CadConfig,
 }
 
 
@@ -329,6 +349,7 @@ class StudyConfig:
     access: AccessConfig = field(default_factory=AccessConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
     ranking: RankingConfig = field(default_factory=RankingConfig)
+    cad: CadConfig = field(default_factory=CadConfig)
 
     def __post_init__(self) -> None:
         _check(self.units in UNITS, "units", f"must be one of {', '.join(UNITS)}, got {self.units!r}")

@@ -29,6 +29,7 @@ What is a warning (:attr:`Part.warnings`, later in ``summary.json``)
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import logging
@@ -40,7 +41,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .config import UNITS
+from .cad import CAD_FORMATS, read_face_ids
+from .config import UNITS, CadConfig
 from .errors import ConfigError, PartError
 
 __all__ = ["DEFAULT_MAX_BYTES", "FORMATS", "Part", "load_part", "part_from_mesh"]
@@ -108,6 +110,14 @@ class Part:
         Bounding-box edge lengths (units).
     watertight : bool
         Every edge is shared by exactly two triangles.
+    face_ids : (n_triangles,) int or None
+        The CAD model's face of every triangle: the B-rep face index of a STEP/IGES part, or the
+        ids given with ``face_ids`` for a mesh; None when the faces are to be segmented.
+    surfaces : tuple of fixturekit.cad.Surface or None
+        The analytic surface of every B-rep face (indexed by face id); None for meshes.
+    file_units : str or None
+        The length unit the file declares (STEP/IGES: "mm", "in", ...); its coordinates were
+        converted to ``units``. None for meshes, whose files do not say.
     """
 
     mesh: trimesh.Trimesh
@@ -124,6 +134,9 @@ class Part:
     volume: float = float("nan")
     extents: np.ndarray | None = None
     watertight: bool = False
+    face_ids: np.ndarray | None = None
+    surfaces: tuple | None = None
+    file_units: str | None = None
 
     def summary(self) -> dict:
         """Plain values for ``summary.json``."""
@@ -133,22 +146,33 @@ class Part:
             "area": self.area, "volume": None if np.isnan(self.volume) else self.volume,
             "extents": [float(v) for v in self.extents], "diagonal": self.diagonal,
             "warnings": list(self.warnings), "repairs": list(self.repairs),
+            "file_units": self.file_units,
+            "faces_from": None if self.face_ids is None else ("brep" if self.surfaces is not None else "face_ids"),
         }
 
 
 # -- public entry points ----------------------------------------------------------------------
 
-def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_MAX_BYTES) -> Part:
-    """Read, check and repair a workpiece mesh.
+def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_MAX_BYTES,
+              face_ids=None, cad: CadConfig | None = None) -> Part:
+    """Read, check and repair a workpiece mesh or CAD model.
 
     Parameters
     ----------
     path : str or Path
-        An STL (ASCII or binary), OBJ, PLY, OFF or 3MF file, chosen by its extension.
+        An STL (ASCII or binary), OBJ, PLY, OFF or 3MF mesh, or a STEP (.step, .stp) or IGES
+        (.iges, .igs) model, chosen by its extension.
     units : {"mm", "m", "in"}
-        Unit of the file's coordinates; recorded on the part and checked for plausibility.
+        Unit of a mesh file's coordinates; recorded on the part and checked for plausibility.
+        A STEP/IGES file declares its own unit (``Part.file_units``): it is converted to these.
     max_bytes : int
         Files larger than this are refused before they are read.
+    face_ids : str, Path or (n,) int array, optional
+        For a mesh: the CAD face of every triangle, in the file's triangle order (a text file
+        with one integer per triangle, or the array). The part's faces are then these faces
+        instead of a segmentation. Not allowed for STEP/IGES, which carry their own.
+    cad : CadConfig, optional
+        Tessellation of STEP/IGES files (defaults: ``CadConfig()``).
 
     Returns
     -------
@@ -171,8 +195,8 @@ def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_M
     if path.is_dir():
         raise PartError(f"{label}: is a folder, not a part file")
     ext = path.suffix.lower()
-    if ext not in FORMATS:
-        known = ", ".join(FORMATS)
+    if ext not in FORMATS and ext not in CAD_FORMATS:
+        known = ", ".join([*FORMATS, *CAD_FORMATS])
         raise PartError(f"{label}: unknown file extension {path.suffix or '(none)'!r} (known: {known})")
     try:
         size = path.stat().st_size
@@ -186,9 +210,12 @@ def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_M
     if not data.strip():
         raise PartError(f"{label}: the file is empty")
 
+    if ext in CAD_FORMATS:
+        return _load_cad(data, CAD_FORMATS[ext], label, path, units, cad, face_ids)
     vertices, faces, stored_normals, notes = _parse(data, FORMATS[ext], label)
+    ids = None if face_ids is None else read_face_ids(face_ids, len(faces), label)
     part = _assemble(vertices, faces, stored_normals, label=label, name=path.name, path=str(path),
-                     units=units, sha256=hashlib.sha256(data).hexdigest(), notes=notes)
+                     units=units, sha256=hashlib.sha256(data).hexdigest(), notes=notes, face_ids=ids)
     log.debug("loaded %s: %d triangles, %d bodies, %d warnings", path.name, part.n_triangles,
              part.n_bodies, len(part.warnings))
     return part
@@ -217,6 +244,26 @@ def part_from_mesh(mesh: trimesh.Trimesh, *, name: str = "mesh", units: str = "m
     digest = hashlib.sha256(vertices.tobytes() + faces.tobytes()).hexdigest()
     return _assemble(vertices, faces, None, label=name, name=name, path=None, units=units,
                      sha256=digest, notes=[])
+
+
+def _load_cad(data: bytes, fmt: str, label: str, path: Path, units: str, cad: CadConfig | None,
+              face_ids) -> Part:
+    """A STEP/IGES part: tessellated by :mod:`fixturekit.cad`, then checked and welded as a mesh."""
+    from .cad import read_cad
+
+    if face_ids is not None:
+        raise ConfigError(f"{label}: face_ids are for meshes; a {fmt.upper()} file carries its own B-rep faces")
+    cad = CadConfig() if cad is None else cad
+    if not isinstance(cad, CadConfig):
+        raise ConfigError(f"cad must be a CadConfig, got {type(cad).__name__}")
+    model = read_cad(data, fmt, label, units=units, linear_rtol=cad.linear_rtol, angular_deg=cad.angular_deg)
+    notes = [f"read as {fmt.upper()} ({len(model.surfaces)} B-rep faces, file unit {model.file_units or 'not given'})"]
+    part = _assemble(model.vertices, model.faces, None, label=label, name=path.name, path=str(path),
+                     units=units, sha256=hashlib.sha256(data).hexdigest(), notes=notes, face_ids=model.face_ids,
+                     quiet_merge=True)
+    log.debug("loaded %s: %d triangles, %d B-rep faces, %d bodies", path.name, part.n_triangles,
+              len(model.surfaces), part.n_bodies)
+    return dataclasses.replace(part, surfaces=model.surfaces, file_units=model.file_units)
 
 
 def _check_units(units: str) -> None:
@@ -480,7 +527,11 @@ def _check_ply(data: bytes, label: str) -> int:
 
 def _assemble(vertices: np.ndarray, faces: np.ndarray, stored_normals: np.ndarray | None, *,
               label: str, name: str, path: str | None, units: str, sha256: str,
-              notes: list[str]) -> Part:
+              notes: list[str], face_ids: np.ndarray | None = None, quiet_merge: bool = False) -> Part:
+    """Check and repair; ``face_ids`` (one per input triangle) follow the triangles kept.
+
+    ``quiet_merge``: welding is expected (a CAD tessellation has one vertex set per face), so it
+    is not reported as a repair."""
     repairs: list[str] = []
     warns: list[str] = []
     if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
@@ -505,7 +556,7 @@ def _assemble(vertices: np.ndarray, faces: np.ndarray, stored_normals: np.ndarra
         mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
         n_v = len(mesh.vertices)
         mesh.merge_vertices()
-        if len(mesh.vertices) < n_v:
+        if len(mesh.vertices) < n_v and not quiet_merge:
             repairs.append(f"merged {n_v - len(mesh.vertices)} coincident vertices")
 
         diagonal0 = float(np.linalg.norm(mesh.extents))
@@ -529,6 +580,8 @@ def _assemble(vertices: np.ndarray, faces: np.ndarray, stored_normals: np.ndarra
         if not keep.all():
             mesh.update_faces(keep)
             mesh.remove_unreferenced_vertices()
+            if face_ids is not None:
+                face_ids = face_ids[keep]
 
         n_bodies, body_warnings, flipped = _orient(mesh)
     repairs.extend(flipped)
@@ -558,7 +611,15 @@ def _assemble(vertices: np.ndarray, faces: np.ndarray, stored_normals: np.ndarra
                 warnings=tuple(warns), diagonal=diagonal, repairs=tuple(repairs),
                 n_triangles=len(mesh.faces), area=float(mesh.area),
                 volume=float(mesh.volume) if watertight else float("nan"), extents=extents,
-                watertight=watertight)
+                watertight=watertight, face_ids=_frozen(face_ids))
+
+
+def _frozen(ids: np.ndarray | None) -> np.ndarray | None:
+    if ids is None:
+        return None
+    ids = np.array(ids, dtype=np.int64)
+    ids.flags.writeable = False
+    return ids
 
 
 def _orient(mesh: trimesh.Trimesh) -> tuple[int, list[str], list[str]]:

@@ -390,12 +390,15 @@ def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> 
     }
 
 
-def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None, *, require_solid: bool = True):
+def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None, *, require_solid: bool = True,
+                 face_ids=None):
     """Load (if needed), segment and sample a part: the stages before any fixel check.
 
     Returns ``(part, config, faces, candidates, kept_free)`` with the configuration's lengths
     resolved against the part and ``kept_free`` the (k,) ids of the faces kept free. An open
     surface is a PartError when ``require_solid`` (the access checks need inside and outside).
+    ``face_ids`` (a file or array, one CAD face id per triangle of a mesh file) is passed to
+    :func:`~fixturekit.part.load_part`; it is an error with an already loaded part.
     """
     timer = _Timer() if timer is None else timer
     from .candidates import keep_free_faces, sample_candidates
@@ -403,7 +406,12 @@ def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None,
     from .part import Part, load_part
 
     with timer("load"):
-        part = part_or_path if isinstance(part_or_path, Part) else load_part(part_or_path, units=config.units)
+        if isinstance(part_or_path, Part):
+            if face_ids is not None:
+                raise ConfigError(f"{part_or_path.name}: face_ids are read with the part file; pass the file")
+            part = part_or_path
+        else:
+            part = load_part(part_or_path, units=config.units, cad=config.cad, face_ids=face_ids)
     if part.units != config.units:
         # every length in the configuration is read in config.units: they must be the part's
         raise ConfigError(f"{part.name}: the part is in {part.units} but the configuration says units = "
@@ -422,17 +430,21 @@ def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None,
 
 
 def run_study(part_or_path, config: StudyConfig | None = None, *,
-              progress: Progress | None = None) -> StudyResult:
+              progress: Progress | None = None, face_ids=None) -> StudyResult:
     """Design fixture layouts for one part.
 
     Parameters
     ----------
     part_or_path : Part or str or Path
-        A loaded part, or a part file (STL, OBJ, PLY, OFF, 3MF) loaded with ``config.units``.
+        A loaded part, or a part file (STL, OBJ, PLY, OFF, 3MF; STEP or IGES, whose B-rep faces
+        are its faces) loaded with ``config.units``.
     config : StudyConfig, optional
         Defaults to ``StudyConfig()``. Relative lengths are resolved against the part.
     progress : callable, optional
         ``progress(stage, done, total)`` during long stages.
+    face_ids : str, Path or (n,) int array, optional
+        With a mesh file: the CAD face of every triangle (one integer per triangle, in the file's
+        triangle order), used as the part's faces instead of a segmentation.
 
     Returns
     -------
@@ -453,7 +465,7 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
     timer = _Timer()
     t0 = time.perf_counter()
-    part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer)
+    part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer, face_ids=face_ids)
     log.debug("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
              len(faces.area), len(candidates.face_id))
     keep_tris = np.flatnonzero(np.isin(faces.triangle_face, kept))
@@ -488,7 +500,8 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary)
 
 
-def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfig | None = None) -> StudyResult:
+def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfig | None = None, *,
+                        face_ids=None) -> StudyResult:
     """Score and check layouts a user gives (the ``check`` command).
 
     Parameters
@@ -499,6 +512,8 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
         an optional ``contact`` column orders the contacts of a layout. Every layout must have the
         same number of contacts (3 to 8).
     config : StudyConfig, optional
+    face_ids : str, Path or (n,) int array, optional
+        As for :func:`run_study`: the CAD face of every triangle of a mesh file.
 
     Returns
     -------
@@ -535,7 +550,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     config = config.replace(contacts=m, min_contacts=None)
     timer = _Timer()
     t0 = time.perf_counter()
-    part, config, faces, _sampled, kept = prepare_part(part_or_path, config, timer)
+    part, config, faces, _sampled, kept = prepare_part(part_or_path, config, timer, face_ids=face_ids)
 
     points = values[:, :3]
     normals = values[:, 3:]
