@@ -56,12 +56,12 @@ from .config import FaceConfig, StudyConfig
 from .errors import ConfigError
 from .part import Part
 
-__all__ = ["KINDS", "FaceSet", "face_config", "segment_faces"]
+__all__ = ["KINDS", "FaceSet", "face_config", "faces_from_ids", "segment_faces"]
 
 log = logging.getLogger(__name__)
 
 #: surface kinds a face is classified as
-KINDS = ("planar", "cylindrical", "conical", "spherical", "other")
+KINDS = ("planar", "cylindrical", "conical", "spherical", "toroidal", "other")
 
 #: cylinder and sphere radii above this many diagonals are refused as fits (a nearly flat patch)
 MAX_RADIUS_DIAGONALS = 100.0
@@ -121,6 +121,12 @@ class FaceSet:
         The absolute fit tolerance used (``fit_rtol * diagonal``).
     dihedral_deg : float
         The sharp-edge threshold used.
+    from_cad : bool
+        The faces are the CAD model's own (B-rep faces of a STEP/IGES part, or face ids given
+        with a mesh): face ``i`` is CAD face ``i``, and a CAD face without triangles is a row of
+        area 0. False for faces found by segmentation.
+    minor_radius : (F,) float or None
+        Tube radius of toroidal faces (``radius`` holds the major radius); NaN otherwise.
     """
 
     triangle_face: np.ndarray
@@ -137,6 +143,8 @@ class FaceSet:
     boundary: tuple[np.ndarray, ...]
     tolerance: float
     dihedral_deg: float
+    from_cad: bool = False
+    minor_radius: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.kind)
@@ -167,6 +175,12 @@ class FaceSet:
             "axis_point": _xyz_strings(self.axis_point),
             "half_angle_deg": self.half_angle_deg,
             "fit_rms": self.fit_rms,
+            # the face's id in the CAD model (the B-rep face index of a STEP/IGES part), -1 when
+            # the face was found by segmentation
+            "cad_face_id": np.arange(len(self), dtype=np.int64) if self.from_cad
+            else np.full(len(self), -1, dtype=np.int64),
+            "minor_radius": (self.minor_radius if self.minor_radius is not None
+                             else np.full(len(self), np.nan)),
         })
 
 
@@ -189,6 +203,9 @@ def face_config(config: StudyConfig | FaceConfig | None) -> FaceConfig:
 def segment_faces(part: Part, config: StudyConfig | FaceConfig | None = None) -> FaceSet:
     """Split a part's surface into smooth faces and classify each one.
 
+    A part that carries its CAD faces (``part.face_ids``: a STEP/IGES part, or a mesh loaded
+    with face ids) is not segmented: its faces are those (:func:`faces_from_ids`).
+
     Parameters
     ----------
     part : Part
@@ -202,6 +219,8 @@ def segment_faces(part: Part, config: StudyConfig | FaceConfig | None = None) ->
     """
     if not isinstance(part, Part):
         raise TypeError(f"part must be a Part (from load_part), got {type(part).__name__}")
+    if part.face_ids is not None:
+        return faces_from_ids(part, config)
     cfg = face_config(config)
     mesh = part.mesh
     n_tri = len(mesh.faces)
@@ -239,6 +258,154 @@ def segment_faces(part: Part, config: StudyConfig | FaceConfig | None = None) ->
                     dihedral_deg=float(cfg.dihedral_deg))
     log.debug("%s: %d faces %s", part.name, n_faces, faces.counts())
     return faces
+
+
+def faces_from_ids(part: Part, config: StudyConfig | FaceConfig | None = None) -> FaceSet:
+    """The CAD model's own faces of a part: one face per id of ``part.face_ids``.
+
+    Face ``i`` is CAD face ``i`` (the B-rep face index of a STEP/IGES part), so ids match the CAD
+    model and ``keep_free`` names faces as the CAD tool does; an id without triangles is a face of
+    area 0 (it gets no candidates). The kind and parameters of a face come from its analytic
+    surface (``part.surfaces``) where the part has them: planes, cylinders, cones, spheres and tori
+    keep their exact axis and radius, and ``fit_rms`` is the RMS distance of the face's vertices
+    from that surface (the tessellation's deviation). B-spline and other surfaces are "other".
+    Faces given as ids without surfaces (a mesh exported with its CAD faces) are classified by
+    the same fits :func:`segment_faces` uses, face by face.
+
+    Parameters
+    ----------
+    part : Part
+        With ``face_ids`` (from :func:`fixturekit.part.load_part`).
+    config : StudyConfig, FaceConfig or None
+        ``faces.fit_rtol`` and ``faces.normal_tol_deg`` (for faces without surfaces).
+
+    Returns
+    -------
+    FaceSet
+        With ``from_cad`` True.
+    """
+    if not isinstance(part, Part):
+        raise TypeError(f"part must be a Part (from load_part), got {type(part).__name__}")
+    if part.face_ids is None:
+        raise ValueError(f"{part.name}: the part has no face ids (use segment_faces)")
+    cfg = face_config(config)
+    mesh = part.mesh
+    ids = np.asarray(part.face_ids, dtype=np.int64)
+    surfaces = part.surfaces
+    n_faces = max(int(ids.max()) + 1 if len(ids) else 0, len(surfaces) if surfaces is not None else 0)
+    tolerance = cfg.fit_rtol * part.diagonal
+    if surfaces is None:
+        fits = _fits_by_id(mesh, ids, n_faces, tolerance, cfg, part.diagonal)
+    else:
+        fits = _fits_from_surfaces(mesh, ids, n_faces, surfaces)
+    boundary = _boundaries(mesh, ids, n_faces)
+    arrays = dict(triangle_face=ids, **fits)
+    for value in [*arrays.values(), *boundary]:
+        value.flags.writeable = False
+    faces = FaceSet(**arrays, boundary=boundary, tolerance=float(tolerance),
+                    dihedral_deg=float(cfg.dihedral_deg), from_cad=True)
+    log.debug("%s: %d CAD faces %s", part.name, n_faces, faces.counts())
+    return faces
+
+
+def _face_basics(mesh, ids: np.ndarray, n_faces: int):
+    """Per face: area, triangle count, area-weighted centroid (NaN for empty faces), the sum of
+    area-weighted triangle normals, and the (face, vertex) pairs as sorted arrays."""
+    tri_area = np.asarray(mesh.area_faces, dtype=np.float64)
+    area = np.bincount(ids, weights=tri_area, minlength=n_faces)
+    n_triangles = np.bincount(ids, minlength=n_faces)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroid = _face_sums(ids, np.asarray(mesh.triangles_center) * tri_area[:, None], n_faces) / area[:, None]
+    centroid[area <= 0] = np.nan
+    outward = _face_sums(ids, np.asarray(mesh.face_normals, dtype=np.float64) * tri_area[:, None], n_faces)
+    n_vert = len(mesh.vertices)
+    keys = _unique_ints(ids.repeat(3) * n_vert + mesh.faces.reshape(-1))
+    pair_face, pair_vertex = np.divmod(keys, n_vert)
+    return area, n_triangles, centroid, outward, pair_face, pair_vertex
+
+
+def _fits_from_surfaces(mesh, ids: np.ndarray, n_faces: int, surfaces) -> dict:
+    """FaceSet arrays from the analytic surfaces (exact axes and radii; fit_rms measured)."""
+    area, n_triangles, centroid, outward, pair_face, pair_vertex = _face_basics(mesh, ids, n_faces)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    start = np.searchsorted(pair_face, np.arange(n_faces + 1))
+    kind = np.full(n_faces, "other", dtype=object)
+    normal = np.full((n_faces, 3), np.nan)
+    axis = np.full((n_faces, 3), np.nan)
+    axis_point = np.full((n_faces, 3), np.nan)
+    radius = np.full(n_faces, np.nan)
+    minor = np.full(n_faces, np.nan)
+    half_angle = np.full(n_faces, np.nan)
+    fit_rms = np.full(n_faces, np.nan)
+    for f in range(min(n_faces, len(surfaces))):
+        surface = surfaces[f]
+        kind[f] = surface.kind
+        if surface.kind == "other":
+            continue
+        pts = vertices[pair_vertex[start[f]:start[f + 1]]]
+        origin = np.asarray(surface.origin, dtype=np.float64)
+        direction = np.asarray(surface.direction, dtype=np.float64)
+        rel = pts - origin
+        t = rel @ direction if np.isfinite(direction).all() else np.zeros(len(pts))
+        rho = np.linalg.norm(rel - np.outer(t, direction), axis=1) if np.isfinite(direction).all() else None
+        if surface.kind == "planar":
+            # the stored normal has the surface's sense; the face's outward sense is its triangles'
+            normal[f] = direction if direction @ outward[f] >= 0 else -direction
+            dist = t
+        elif surface.kind == "cylindrical":
+            axis[f] = _canonical(direction)
+            mid = 0.5 * (t.min() + t.max()) if len(t) else 0.0
+            axis_point[f] = origin + direction * mid
+            radius[f] = surface.radius
+            dist = rho - surface.radius
+        elif surface.kind == "conical":
+            # the axis points from the apex towards the face (as for fitted cones)
+            sense = 1.0 if (len(t) == 0 or t.mean() >= 0) else -1.0
+            axis[f] = direction * sense
+            axis_point[f] = origin
+            half_angle[f] = surface.half_angle_deg
+            a = np.radians(surface.half_angle_deg)
+            dist = rho * np.cos(a) - np.abs(t) * np.sin(a)
+        elif surface.kind == "spherical":
+            axis_point[f] = origin
+            radius[f] = surface.radius
+            dist = np.linalg.norm(rel, axis=1) - surface.radius
+        else:  # toroidal
+            axis[f] = _canonical(direction)
+            axis_point[f] = origin
+            radius[f] = surface.radius
+            minor[f] = surface.minor_radius
+            dist = np.hypot(rho - surface.radius, t) - surface.minor_radius
+        fit_rms[f] = float(np.sqrt(np.mean(dist ** 2))) if len(dist) else np.nan
+    return dict(kind=kind.astype(str), area=area, n_triangles=n_triangles, centroid=centroid,
+                normal=normal, axis=axis, axis_point=axis_point, radius=radius, half_angle_deg=half_angle,
+                fit_rms=fit_rms, minor_radius=minor)
+
+
+def _fits_by_id(mesh, ids: np.ndarray, n_faces: int, tolerance: float, cfg: FaceConfig,
+                diagonal: float) -> dict:
+    """FaceSet arrays for given face ids without surfaces: each face fitted as segment_faces does."""
+    present, compact = np.unique(ids, return_inverse=True)
+    compact = compact.reshape(-1)
+    cos_tol = float(np.cos(np.radians(cfg.normal_tol_deg)))
+    fits = _fit_faces(mesh, compact, tolerance, cos_tol, diagonal, {})
+    # _fit_faces numbers faces by area; put each back at its own id
+    first = np.full(len(present), len(ids), dtype=np.int64)
+    np.minimum.at(first, compact, np.arange(len(ids)))
+    row = fits.pop("triangle_face")[first]
+    out = {}
+    for key, value in fits.items():
+        value = np.asarray(value)
+        if value.dtype.kind in "US":
+            full = np.full(n_faces, "other", dtype=object)
+        elif key in ("area", "n_triangles"):
+            full = np.zeros((n_faces, *value.shape[1:]), dtype=value.dtype)
+        else:
+            full = np.full((n_faces, *value.shape[1:]), np.nan)
+        full[present] = value[row]
+        out[key] = full.astype(str) if value.dtype.kind in "US" else full
+    out["minor_radius"] = np.full(n_faces, np.nan)
+    return out
 
 
 # -- helpers -----------------------------------------------------------------------------------
