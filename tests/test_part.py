@@ -215,9 +215,9 @@ def test_missing_folder_extension_size_and_empty(tmp_path):
         load_part(tmp_path / "nope.stl")
     with pytest.raises(PartError, match="is a folder"):
         load_part(tmp_path)
-    (tmp_path / "part.step").write_text("ISO-10303-21;")
-    with pytest.raises(PartError, match=r"unknown file extension '\.step'"):
-        load_part(tmp_path / "part.step")
+    (tmp_path / "part.dwg").write_text("AC1032")  # STEP and IGES are read now; DWG is not
+    with pytest.raises(PartError, match=r"unknown file extension '\.dwg'"):
+        load_part(tmp_path / "part.dwg")
     big = tmp_path / "big.stl"
     _write_stl(big, _box())
     with pytest.raises(PartError, match="684 bytes, over the limit of 600 bytes"):
