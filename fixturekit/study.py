@@ -376,6 +376,8 @@ def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> 
     return {
         "part": part.summary(),
         "units": part.units,
+        # the length unit a STEP/IGES file declares (its coordinates were converted to units)
+        "file_units": part.file_units,
         "warnings": list(part.warnings),
         "counts": counts,
         "categories": {c: int(cats.get(c, 0)) for c in ("a", "b", "c", "d")} | (

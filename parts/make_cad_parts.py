@@ -23,6 +23,9 @@ Files (every face of each model is known by construction; ``tests/test_cad.py`` 
     cylinder's side, chamfer cone, fillet torus, bottom and top planes; the sphere; the loft's
     B-spline side and its two planar ends (4 planar, 1 cylindrical, 1 conical, 1 toroidal,
     1 spherical, 1 other).
+``tests/data/cad/assembly.step``
+    an assembly of two placed instances of one plate (40 x 30 x 10, a hole of radius 5 at
+    (20, 15)): one moved by (100, 0, 0), one turned 90 degrees about x and lifted by 50.
 ``tests/data/cad/bad/``
     the malformed corpus: empty, garbage, text, truncated, header-only, broken references, an
     STL under a STEP name, a well-formed file the kernel cannot read, empty, truncated, garbage
@@ -111,6 +114,49 @@ def kinds():
     return compound
 
 
+def write_assembly(path: Path) -> None:
+    """An assembly (AP214) of two placed instances of one part: a 40 x 30 x 10 plate with a hole
+    of radius 5 at (20, 15), moved by (100, 0, 0), and turned 90 degrees about x then lifted by 50."""
+    import math
+
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax1, gp_Ax2, gp_Dir, gp_Pnt, gp_Trsf, gp_Vec
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.Interface import Interface_Static
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_AsIs
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
+    plate = BRepPrimAPI_MakeBox(40.0, 30.0, 10.0).Shape()
+    hole = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(20, 15, -1), gp_Dir(0, 0, 1)), 5.0, 12.0).Shape()
+    plate = BRepAlgoAPI_Cut(plate, hole).Shape()
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlOcaf"))
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    assembly = tool.NewShape()
+    label = tool.AddShape(plate, False)
+    moved = gp_Trsf()
+    moved.SetTranslation(gp_Vec(100, 0, 0))
+    turned = gp_Trsf()
+    turned.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(1, 0, 0)), math.pi / 2)
+    lifted = gp_Trsf()
+    lifted.SetTranslation(gp_Vec(0, 0, 50))
+    tool.AddComponent(assembly, label, TopLoc_Location(moved))
+    tool.AddComponent(assembly, label, TopLoc_Location(lifted * turned))
+    tool.UpdateAssemblies()
+    Interface_Static.SetCVal_s("write.step.schema", "AP214IS")
+    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    writer = STEPCAFControl_Writer()
+    writer.Transfer(doc, STEPControl_AsIs)
+    if writer.Write(str(path)) != IFSelect_RetDone:
+        sys.exit(f"{path}: the STEP writer failed")
+    text = path.read_text()
+    path.write_text(_fixed_stamps(text))
+
+
 def _edges(shape):
     from OCP.TopAbs import TopAbs_EDGE
     from OCP.TopExp import TopExp_Explorer
@@ -151,7 +197,14 @@ def write_step(shape, path: Path, *, schema: str = "AP214IS", unit: str = "MM") 
     if writer.Write(str(path)) != IFSelect_RetDone:
         sys.exit(f"{path}: the STEP writer failed")
     text = path.read_text()
-    path.write_text(re.sub(r"'\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d'", f"'{STAMP_STEP}'", text, count=1))
+    path.write_text(_fixed_stamps(text))
+
+
+def _fixed_stamps(text: str) -> str:
+    """A STEP file's time stamps (the header's, and AP203's date and time entities) made fixed."""
+    text = re.sub(r"'\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d'", f"'{STAMP_STEP}'", text, count=1)
+    text = re.sub(r"CALENDAR_DATE\(\d+,\d+,\d+\)", "CALENDAR_DATE(2026,1,1)", text)
+    return re.sub(r"LOCAL_TIME\(\d+,\d+,", "LOCAL_TIME(0,0,", text)
 
 
 def write_iges(shape, path: Path, *, unit: str = "MM") -> None:
@@ -206,6 +259,8 @@ def build(out_parts: Path, out_data: Path) -> list[Path]:
     write_step(shape, out_data / "kinds.step")
     write_iges(shape, out_data / "kinds.igs")
     written += [out_data / "kinds.step", out_data / "kinds.igs"]
+    write_assembly(out_data / "assembly.step")
+    written.append(out_data / "assembly.step")
     bad = malformed((out_parts / "block_pocket_holes.step").read_bytes(), (out_data / "block.igs").read_bytes())
     for name, data in bad.items():
         (out_data / "bad" / name).write_bytes(data)

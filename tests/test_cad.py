@@ -81,6 +81,19 @@ def test_face_ids_survive_welding_and_repair(name):
     assert faces.area.sum() == pytest.approx(part.area)
 
 
+def test_assembly_instances_are_placed_bodies_with_their_own_face_ids():
+    part, faces = _faces(CAD / "assembly.step")
+    assert part.n_bodies == 2 and len(faces) == 14 and part.watertight
+    assert list(faces.kind[:7]) == list(faces.kind[7:])  # one part, twice: ids 0-6 then 7-13
+    holes = np.flatnonzero(faces.kind == "cylindrical")
+    assert list(holes) == [6, 13]
+    np.testing.assert_allclose(faces.axis_point[6], [120, 15, 5], atol=1e-6)     # moved by (100, 0, 0)
+    np.testing.assert_allclose(faces.axis_point[13], [20, -5, 65], atol=1e-6)    # turned about x, lifted
+    np.testing.assert_allclose(np.abs(faces.axis[13]), [0, 1, 0], atol=1e-9)
+    # the surfaces moved with the triangles
+    assert (faces.fit_rms <= CadConfig().linear_rtol * part.diagonal).all()
+
+
 def test_block_step_has_the_faces_of_the_file(block_step):
     faces = fk.segment_faces(block_step)
     assert {k: v for k, v in faces.counts().items() if v} == BLOCK_KINDS
@@ -262,7 +275,7 @@ def test_study_of_a_step_part_through_the_command_line(parts_dir, tmp_path):
                      "--keep-free", "2"])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["units"] == "mm" and summary["part"]["file_units"] == "mm"
+    assert summary["units"] == "mm" and summary["file_units"] == summary["part"]["file_units"] == "mm"
     assert summary["config"]["cad"]["linear_rtol"] == CadConfig().linear_rtol
     faces = read_faces(out / "faces.csv")
     assert (faces["cad_face_id"] == faces["face_id"]).all()
