@@ -56,6 +56,9 @@ DEFAULT_MAX_BYTES = 512 * 2**20
 #: file extensions (lower case) and the trimesh format names they are parsed as
 FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off", ".3mf": "3mf"}
 
+#: mesh formats whose triangles are read in the file's order, so that face ids can follow them
+FACE_ID_FORMATS = (".stl", ".ply", ".off")
+
 #: a part whose bounding-box diagonal, converted to millimetres, lies outside this range gets a
 #: "units look wrong" warning: smaller than a 5 mm chip or larger than a 5 m casting
 PLAUSIBLE_DIAGONAL_MM = (5.0, 5000.0)
@@ -168,9 +171,10 @@ def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_M
     max_bytes : int
         Files larger than this are refused before they are read.
     face_ids : str, Path or (n,) int array, optional
-        For a mesh: the CAD face of every triangle, in the file's triangle order (a text file
-        with one integer per triangle, or the array). The part's faces are then these faces
-        instead of a segmentation. Not allowed for STEP/IGES, which carry their own.
+        For an STL, PLY or OFF mesh: the CAD face of every triangle, in the file's triangle
+        order (a text file with one integer per triangle, or the array). The part's faces are
+        then these faces instead of a segmentation. Not allowed for STEP/IGES, which carry their
+        own, nor for OBJ/3MF, whose triangle order the parser does not keep.
     cad : CadConfig, optional
         Tessellation of STEP/IGES files (defaults: ``CadConfig()``).
 
@@ -212,6 +216,10 @@ def load_part(path: str | Path, *, units: str = "mm", max_bytes: int = DEFAULT_M
 
     if ext in CAD_FORMATS:
         return _load_cad(data, CAD_FORMATS[ext], label, path, units, cad, face_ids)
+    if face_ids is not None and ext not in FACE_ID_FORMATS:
+        # trimesh splits OBJ and 3MF files by object and material, so their triangle order is lost
+        raise ConfigError(f"{label}: face ids need a mesh format whose triangle order is kept "
+                          f"({', '.join(FACE_ID_FORMATS)}), not {ext}")
     vertices, faces, stored_normals, notes = _parse(data, FORMATS[ext], label)
     ids = None if face_ids is None else read_face_ids(face_ids, len(faces), label)
     part = _assemble(vertices, faces, stored_normals, label=label, name=path.name, path=str(path),

@@ -199,22 +199,26 @@ def test_the_kernel_prints_nothing(capfd):
 
 # -- meshes with face ids ------------------------------------------------------------------------
 
-def _mesh_with_ids(part, tmp_path, *, flip_every=0):
-    """The part's mesh as binary STL (optionally with every k-th triangle's winding reversed) and
-    its face ids, one per line."""
+def _mesh_with_ids(part, tmp_path, *, flip_every=0, ascii=False):
+    """The part's mesh as STL (optionally with every k-th triangle's winding reversed) and its
+    face ids, one per line."""
     faces = np.array(part.mesh.faces)
     if flip_every:
         faces[::flip_every] = faces[::flip_every, ::-1]
     mesh = trimesh.Trimesh(part.mesh.vertices, faces, process=False)
     stl = tmp_path / "part.stl"
-    stl.write_bytes(trimesh.exchange.stl.export_stl(mesh))
+    if ascii:
+        stl.write_text(trimesh.exchange.stl.export_stl_ascii(mesh))
+    else:
+        stl.write_bytes(trimesh.exchange.stl.export_stl(mesh))
     ids = tmp_path / "part.ids"
     ids.write_text("\n".join(str(i) for i in part.face_ids) + "\n")
     return stl, ids
 
 
-def test_mesh_with_face_ids_gets_those_faces(block_step, tmp_path):
-    stl, ids = _mesh_with_ids(block_step, tmp_path, flip_every=7)
+@pytest.mark.parametrize("ascii", [False, True], ids=["binary", "ascii"])
+def test_mesh_with_face_ids_gets_those_faces(block_step, tmp_path, ascii):
+    stl, ids = _mesh_with_ids(block_step, tmp_path, flip_every=7, ascii=ascii)
     mesh_part = fk.load_part(stl, face_ids=ids)
     assert any("winding" in w for w in mesh_part.warnings)  # the flipped triangles were repaired
     faces = fk.segment_faces(mesh_part)
@@ -252,9 +256,13 @@ def test_bad_face_id_files_are_part_errors(block_step, tmp_path, text, match):
         fk.load_part(stl, face_ids=bad)
 
 
-def test_face_ids_are_refused_for_step(parts_dir, tmp_path):
+def test_face_ids_are_refused_where_they_cannot_follow_the_triangles(parts_dir, block_step, tmp_path):
     with pytest.raises(fk.ConfigError, match="carries its own"):
         fk.load_part(parts_dir / "block_pocket_holes.step", face_ids=[0, 1])
+    obj = tmp_path / "part.obj"
+    obj.write_text(trimesh.exchange.obj.export_obj(block_step.mesh))
+    with pytest.raises(fk.ConfigError, match="triangle order"):
+        fk.load_part(obj, face_ids=block_step.face_ids)
 
 
 # -- studies -------------------------------------------------------------------------------------
