@@ -268,13 +268,19 @@ def test_face_ids_are_refused_where_they_cannot_follow_the_triangles(parts_dir, 
 # -- studies -------------------------------------------------------------------------------------
 
 def test_stl_and_step_of_one_part_give_comparable_best_p(parts_dir):
-    stl = fk.run_study(parts_dir / "block_pocket_holes.stl")
-    step = fk.run_study(parts_dir / "block_pocket_holes.step")
-    assert stl.best is not None and step.best is not None
-    p_stl, p_step = float(stl.best["p"]), float(step.best["p"])
-    assert p_stl < 0.05 and p_step < 0.05
-    assert 1 / 3 <= p_step / p_stl <= 3, (p_stl, p_step)
-    assert stl.summary["counts"]["faces"] == step.summary["counts"]["faces"] == 15
+    """The same block as a mesh (segmented, 32-gon holes) and as a B-rep (tessellated, its own
+    faces). With 4 fixels the refined search centres both perfectly (p = 0), so 3 fixels, whose
+    best p is not trivial, are compared too."""
+    for contacts, p_max, rel in ((4, 0.05, None), (3, 0.5, 0.1)):
+        config = fk.StudyConfig(contacts=contacts)
+        stl = fk.run_study(parts_dir / "block_pocket_holes.stl", config)
+        step = fk.run_study(parts_dir / "block_pocket_holes.step", config)
+        assert stl.best is not None and step.best is not None
+        p_stl, p_step = float(stl.best["p"]), float(step.best["p"])
+        assert p_stl < p_max and p_step < p_max, (contacts, p_stl, p_step)
+        if rel is not None:
+            assert p_step == pytest.approx(p_stl, rel=rel), (contacts, p_stl, p_step)
+        assert stl.summary["counts"]["faces"] == step.summary["counts"]["faces"] == 15
 
 
 def test_study_of_a_step_part_through_the_command_line(parts_dir, tmp_path):
