@@ -24,6 +24,7 @@ from fixturekit.report import (
     CONTACT_COLUMNS,
     FACE_COLUMNS,
     LAYOUT_COLUMNS,
+    plots,
     read_contacts,
     read_faces,
     read_layouts,
@@ -508,6 +509,20 @@ def test_run_study_on_a_box_writes_a_report(tmp_path):
     ranked = layouts[layouts["rank"].notna()].sort_values("rank").head(result.config.ranking.report_top)
     ids = [int(i) for i in re.findall(r'<tr data-layout="(\d+)" tabindex=0', page)]
     assert ids == ranked["layout_id"].tolist()
+    # the page says why the search stopped, as summary.json does, and plots its progress
+    search = json.loads(paths["summary"].read_text())["search"]
+    stop = re.search(r'<p id="search-stop">(.*?)</p>', page, flags=re.S).group(1)
+    assert f"<strong>{search['stop']}</strong>" in stop and search["stop_reason"] in stop
+    assert 'id="search-history"' in page and "best p against layouts evaluated" in page
+
+
+def test_best_p_history_is_a_falling_step_line():
+    svg = plots.best_p_history([(10, None), (20, 0.5), (40, 0.05), (80, 0.0)])
+    d = re.search(r'<path d="([^"]+)"', svg).group(1)
+    ys = [float(v) for v in re.findall(r"V([0-9.]+)", d)]
+    assert ys == sorted(ys)  # p only falls, so the line only goes down the page (y grows)
+    assert "1e-6" in svg  # p = 0 is drawn at the floor of the log scale
+    assert "no accessible" in plots.best_p_history([(5, None)])
 
 
 # -- charts ------------------------------------------------------------------------------------------

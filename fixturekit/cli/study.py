@@ -8,7 +8,7 @@ import logging
 from pathlib import Path
 
 from ..errors import ConfigError
-from .common import EXIT_OK, add_study_options, config_from_args, default, out_dir
+from .common import EXIT_OK, add_face_ids_option, add_study_options, config_from_args, default, out_dir
 
 log = logging.getLogger("fixturekit")
 
@@ -27,6 +27,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, metavar="W",
                    help="processes that score layouts (the LPs) in parallel; the result does not "
                         "depend on it" + default(1))
+    add_face_ids_option(p)
     add_study_options(p)
     p.set_defaults(run=run)
     return p
@@ -65,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     progress, close = stage_progress(args.quiet)
     try:
         result = run_study(args.part, config, progress=progress, seed_layouts=seeds,
-                           workers=args.workers or 1)
+                           workers=args.workers or 1, face_ids=args.face_ids)
     except BaseException:
         if not existed:
             with contextlib.suppress(OSError):

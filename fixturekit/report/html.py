@@ -243,6 +243,29 @@ def _charts(layouts: pd.DataFrame, summary: dict) -> str:
             + "</div>")
 
 
+def _search_note(summary: dict) -> str:
+    """How the search went and why it stopped, in words, and its progress as a chart."""
+    search = summary.get("search") or {}
+    if "stop" not in search:
+        return ""
+    text = (f"Search: {esc(search.get('strategy', ''))}; stopped: <strong>{esc(search['stop'])}</strong> "
+            f"({esc(search.get('stop_reason', ''))})")
+    if search.get("starts"):
+        text += f"; {int(search['starts'])} local searches, {int(search.get('rounds', 0))} improving moves"
+    if search.get("refined"):
+        text += (f"; {int(search['refined'])} layouts refined on the surface "
+                 f"({int(search.get('refine_evaluated', 0))} more LPs"
+                 + (", converged" if search.get("refine_converged") else ", stopped by its round limit") + ")")
+    if search.get("seed_layouts"):
+        text += f"; {int(search['seed_layouts'])} warm-start layouts"
+    chart = ""
+    if search.get("history"):
+        chart = (f'<figure id="search-history">{plots.best_p_history(search["history"])}'
+                 "<figcaption>Best accessible p found by the discrete search against layouts evaluated "
+                 "(before the continuous refinement).</figcaption></figure>")
+    return f'<p id="search-stop">{text}.</p>' + chart
+
+
 def _facts(result, summary: dict) -> list[tuple[str, str]]:
     """The header's facts about the part and the study's main settings (name: HTML)."""
     part, config = result.part, result.config
@@ -334,7 +357,7 @@ def _overview(layouts: pd.DataFrame, summary: dict) -> str:
     statuses = summary.get("statuses", {})
     timings = summary.get("timings", {})
     return "".join([
-        '<section id="overview"><h2>Overview</h2>', _charts(layouts, summary),
+        '<section id="overview"><h2>Overview</h2>', _search_note(summary), _charts(layouts, summary),
         '<div class="count-tables">',
         _counts_table(counts, "counts per stage") if counts else "",
         _counts_table(categories, "layouts per category") if categories else "",
