@@ -80,6 +80,28 @@ class FaceSurface:
         self._tris = [order[start[f]:start[f + 1]] for f in range(len(faces.area))]
         self._trees: dict[int, cKDTree] = {}
         self._segments = [np.asarray(mesh.vertices, dtype=np.float64)[b] for b in faces.boundary]
+        self._guards: dict[int, tuple[cKDTree, np.ndarray]] = {}
+
+    def guarded(self, points: np.ndarray, face_id: np.ndarray, usable: np.ndarray) -> FaceSurface:
+        """A copy that also refuses points whose nearest candidate on their face is not usable.
+
+        The candidates' own access checks (FCL) then steer the refinement away from walls,
+        pockets and kept-free corridors before the refined layout's exact re-check.
+
+        Parameters
+        ----------
+        points : (n, 3) float
+        face_id : (n,) int
+        usable : (n,) bool
+            The candidates, their faces, and which passed their access checks.
+        """
+        out = object.__new__(FaceSurface)
+        out.__dict__.update(self.__dict__)
+        out._guards = {}
+        for f in np.unique(face_id):
+            rows = np.flatnonzero(face_id == f)
+            out._guards[int(f)] = (cKDTree(points[rows]), np.asarray(usable, dtype=bool)[rows])
+        return out
 
     def _candidates_triangles(self, face: int, points: np.ndarray) -> np.ndarray:
         """(k, t) triangle indices of the face to test for each point."""
@@ -138,6 +160,10 @@ class FaceSurface:
             segments = self._segments[f]
             inside = (_distance_to_segments(p, segments) >= self.inset) if len(segments) else \
                 np.ones(k, dtype=bool)
+            guard = self._guards.get(int(f))
+            if guard is not None:
+                _, nearest = guard[0].query(p)
+                inside &= guard[1][nearest]
             out[rows], normals[rows] = p, n
             ok[rows] = inside & np.isfinite(n).all(axis=1)
         return out, normals, ok

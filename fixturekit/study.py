@@ -582,8 +582,8 @@ def _extend(top: np.ndarray, candidates, usable: np.ndarray, config: StudyConfig
     return unique_layouts(rows)
 
 
-def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig, diagonal: float,
-                 workers: StudyWorkers, extra=None):
+def _refine_best(surface: FaceSurface, outcome, candidates, usable_idx: np.ndarray, config: StudyConfig,
+                 diagonal: float, workers: StudyWorkers, extra=None):
     """Refine the best searched layouts (and any seeds) on the surface; None when there are none.
 
     The best layout of each of the best face multisets comes first, so the refinement works on
@@ -614,6 +614,10 @@ def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig,
         pts, nrm, fid = (np.concatenate([a, b]) for a, b in zip((pts, nrm, fid), extra, strict=True))
     if len(pts) == 0:
         return None
+    # moves towards a candidate that failed its access checks are refused (the exact check follows)
+    usable = np.zeros(len(candidates.face_id), dtype=bool)
+    usable[usable_idx] = True
+    surface = surface.guarded(candidates.points, candidates.face_id, usable)
     result = workers.refine(surface, pts, nrm, fid, mu=config.mu, cone_sides=config.cone_sides,
                             closure_config=config.closure, step=float(candidates.spacing),
                             min_step=sc.refine_min_step * diagonal, iterations=sc.refine_rounds,
@@ -743,7 +747,7 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
             recs.append(_evaluate_contacts(part, len(faces.area), seed_here[0], seed_here[1], seed_here[2], sub, timer,
                                            keep_tris, "seed", pool))
         with timer("refine"):
-            refined = _refine_best(surface, outcome, candidates, sub, part.diagonal, pool,
+            refined = _refine_best(surface, outcome, candidates, usable, sub, part.diagonal, pool,
                                    extra=seed_here)
         if refined is not None:
             refinements.append(refined)

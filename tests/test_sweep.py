@@ -191,3 +191,29 @@ def test_more_friction_never_raises_p(realparts_dir, tmp_path):
         assert math.isfinite(high["best_p"]) and high["best_p"] < 1
     page = (out / "sweep.html").read_text()
     assert page.count("<svg") >= 2 and "Best layouts side by side" in page
+
+
+@pytest.mark.slow
+def test_a_friction_sweep_is_monotone_by_warm_starts_and_reruns_nothing(realparts_dir, tmp_path):
+    """With the default (local) search, even on a small budget, best p never rises with mu: each
+    variant beaten by another is studied again seeded with the better variants' best layouts, which
+    it re-scores under its own friction (a fixed layout's p never rises with mu). A rerun of the
+    same sweep runs nothing again."""
+    # without the warm starts this sweep's best p rises from mu 0.2 to 0.4 (0.25, 0.329, 0.237)
+    config = StudyConfig(units="in").replace(contacts=3, max_layouts=1000, starts=2, refine_top=2)
+    grid = {"mu": [0.2, 0.4, 0.6]}
+    table = run_sweep(realparts_dir / "angle_block.STL", grid, config, out_dir=tmp_path / "s", workers=2)
+    assert (table["status"] == "ok").all()
+    tie = config.ranking.p_tie
+    best = np.maximum(table["best_p"].to_numpy(), tie)
+    assert np.all(np.diff(best) <= 1e-12), table[["mu", "best_p"]]
+    # the beaten variant was studied again from the others' best layouts
+    seeded = [(pd.read_csv(tmp_path / "s" / v / "layouts.csv")["origin"] == "seed").any() for v in table["variant"]]
+    assert any(seeded)
+    # each variant's reported best is its own layout, scored under its own mu
+    for _, row in table.iterrows():
+        layouts = pd.read_csv(tmp_path / "s" / row["variant"] / "layouts.csv")
+        assert layouts.loc[layouts["rank"] == 1, "p"].iloc[0] == pytest.approx(row["best_p"], rel=1e-12)
+    again = run_sweep(realparts_dir / "angle_block.STL", grid, config, out_dir=tmp_path / "s", workers=2)
+    assert again["cached"].all()
+    np.testing.assert_array_equal(again["best_p"].to_numpy(), table["best_p"].to_numpy())
