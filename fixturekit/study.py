@@ -611,6 +611,8 @@ def _refine_best(surface: FaceSurface, outcome, candidates, usable_idx: np.ndarr
         np.zeros((0, outcome.layouts.shape[1]), dtype=np.int64)
     pts, nrm, fid = candidates.points[layouts], candidates.normals[layouts], candidates.face_id[layouts]
     if extra is not None:
+        # the first seeds (a study's contacts.csv lists its best first), as many as searched ones
+        extra = [a[: sc.refine_top] for a in extra]
         pts, nrm, fid = (np.concatenate([a, b]) for a, b in zip((pts, nrm, fid), extra, strict=True))
     if len(pts) == 0:
         return None

@@ -43,8 +43,10 @@ def say_result(result, out: Path | None) -> None:
         log.info("%s: no accessible force-closure layout among %d evaluated%s", result.part.name,
                  counts["layouts_evaluated"], f" (report: {out / 'report.html'})" if out else "")
     else:
-        log.info("%s: %d accessible force-closure layouts; best p = %.4g (safety factor %.3g)%s",
-                 result.part.name, counts["ranked"], best["p"], best["safety_factor"],
+        bound = best.get("p_is_bound")
+        log.info("%s: %d accessible force-closure layouts; best p %s %.4g (safety factor %s%.3g)%s",
+                 result.part.name, counts["ranked"], "<=" if bound else "=", best["p"],
+                 ">= " if bound else "", best["safety_factor"],
                  f"; report: {out / 'report.html'}" if out else "")
 
 
