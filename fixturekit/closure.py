@@ -340,10 +340,11 @@ def _ray_shooting(points, normals, mu, cone_sides, config, tangents):
     return batch, {"gradient": gradient, "centroid": centroid, "length": length}
 
 
-#: when the LP fails with every solver on more than this share of the layouts that reached it,
-#: the solver is broken as a tool (a crash, a bad install, a misconfiguration), not the layouts:
-#: a study raises SolverFailed instead of reporting "no layout found"
-MAX_FAILED_SHARE = 0.5
+#: the default of ``closure.max_failed_share``: when the LP fails with every solver on more than
+#: this share of the layouts that reached it, the solver is broken as a tool (a crash, a bad
+#: install, a misconfiguration), not the layouts: a study raises SolverFailed instead of
+#: reporting "no layout found"
+MAX_FAILED_SHARE = ClosureConfig().max_failed_share
 
 
 def lp_attempts(batch: ClosureBatch) -> tuple[int, int]:
@@ -372,11 +373,11 @@ def check_solver_health(attempted: int, failed: int, config: ClosureConfig | Non
     Raises
     ------
     SolverFailed
-        One line naming the solver(s), when ``failed > MAX_FAILED_SHARE * attempted`` (so also
+        One line naming the solver(s), when ``failed > config.max_failed_share * attempted`` (so also
         when every attempt failed); a smaller share is data (SOLVER_FAILED layouts, counted).
     """
     cfg = ClosureConfig() if config is None else config
-    if attempted <= 0 or failed <= MAX_FAILED_SHARE * attempted:
+    if attempted <= 0 or failed <= cfg.max_failed_share * attempted:
         return
     names = cfg.lp_solver + (f" (fallback {cfg.fallback_solver})" if cfg.fallback_solver else "")
     share = "every one" if failed == attempted else f"{failed / attempted:.0%}"

@@ -119,11 +119,17 @@ class ClosureConfig:
     #: relative tolerance with which the reason names why a hull is flat (shared normal direction,
     #: collinear contacts); it changes only the words of the reason, never a verdict
     diagnose_rtol: float = 1e-6
+    #: when every solver fails on more than this share of the layouts that reach the LP, the
+    #: solver is broken as a tool (a crash, a bad install): the study raises SolverFailed instead
+    #: of reporting "no layout found"; a smaller share is data (status SOLVER_FAILED, counted)
+    max_failed_share: float = 0.5
 
     #: solvers whose 1e-6 to 5e-5 errors flip verdicts near p = 1 (first-order or loose methods)
     INEXACT_SOLVERS = ("OSQP", "SCS", "CVXOPT")
 
     def __post_init__(self) -> None:
+        _check(_is_number(self.max_failed_share) and 0 <= self.max_failed_share < 1, "closure.max_failed_share",
+               f"must be in [0, 1), got {self.max_failed_share!r}")
         for name in ("rank_rtol", "range_rtol", "boundary_tol", "certificate_tol", "diagnose_rtol"):
             v = getattr(self, name)
             _check(_is_number(v) and 0 < v < 1e-2, f"closure.{name}", f"must be in (0, 0.01), got {v!r}")

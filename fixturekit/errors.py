@@ -29,6 +29,6 @@ class SolverFailed(FixturekitError, RuntimeError):
     """An LP solver that is missing or broken as a tool (not a layout whose LP failed).
 
     A study raises it when every solver fails on more than
-    :data:`fixturekit.closure.MAX_FAILED_SHARE` of the layouts that reach the LP; the message is
+    ``closure.max_failed_share`` (configuration) of the layouts that reach the LP; the message is
     one line naming the solver (the command line exits with status 2).
     """

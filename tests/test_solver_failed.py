@@ -106,3 +106,10 @@ def test_a_batch_records_the_solver_failure_as_the_part_error(block, broken_solv
     table = run_batch([block], tmp_path / "batch", CONFIG, workers=1)
     row = table.iloc[0]
     assert row["status"] == "failed" and str(row["error"]).startswith("LP solver DAQP (fallback HIGHS) failed")
+
+
+def test_the_failure_share_that_means_a_broken_solver_is_configurable(block, flaky_solvers):
+    """A quarter of the LPs fail: data by default (share 0.5), SolverFailed at share 0.1."""
+    run_study(block, CONFIG)
+    with pytest.raises(SolverFailed):
+        run_study(block, CONFIG.replace(**{"closure.max_failed_share": 0.1}))
