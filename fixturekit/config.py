@@ -378,8 +378,11 @@ class RankingConfig:
     #: larger first (0 turns the tie rule off)
     p_tie: float = 1e-3
     #: the margin is computed for at most this many tied layouts (smallest p first; each is a
-    #: 6-D convex hull), the others rank after them by p
-    tie_limit: int = 256
+    #: 6-D convex hull, 20 to 50 ms), the others rank after them by p
+    tie_limit: int = 64
+    #: the margin's hull uses friction cones of at most this many sides (a 6-D hull of 8 contacts
+    #: with 16-sided cones takes 0.4 s; the tie-break needs no finer cone)
+    margin_cone_sides: int = 8
 
     def __post_init__(self) -> None:
         _check(self.rank_by in ("p", "accessibility", "fixels", "clearance"), "ranking.rank_by",
@@ -393,6 +396,9 @@ class RankingConfig:
                f"must be in [0, 1), got {self.p_tie!r}")
         _check(isinstance(self.tie_limit, int) and not isinstance(self.tie_limit, bool) and self.tie_limit >= 0,
                "ranking.tie_limit", f"must be an integer >= 0, got {self.tie_limit!r}")
+        _check(isinstance(self.margin_cone_sides, int) and not isinstance(self.margin_cone_sides, bool)
+               and 3 <= self.margin_cone_sides <= 256, "ranking.margin_cone_sides",
+               f"must be an integer from 3 to 256, got {self.margin_cone_sides!r}")
 
 
 _SECTIONS = {

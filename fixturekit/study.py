@@ -280,7 +280,8 @@ def _tie_margins(table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfi
         groups = [by_layout.get_group(i) for i in table["layout_id"].to_numpy()[rows]]
         pts = np.stack([g[["x", "y", "z"]].to_numpy(float) for g in groups])
         nrm = np.stack([g[["nx", "ny", "nz"]].to_numpy(float) for g in groups])
-        margin[rows] = wrench_margin(pts, nrm, mu=config.mu, cone_sides=config.cone_sides)
+        margin[rows] = wrench_margin(pts, nrm, mu=config.mu,
+                                     cone_sides=min(config.cone_sides, rk.margin_cone_sides))
     return margin
 
 
