@@ -17,5 +17,17 @@ if ! command -v chromium >/dev/null 2>&1; then
   fi
 fi
 
+# The FreeCAD workbench tests run Debian's FreeCAD 0.20 headless (freecadcmd) and its GUI on a
+# virtual screen (xvfb-run): about 1.3 GB and a minute to install.
+if ! command -v freecadcmd >/dev/null 2>&1 || ! command -v xvfb-run >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "installing Debian's freecad and xvfb for the FreeCAD workbench tests" >&2
+    apt-get update -qq >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq freecad xvfb >/dev/null
+  else
+    echo "freecad or xvfb is not installed: the FreeCAD tests will be skipped" >&2
+  fi
+fi
+
 python3 -m ruff check fixturekit tests benchmarks parts
 python3 -m pytest "$@"

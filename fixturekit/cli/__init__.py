@@ -9,7 +9,7 @@ one line on stderr naming the file or option, and no traceback.
 Modules: :mod:`.main` (the entry point), :mod:`.parser` (the argument parser),
 :mod:`.common` (options shared by the commands, the configuration they build, exit statuses),
 :mod:`.progress` (bars and progress lines), and one module per command: :mod:`.study`,
-:mod:`.check`, :mod:`.faces`, :mod:`.batch`, :mod:`.sweep`.
+:mod:`.check`, :mod:`.faces`, :mod:`.batch`, :mod:`.sweep`, :mod:`.freecad`.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from .. import __version__
-from . import batch, check, faces, study, sweep
+from . import batch, check, faces, freecad, study, sweep
 from .common import EXIT_BAD_INPUT, default
 
 __all__ = ["DESCRIPTION", "build_parser"]
@@ -24,12 +24,13 @@ examples:
   fixturekit check part.stl --layouts my_layouts.csv
   fixturekit batch parts/*.stl --out reports/batch --workers 2
   fixturekit sweep part.stl --out reports/sweep --set mu=0.2,0.3,0.5
+  fixturekit freecad install
 
 exit status: 0 on success (also when no force-closure layout exists), 1 when some parts or
 variants of a batch or sweep failed, 2 for bad input (one line on stderr)."""
 
 #: the command modules, in the order ``--help`` lists them
-COMMANDS = (study, check, faces, batch, sweep)
+COMMANDS = (study, check, faces, batch, sweep, freecad)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,545 @@
+"""fixturekit inside FreeCAD: study a solid, and bring the fixture's fixels into the document.
+
+This module runs in FreeCAD's own Python (Debian's Python and numpy), which cannot import
+fixturekit's numerical stack. It only exports the shape, runs the ``fixturekit`` command that
+``fixturekit freecad install`` recorded (``fixturekit.json`` next to this file) as a subprocess,
+and reads the files the study writes with the standard library's csv and json.
+
+    import fixturekit_freecad as fk
+    group = fk.study_object(doc.getObject("Body"), "/tmp/study", contacts=4, mu=0.3,
+                            keep_free=["Face6"])
+    group.p, group.SafetyFactor, group.Report
+    fk.show_layout(group, 2)        # the rank-2 layout's fixels instead
+    fk.check_fixels(group)          # after moving fixel solids: rescore them (fixturekit check)
+
+Face names: FreeCAD's ``Face12`` is B-rep face index 11. The mesh handed to fixturekit carries
+each triangle's B-rep index (MeshPart's segments follow the B-rep faces), so with ``--face-ids``
+fixturekit face id 11 is ``Face12``. A fixturekit without ``--face-ids`` segments the mesh itself:
+then a fixel's ``Face`` is the B-rep face nearest its contact, and a kept-free ``FaceN`` is sent
+as the segmented faces matching it (planar faces only).
+
+Errors: :class:`FixturekitError` carries the command's one-line message ("fixturekit: error: ...").
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import os
+import re
+import struct
+import subprocess
+from pathlib import Path
+
+import FreeCAD as App
+import Part
+
+__all__ = ["FixturekitError", "check_fixels", "command", "export_part", "face_id", "face_name",
+           "find_fixture", "fixel_shape", "open_report", "show_layout", "study_object"]
+
+#: this module's folder (the installed workbench)
+MOD_DIR = Path(__file__).resolve().parent
+#: written by ``fixturekit freecad install``: the command line to run and fixturekit's version
+SETTINGS_FILE = MOD_DIR / "fixturekit.json"
+#: what the study reads: "stl" (the mesh, with ``--face-ids`` when the command has it) or "step"
+#: (the B-rep itself, once fixturekit reads STEP): the one switch between them
+PART_FORMAT = "stl"
+#: the group's name in the document
+GROUP_LABEL = "Fixture"
+#: fixel colours by role (RGB 0..1); any other role gets LOCATOR_COLOUR
+CLAMP_COLOUR = (0.86, 0.16, 0.16)
+LOCATOR_COLOUR = (0.96, 0.58, 0.08)
+#: tessellation of the exported mesh: linear deflection relative to the bounding-box diagonal, and
+#: angular deflection (radians; below fixturekit's 30-degree face-splitting angle)
+LINEAR_RTOL = 5e-4
+ANGULAR_DEFLECTION = 0.3
+#: study options (keyword -> flag) that the study takes; any other keyword is sent as --its-name
+_OPTION_FLAGS = {"contacts": "--contacts", "mu": "--mu", "scheme": "--scheme", "clamps": "--clamps",
+                 "seed": "--seed", "cone_sides": "--cone-sides", "rank_by": "--rank-by",
+                 "min_contacts": "--min-contacts", "baseplate": "--baseplate", "solver": "--solver",
+                 "config": "--config"}
+#: options that fix a layout's size: not for ``fixturekit check``
+_STUDY_ONLY = ("contacts", "min_contacts", "rank_by", "scheme", "clamps")
+#: the outputs of a study that this module reads
+CONTACTS, LAYOUTS, SUMMARY, REPORT = "contacts.csv", "layouts.csv", "summary.json", "report.html"
+
+
+class FixturekitError(Exception):
+    """A study or check that failed: the message is the command's one-line error."""
+
+
+# -- the command ---------------------------------------------------------------------------------
+
+def command() -> list[str]:
+    """The command line that runs fixturekit, as ``fixturekit freecad install`` recorded it."""
+    try:
+        settings = json.loads(SETTINGS_FILE.read_text(encoding="utf-8"))
+        return [str(c) for c in settings["command"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise FixturekitError(f"fixturekit: error: {SETTINGS_FILE} is missing or unreadable: "
+                              "run `fixturekit freecad install` again") from None
+
+
+def _environment() -> dict:
+    # FreeCAD's own Python settings must not reach fixturekit's interpreter (another Python, another
+    # numpy): that is the "numpy.dtype size changed" failure
+    return {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+
+
+def run_fixturekit(args: list[str], *, timeout: float | None = None) -> subprocess.CompletedProcess:
+    """Run ``fixturekit ARGS``; a non-zero exit raises FixturekitError with its last stderr line."""
+    cmd = command() + [str(a) for a in args]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=_environment(), timeout=timeout,
+                              stdin=subprocess.DEVNULL, check=False)
+    except FileNotFoundError:
+        raise FixturekitError(f"fixturekit: error: {cmd[0]} not found: run `fixturekit freecad install` "
+                              "again from the fixturekit you mean to use") from None
+    except subprocess.TimeoutExpired:
+        raise FixturekitError(f"fixturekit: error: {args[0]} did not finish in {timeout:g} s") from None
+    if proc.returncode != 0:
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        raise FixturekitError(lines[-1] if lines else f"fixturekit: error: {args[0]} exited with "
+                              f"status {proc.returncode}")
+    return proc
+
+
+_FLAGS_CACHE: dict = {}
+
+
+def command_flags(name: str) -> frozenset:
+    """The options ``fixturekit NAME --help`` lists (found at run time: newer commands have more)."""
+    key = (tuple(command()), name)
+    if key not in _FLAGS_CACHE:
+        text = run_fixturekit([name, "--help"]).stdout
+        _FLAGS_CACHE[key] = frozenset(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", text))
+    return _FLAGS_CACHE[key]
+
+
+# -- face names ----------------------------------------------------------------------------------
+
+def face_id(name) -> int:
+    """fixturekit's face id of FreeCAD's face ``name``: ``"Face12"`` -> 11 (B-rep index)."""
+    match = re.fullmatch(r"Face([1-9][0-9]*)", str(name).strip())
+    if not match:
+        raise FixturekitError(f"fixturekit: error: {name!r} is not a FreeCAD face name such as 'Face12'")
+    return int(match.group(1)) - 1
+
+
+def face_name(index: int) -> str:
+    """FreeCAD's name of B-rep face ``index``: 11 -> ``"Face12"``."""
+    return f"Face{int(index) + 1}"
+
+
+# -- export --------------------------------------------------------------------------------------
+
+def export_part(shape, folder) -> dict:
+    """Write the shape as STEP, as a binary STL and its face ids (one B-rep index per triangle).
+
+    Parameters
+    ----------
+    shape : Part.Shape
+        In millimetres (FreeCAD's units), with at least one solid.
+    folder : str or Path
+        Created if needed.
+
+    Returns
+    -------
+    dict
+        ``step``, ``stl``, ``face_ids`` (paths) and ``triangles`` (count).
+    """
+    import MeshPart
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {"step": folder / "part.step", "stl": folder / "part.stl", "face_ids": folder / "part.face-ids.txt"}
+    shape.exportStep(str(paths["step"]))
+    diagonal = shape.BoundBox.DiagonalLength
+    mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=LINEAR_RTOL * diagonal,
+                                  AngularDeflection=ANGULAR_DEFLECTION, Relative=False, Segments=True)
+    points, facets = mesh.Topology
+    ids = [-1] * len(facets)
+    n_segments = mesh.countSegments()
+    if n_segments != len(shape.Faces):
+        raise FixturekitError(f"fixturekit: error: the mesh has {n_segments} segments for the shape's "
+                              f"{len(shape.Faces)} faces")
+    for face in range(n_segments):
+        for facet in mesh.getSegment(face):
+            ids[facet] = face
+    if -1 in ids:
+        raise FixturekitError("fixturekit: error: some triangles of the mesh belong to no B-rep face")
+    with open(paths["stl"], "wb") as out:
+        out.write(b"fixturekit_freecad".ljust(80, b" "))
+        out.write(struct.pack("<I", len(facets)))
+        for a, b, c in facets:
+            out.write(struct.pack("<12fH", 0.0, 0.0, 0.0, *points[a], *points[b], *points[c], 0))
+    paths["face_ids"].write_text("\n".join(map(str, ids)) + "\n", encoding="utf-8")
+    return {**{k: str(v) for k, v in paths.items()}, "triangles": len(facets)}
+
+
+def _part_args(paths: dict) -> tuple[list[str], bool]:
+    """The part arguments of a study or check, and whether fixturekit's face ids are B-rep indices."""
+    if PART_FORMAT == "step":
+        return [paths["step"]], True
+    if "--face-ids" in command_flags("study"):
+        return [paths["stl"], "--face-ids", paths["face_ids"]], True
+    return [paths["stl"]], False
+
+
+# -- options -------------------------------------------------------------------------------------
+
+def _flag_args(options: dict, command_name: str) -> list[str]:
+    """``--flag value`` pairs for keyword options; a flag the command lacks is a FixturekitError."""
+    flags = command_flags(command_name)
+    out: list[str] = []
+    for key, value in options.items():
+        if value is None:
+            continue
+        flag = _OPTION_FLAGS.get(key, "--" + key.replace("_", "-"))
+        if isinstance(value, bool):
+            flag = flag if value else "--no-" + flag[2:]
+            if flag not in flags:
+                raise FixturekitError(f"fixturekit: error: fixturekit {command_name} has no {flag} option")
+            out.append(flag)
+            continue
+        if flag not in flags:
+            raise FixturekitError(f"fixturekit: error: fixturekit {command_name} has no {flag} option "
+                                  f"(for {key}=); upgrade fixturekit or leave it out")
+        for item in value if isinstance(value, (list, tuple)) else [value]:
+            out += [flag, str(item)]
+    return out
+
+
+def _keep_free_args(keep_free, shape, paths: dict, brep_ids: bool) -> list[str]:
+    """``--keep-free`` arguments: FreeCAD face names as fixturekit face ids, selectors and ids as given."""
+    out: list[str] = []
+    for item in [keep_free] if isinstance(keep_free, (str, int)) else list(keep_free or ()):
+        if isinstance(item, str) and item.strip().startswith("Face"):
+            index = face_id(item)
+            if index >= len(shape.Faces):
+                raise FixturekitError(f"fixturekit: error: keep-free {item}: the part has "
+                                      f"{len(shape.Faces)} faces")
+            ids = [index] if brep_ids else _segmented_faces_of(shape.Faces[index], item, paths)
+            for i in ids:
+                out += ["--keep-free", str(i)]
+        else:
+            out += ["--keep-free", str(item)]
+    return out
+
+
+def _segmented_faces_of(face, name: str, paths: dict) -> list[int]:
+    """The faces fixturekit's own segmentation finds on B-rep ``face`` (without --face-ids)."""
+    surface = face.Surface
+    if not isinstance(surface, Part.Plane):
+        raise FixturekitError(f"fixturekit: error: keep-free {name}: this fixturekit has no --face-ids, "
+                              "so only planar faces can be kept free by name")
+    folder = Path(paths["stl"]).parent / "segmented"
+    run_fixturekit(["faces", paths["stl"], "--units", "mm", "--out", str(folder), "-q"])
+    outward = face.normalAt(*_mid_parameters(face))
+    origin = face.Vertexes[0].Point
+    tol = 1e-4 * face.BoundBox.DiagonalLength + 1e-6
+    found = []
+    # the segmented planar faces in the face's plane, facing the same way (a face's centroid may lie
+    # in one of its holes, so the plane decides; a second face in the same plane is kept free too)
+    for row in _read_csv(folder / "faces.csv"):
+        if row["kind"] != "planar" or not row["normal"].strip():
+            continue
+        n = App.Vector(*map(float, row["normal"].split()))
+        c = App.Vector(*map(float, row["centroid"].split()))
+        if n.dot(outward) > 0.999 and abs(outward.dot(c - origin)) <= tol:
+            found.append(int(row["face_id"]))
+    if not found:
+        raise FixturekitError(f"fixturekit: error: keep-free {name}: fixturekit's faces do not match it")
+    return found
+
+
+def _mid_parameters(face):
+    u0, u1, v0, v1 = face.ParameterRange
+    return (u0 + u1) / 2, (v0 + v1) / 2
+
+
+# -- reading a study's files ---------------------------------------------------------------------
+
+def _read_csv(path) -> list[dict]:
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def _float(text, default=math.nan) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return default
+
+
+def _ranked(out: Path) -> list[dict]:
+    """layouts.csv's ranked rows, best first."""
+    rows = [r for r in _read_csv(out / LAYOUTS) if r.get("rank", "").strip()]
+    return sorted(rows, key=lambda r: _float(r["rank"]))
+
+
+# -- fixel solids --------------------------------------------------------------------------------
+
+def fixel_shape(fixel: dict):
+    """The fixel as a Part solid in its own frame: tip touching the origin, body along +z.
+
+    ``fixel`` is summary.json's resolved ``config.fixel`` (kind, tip, tip_radius, body_radius,
+    length, pad_radius, pad_thickness, in the part's units). The profile is fixturekit's
+    (``fixturekit.fixels.fixel_profile``), with the spherical tip exact and revolved smoothly.
+    """
+    V = App.Vector
+    length, body = float(fixel["length"]), float(fixel["body_radius"])
+    edges = []
+    if fixel["kind"] == "pin" and fixel.get("tip", "sphere") == "sphere":
+        tip = float(fixel["tip_radius"])
+        s = math.sqrt(0.5)
+        edges.append(Part.Arc(V(0, 0, 0), V(tip * s, 0, tip * (1 - s)), V(tip, 0, tip)).toShape())
+        points = [V(tip, 0, tip)]
+    elif fixel["kind"] == "pin":
+        tip = float(fixel["tip_radius"])
+        points = [V(0, 0, 0), V(tip, 0, 0), V(tip, 0, tip)]
+    else:
+        pad, thick = float(fixel["pad_radius"]), float(fixel["pad_thickness"])
+        points = [V(0, 0, 0), V(pad, 0, 0), V(pad, 0, thick)]
+    r0, h = points[-1].x, points[-1].z
+    z_body = h + max(body - r0, 0.0)
+    if body > r0:
+        points.append(V(body, 0, z_body))
+    elif body < r0:
+        points.append(V(body, 0, h))
+    if fixel["kind"] == "clamp":
+        z_mid = max(z_body, length / 2)
+        points += [V(body, 0, z_mid), V(2 * body, 0, z_mid)]
+        body *= 2
+    points += [V(body, 0, length), V(0, 0, length)]
+    if edges:
+        points.append(V(0, 0, 0))
+    else:
+        points.append(points[0])
+    edges += [Part.makeLine(a, b) for a, b in itertools.pairwise(points) if (a - b).Length > 0]
+    face = Part.Face(Part.Wire(Part.__sortEdges__(edges)))
+    return face.revolve(V(0, 0, 0), V(0, 0, 1), 360)
+
+
+def _pose(point, inward):
+    """The placement standing a fixel on ``point`` along the outward normal ``-inward``."""
+    outward = App.Vector(-inward[0], -inward[1], -inward[2])
+    outward.normalize()
+    return App.Placement(App.Vector(*point), App.Rotation(App.Vector(0, 0, 1), outward))
+
+
+def _add_property(obj, kind: str, name: str, value, doc: str) -> None:
+    if name not in obj.PropertiesList:
+        obj.addProperty(kind, name, "Fixture", doc)
+    setattr(obj, name, value)
+
+
+def _colour(obj, role: str) -> None:
+    view = getattr(obj, "ViewObject", None)
+    if view is not None:
+        view.ShapeColor = CLAMP_COLOUR if role.strip().lower() == "clamp" else LOCATOR_COLOUR
+
+
+# -- the Fixture group ---------------------------------------------------------------------------
+
+def find_fixture(doc=None, part=None):
+    """The Fixture group of ``part`` (or the last one) in ``doc``; None when there is none."""
+    doc = doc or App.ActiveDocument
+    groups = [o for o in (doc.Objects if doc else []) if "StudyFolder" in o.PropertiesList]
+    if part is not None:
+        groups = [g for g in groups if g.Part == part]
+    return groups[-1] if groups else None
+
+
+def fixels_of(group) -> list:
+    """The group's fixel solids, in contact order."""
+    return sorted((o for o in group.Group if "Role" in o.PropertiesList), key=lambda o: o.Contact)
+
+
+def study_object(obj, out_dir, *, keep_free=(), timeout=None, **options):
+    """Study a solid with fixturekit and add its rank-1 fixture to the document as group "Fixture".
+
+    Parameters
+    ----------
+    obj : App.DocumentObject
+        An object with a solid ``Shape`` (a Part feature, a PartDesign body, an imported STEP).
+    out_dir : str or Path
+        The study's folder: the exported part (part.step, part.stl, part.face-ids.txt) and
+        fixturekit's report (report.html, layouts.csv, contacts.csv, faces.csv, summary.json).
+    keep_free : sequence of str or int
+        Faces kept free for machining: FreeCAD names ("Face12"), fixturekit face ids, or
+        selectors such as "+z".
+    timeout : float, optional
+        Seconds the study may take.
+    **options
+        ``contacts``, ``mu``, ``scheme``, ``clamps``, ``seed``, ``cone_sides``, ``rank_by``,
+        ``min_contacts``, ``baseplate`` (bool), ``solver``, ``config``, and any other option of
+        ``fixturekit study`` by its name (``--min-contacts`` is ``min_contacts``). An option the
+        installed fixturekit lacks is a FixturekitError.
+
+    Returns
+    -------
+    App.DocumentObjectGroup
+        "Fixture": one Part solid per fixel of the rank-1 layout (properties Role, FaceId, Face,
+        NormalForce, Contact), and on the group p, SafetyFactor, Report, Rank, Ranked, Status.
+        A study without an accessible force-closure layout gives a group without fixels whose
+        Status says so.
+
+    Raises
+    ------
+    FixturekitError
+        A failed study, with the command's one-line error.
+    """
+    shape = getattr(obj, "Shape", None)
+    if shape is None or not shape.Solids:
+        raise FixturekitError(f"fixturekit: error: {getattr(obj, 'Label', obj)} is not a solid")
+    out = Path(out_dir).resolve()
+    paths = export_part(shape, out)
+    part_args, brep_ids = _part_args(paths)
+    option_args = _flag_args(options, "study")
+    free_args = _keep_free_args(keep_free, shape, paths, brep_ids)
+    run_fixturekit(["study", *part_args, "--out", str(out), "--units", "mm", "-q", *option_args, *free_args],
+                   timeout=timeout)
+    doc = obj.Document
+    old = find_fixture(doc, obj)
+    if old is not None:
+        _remove(old)
+    group = doc.addObject("App::DocumentObjectGroup", "Fixture")
+    group.Label = GROUP_LABEL
+    _add_property(group, "App::PropertyLink", "Part", obj, "the studied solid")
+    _add_property(group, "App::PropertyString", "StudyFolder", str(out), "the study's folder")
+    _add_property(group, "App::PropertyString", "StudyPart", paths["stl"], "the part file fixturekit read")
+    _add_property(group, "App::PropertyStringList", "PartArgs", part_args, "how fixturekit reads the part")
+    _add_property(group, "App::PropertyBool", "BrepFaceIds", brep_ids,
+                  "fixturekit's face ids are B-rep indices (FaceId 11 is Face12)")
+    _add_property(group, "App::PropertyString", "Options", json.dumps({**options, "keep_free": free_args}),
+                  "the study's options (JSON)")
+    _add_property(group, "App::PropertyString", "Report", str(out / REPORT), "the study's report")
+    show_layout(group, 1)
+    doc.recompute()
+    return group
+
+
+def _remove(group) -> None:
+    doc = group.Document
+    for child in list(group.Group):
+        doc.removeObject(child.Name)
+    doc.removeObject(group.Name)
+
+
+def show_layout(group, rank: int = 1):
+    """Replace the group's fixels with those of the layout ranked ``rank`` (1 is the best).
+
+    Returns the group. A rank beyond the ranked layouts is a FixturekitError.
+    """
+    out = Path(group.StudyFolder)
+    summary = json.loads((out / SUMMARY).read_text(encoding="utf-8"))
+    ranked = _ranked(out)
+    doc = group.Document
+    for child in list(group.Group):
+        doc.removeObject(child.Name)
+    _add_property(group, "App::PropertyInteger", "Ranked", len(ranked), "accessible force-closure layouts")
+    if not ranked:
+        _add_property(group, "App::PropertyInteger", "Rank", 0, "rank of the layout shown")
+        _add_property(group, "App::PropertyInteger", "LayoutId", -1, "layout_id of the layout shown")
+        _add_property(group, "App::PropertyFloat", "p", math.nan, "stability index p (smaller is better)")
+        _add_property(group, "App::PropertyFloat", "SafetyFactor", math.nan, "safety factor 1/p")
+        _add_property(group, "App::PropertyString", "Status",
+                      summary.get("note") or "no accessible force-closure layout", "the study's outcome")
+        return group
+    rank = int(rank)
+    if not 1 <= rank <= len(ranked):
+        raise FixturekitError(f"fixturekit: error: layout rank {rank} does not exist: the study ranked "
+                              f"{len(ranked)} layouts")
+    row = ranked[rank - 1]
+    layout = int(row["layout_id"])
+    _add_property(group, "App::PropertyInteger", "Rank", rank, "rank of the layout shown")
+    _add_property(group, "App::PropertyInteger", "LayoutId", layout, "layout_id of the layout shown")
+    _add_property(group, "App::PropertyFloat", "p", _float(row["p"]), "stability index p (smaller is better)")
+    _add_property(group, "App::PropertyFloat", "SafetyFactor", _float(row["safety_factor"]),
+                  "safety factor of force closure, 1/p")
+    _add_property(group, "App::PropertyString", "Status", row.get("reason", "") or "OK", "the layout's verdict")
+    contacts = [c for c in _read_csv(out / CONTACTS) if int(c["layout_id"]) == layout]
+    tip = fixel_shape(summary["config"]["fixel"])
+    part_shape = group.Part.Shape if group.BrepFaceIds is False else None
+    for c in sorted(contacts, key=lambda c: int(c["contact"])):
+        point = tuple(float(c[k]) for k in ("x", "y", "z"))
+        inward = tuple(float(c[k]) for k in ("nx", "ny", "nz"))
+        role = c.get("role", "") or "locator"
+        fixel = doc.addObject("Part::Feature", "Fixel")
+        fixel.Label = f"Fixel{int(c['contact']) + 1} {role}"
+        fixel.Shape = tip.copy()
+        fixel.Placement = _pose(point, inward)
+        fid = int(c["face_id"])
+        _add_property(fixel, "App::PropertyString", "Role", role, "locator or clamp")
+        _add_property(fixel, "App::PropertyInteger", "FaceId", fid, "fixturekit's face id of the contact")
+        _add_property(fixel, "App::PropertyString", "Face",
+                      face_name(fid) if part_shape is None else _nearest_face(part_shape, point),
+                      "FreeCAD's name of the contact face")
+        _add_property(fixel, "App::PropertyFloat", "NormalForce", _float(c.get("normal_force")),
+                      "normal force at the contact (per unit of total force, from the LP's dual)")
+        _add_property(fixel, "App::PropertyInteger", "Contact", int(c["contact"]), "contact index in the layout")
+        _colour(fixel, role)
+        group.addObject(fixel)
+    return group
+
+
+def _nearest_face(shape, point) -> str:
+    vertex = Part.Vertex(App.Vector(*point))
+    distances = [face.distToShape(vertex)[0] for face in shape.Faces]
+    return face_name(distances.index(min(distances)))
+
+
+def check_fixels(group, *, timeout=None) -> dict:
+    """Rescore the group's fixels where they stand now, through ``fixturekit check``.
+
+    Each fixel's contact is its placement's origin and its inward normal the placement's -z axis
+    (moving or turning a fixel solid moves its contact). Writes ``check/`` in the study folder.
+
+    Returns
+    -------
+    dict
+        layouts.csv's row of the checked layout (status, category, p, safety_factor,
+        min_clearance, reason, ...); also set on the group as CheckStatus, CheckP, CheckReason,
+        CheckReport.
+    """
+    fixels = fixels_of(group)
+    if not fixels:
+        raise FixturekitError("fixturekit: error: the Fixture group has no fixels to check")
+    folder = Path(group.StudyFolder) / "check"
+    folder.mkdir(parents=True, exist_ok=True)
+    given = folder / "given.csv"
+    with open(given, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(["layout_id", "contact", "x", "y", "z", "nx", "ny", "nz"])
+        for i, fixel in enumerate(fixels):
+            p = fixel.Placement.Base
+            n = fixel.Placement.Rotation.multVec(App.Vector(0, 0, -1))
+            writer.writerow([0, i, *(repr(v) for v in (p.x, p.y, p.z, n.x, n.y, n.z))])
+    options = {k: v for k, v in json.loads(group.Options).items() if k not in _STUDY_ONLY}
+    free_args = options.pop("keep_free", [])
+    run_fixturekit(["check", *group.PartArgs, "--layouts", str(given), "--out", str(folder), "--units", "mm",
+                    "-q", *_flag_args(options, "check"), *free_args], timeout=timeout)
+    row = _read_csv(folder / LAYOUTS)[0]
+    forces = {int(c["contact"]): _float(c.get("normal_force")) for c in _read_csv(folder / CONTACTS)}
+    for i, fixel in enumerate(fixels):
+        fixel.NormalForce = forces.get(i, math.nan)
+    _add_property(group, "App::PropertyString", "CheckStatus", row.get("status", ""), "status of the fixels as they stand")
+    _add_property(group, "App::PropertyFloat", "CheckP", _float(row.get("p")), "p of the fixels as they stand")
+    _add_property(group, "App::PropertyString", "CheckReason", row.get("reason", ""), "the check's verdict")
+    _add_property(group, "App::PropertyString", "CheckReport", str(folder / REPORT), "the check's report")
+    return row
+
+
+def open_report(group, *, check: bool = False) -> str:
+    """Open the study's report (or the last check's) in FreeCAD's web view; returns its URL."""
+    path = Path(group.CheckReport if check else group.Report)
+    if not path.is_file():
+        raise FixturekitError(f"fixturekit: error: {path} does not exist")
+    url = path.as_uri()
+    import WebGui
+
+    WebGui.openBrowser(url)
+    return url
