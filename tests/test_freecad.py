@@ -201,6 +201,16 @@ def test_a_failed_study_raises_the_commands_one_line_error(headless):
         assert expected in err["message"]
 
 
+@pytest.mark.slow
+@pytest.mark.freecad
+def test_a_study_without_force_closure_gives_a_group_without_fixels(headless):
+    result = _ok(headless, "no_closure")
+    assert result["ranked"] == 0 and result["rank"] == 0 and result["fixels"] == 0 and result["p_is_nan"]
+    assert result["status"]
+    # the new study replaced the part's Fixture group and its fixels: the part, one wire, the group
+    assert result["groups"] == ["Fixture"] and result["objects"] == 3
+
+
 def _rank1_contacts(out: Path) -> list[dict]:
     import csv
 
@@ -265,6 +275,9 @@ def test_the_workbench_in_freecads_gui(freecad_home, tmp_path, artifacts_dir):
     for f in group["fixels"]:
         colour = tuple(round(c, 2) for c in f["colour"][:3])
         assert colour == ((0.86, 0.16, 0.16) if f["role"] == "clamp" else (0.96, 0.58, 0.08))
+    # Open report opened a web view, and said nothing went wrong
+    assert results["report_windows"] == 1
+    assert results["report_view_end"].count("fixturekit: error") == 1
     # the screenshots show the part (grey) and its fixels (their colours)
     for name in ("view.png", "screen.png"):
         counts = _colour_counts(tmp_path / name)

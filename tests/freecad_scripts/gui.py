@@ -91,6 +91,14 @@ def main():
         for _ in range(5):
             QtWidgets.QApplication.processEvents()
         QtWidgets.QApplication.primaryScreen().grabWindow(0).save(os.path.join(OUT, "screen.png"))
+
+        # Open report: the report in a web view of its own
+        windows = len(Gui.getMainWindow().findChildren(QtWidgets.QMdiSubWindow))
+        Gui.runCommand("Fixturekit_OpenReport")
+        for _ in range(20):
+            QtWidgets.QApplication.processEvents()
+        results["report_windows"] = len(Gui.getMainWindow().findChildren(QtWidgets.QMdiSubWindow)) - windows
+        results["report_view_end"] = report_view_text()
     except Exception:
         results["error"] = traceback.format_exc()
     with open(os.path.join(OUT, "results.json"), "w") as f:

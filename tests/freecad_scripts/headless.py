@@ -156,5 +156,16 @@ def _():
     fk.study_object(sketch, os.path.join(OUT, "wire"))
 
 
+@step("no_closure")
+def _():
+    # a second study of the same part replaces its Fixture group; frictionless point contacts
+    # need 7 for force closure, so 4 give no ranked layout and a group without fixels
+    group = fk.study_object(part, os.path.join(OUT, "frictionless"), contacts=4, mu=0.0)
+    return {"ranked": group.Ranked, "rank": group.Rank, "fixels": len(fk.fixels_of(group)),
+            "status": group.Status, "p_is_nan": group.p != group.p,
+            "groups": [o.Label for o in doc.Objects if "StudyFolder" in o.PropertiesList],
+            "objects": len(doc.Objects)}
+
+
 with open(os.path.join(OUT, "results.json"), "w") as f:
     json.dump(results, f, indent=1, default=str)
