@@ -159,6 +159,23 @@ def test_study_object_adds_fixel_solids_that_touch_the_part_without_entering_it(
 
 @pytest.mark.slow
 @pytest.mark.freecad
+def test_with_face_ids_fixturekits_faces_are_the_brep_faces(headless):
+    """Once ``fixturekit study`` takes ``--face-ids`` the workbench sends them: face id i is Face{i+1}."""
+    study = _ok(headless, "study")
+    if not study["brep_face_ids"]:
+        pytest.skip("this fixturekit study has no --face-ids option yet: the workbench lets it segment the mesh")
+    assert all(f["face"] == f"Face{f['face_id'] + 1}" for f in study["fixels"])
+    import csv
+
+    with open(Path(study["report"]).parent / "faces.csv", newline="") as f:
+        faces = {int(r["face_id"]): r for r in csv.DictReader(f)}
+    assert len(faces) == headless["part"]["faces"]
+    top = int(headless["part"]["top"][4:]) - 1
+    assert faces[top]["candidates"] == "0"  # kept free by its FreeCAD name
+
+
+@pytest.mark.slow
+@pytest.mark.freecad
 def test_a_face_kept_free_by_its_freecad_name_gets_no_fixel(headless):
     top = headless["part"]["top"]
     assert all(f["face"] != top for f in _ok(headless, "study")["fixels"])

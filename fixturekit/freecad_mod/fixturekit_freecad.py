@@ -190,14 +190,17 @@ def _part_args(paths: dict) -> tuple[list[str], bool]:
 
 # -- options -------------------------------------------------------------------------------------
 
-def _flag_args(options: dict, command_name: str) -> list[str]:
-    """``--flag value`` pairs for keyword options; a flag the command lacks is a FixturekitError."""
+def _flag_args(options: dict, command_name: str, *, optional: tuple = ()) -> list[str]:
+    """``--flag value`` pairs for keyword options; a flag the command lacks is a FixturekitError,
+    except for the ``optional`` keywords, which are left out then."""
     flags = command_flags(command_name)
     out: list[str] = []
     for key, value in options.items():
         if value is None:
             continue
         flag = _OPTION_FLAGS.get(key, "--" + key.replace("_", "-"))
+        if key in optional and flag not in flags:
+            continue
         if isinstance(value, bool):
             flag = flag if value else "--no-" + flag[2:]
             if flag not in flags:
@@ -521,7 +524,7 @@ def check_fixels(group, *, timeout=None) -> dict:
     options = {k: v for k, v in json.loads(group.Options).items() if k not in _STUDY_ONLY}
     free_args = options.pop("keep_free", [])
     run_fixturekit(["check", *group.PartArgs, "--layouts", str(given), "--out", str(folder), "--units", "mm",
-                    "-q", *_flag_args(options, "check"), *free_args], timeout=timeout)
+                    "-q", *_flag_args(options, "check", optional=("seed",)), *free_args], timeout=timeout)
     row = _read_csv(folder / LAYOUTS)[0]
     forces = {int(c["contact"]): _float(c.get("normal_force")) for c in _read_csv(folder / CONTACTS)}
     for i, fixel in enumerate(fixels):
