@@ -152,7 +152,7 @@ def test_study_object_adds_fixel_solids_that_touch_the_part_without_entering_it(
         assert fixel["distance"] <= 1e-6
         assert fixel["common_volume"] <= 1e-6 * fixel["volume"]
         assert fixel["role"] == contact["role"] and fixel["face_id"] == int(contact["face_id"])
-        assert fixel["base"] == pytest.approx([float(contact[k]) for k in "xyz"])
+        assert fixel["base"] == pytest.approx([float(contact[k]) for k in "xyz"], abs=1e-6)
         assert math.isfinite(fixel["normal_force"]) or contact["normal_force"] == ""
         assert fixel["face"].startswith("Face")
 
@@ -172,6 +172,17 @@ def test_with_face_ids_fixturekits_faces_are_the_brep_faces(headless):
     assert len(faces) == headless["part"]["faces"]
     top = int(headless["part"]["top"][4:]) - 1
     assert faces[top]["candidates"] == "0"  # kept free by its FreeCAD name
+
+
+@pytest.mark.slow
+@pytest.mark.freecad
+def test_fixels_on_a_curved_face_touch_the_brep_not_the_mesh(headless):
+    shaft = _ok(headless, "shaft")
+    assert shaft["ranked"] >= 1 and len(shaft["fixels"]) == 4
+    for fixel in shaft["fixels"]:
+        assert fixel["face"] in shaft["cylinder"]
+        assert fixel["distance"] <= 1e-6
+        assert fixel["common_volume"] <= 1e-6 * fixel["volume"]
 
 
 @pytest.mark.slow

@@ -466,21 +466,21 @@ def show_layout(group, rank: int = 1):
     _add_property(group, "App::PropertyString", "Status", row.get("reason", "") or "OK", "the layout's verdict")
     contacts = [c for c in _read_csv(out / CONTACTS) if int(c["layout_id"]) == layout]
     tip = fixel_shape(summary["config"]["fixel"])
-    part_shape = group.Part.Shape if group.BrepFaceIds is False else None
+    shape = group.Part.Shape
+    tolerance = 4 * LINEAR_RTOL * shape.BoundBox.DiagonalLength
     for c in sorted(contacts, key=lambda c: int(c["contact"])):
         point = tuple(float(c[k]) for k in ("x", "y", "z"))
         inward = tuple(float(c[k]) for k in ("nx", "ny", "nz"))
         role = c.get("role", "") or "locator"
+        fid = int(c["face_id"])
+        index = fid if group.BrepFaceIds and fid < len(shape.Faces) else _nearest_face(shape, point)
         fixel = doc.addObject("Part::Feature", "Fixel")
         fixel.Label = f"Fixel{int(c['contact']) + 1} {role}"
         fixel.Shape = tip.copy()
-        fixel.Placement = _pose(point, inward)
-        fid = int(c["face_id"])
+        fixel.Placement = _pose(_onto_face(shape.Faces[index], point, tolerance), inward)
         _add_property(fixel, "App::PropertyString", "Role", role, "locator or clamp")
         _add_property(fixel, "App::PropertyInteger", "FaceId", fid, "fixturekit's face id of the contact")
-        _add_property(fixel, "App::PropertyString", "Face",
-                      face_name(fid) if part_shape is None else _nearest_face(part_shape, point),
-                      "FreeCAD's name of the contact face")
+        _add_property(fixel, "App::PropertyString", "Face", face_name(index), "FreeCAD's name of the contact face")
         _add_property(fixel, "App::PropertyFloat", "NormalForce", _float(c.get("normal_force")),
                       "normal force at the contact (per unit of total force, from the LP's dual)")
         _add_property(fixel, "App::PropertyInteger", "Contact", int(c["contact"]), "contact index in the layout")
@@ -489,10 +489,24 @@ def show_layout(group, rank: int = 1):
     return group
 
 
-def _nearest_face(shape, point) -> str:
+def _nearest_face(shape, point) -> int:
+    """The index of the B-rep face nearest ``point``."""
     vertex = Part.Vertex(App.Vector(*point))
     distances = [face.distToShape(vertex)[0] for face in shape.Faces]
-    return face_name(distances.index(min(distances)))
+    return distances.index(min(distances))
+
+
+def _onto_face(face, point, tolerance: float) -> tuple:
+    """``point`` (on the mesh fixturekit studied) moved onto the B-rep face itself.
+
+    The mesh's chords lie up to the tessellation's deflection inside a convex face and outside a
+    concave one; on the B-rep, a fixel touches the CAD part instead of entering it or floating.
+    """
+    distance, pairs, _ = face.distToShape(Part.Vertex(App.Vector(*point)))
+    if distance > tolerance:
+        return point  # not this face's point after all: leave it where fixturekit put it
+    p = pairs[0][0]
+    return (p.x, p.y, p.z)
 
 
 def check_fixels(group, *, timeout=None) -> dict:

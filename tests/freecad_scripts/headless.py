@@ -167,5 +167,25 @@ def _():
             "objects": len(doc.Objects)}
 
 
+@step("shaft")
+def _():
+    # a round bar with both end faces kept free: every contact is on the cylinder, where the mesh's
+    # chords lie inside the B-rep; the fixels still touch the solid without entering it
+    bar = doc.addObject("Part::Feature", "Bar")
+    path = os.path.join(OUT, "bar.step")
+    Part.makeCylinder(15, 60).exportStep(path)
+    bar.Shape = Part.read(path)
+    doc.recompute()
+    ends = [fk.face_name(i) for i, f in enumerate(bar.Shape.Faces) if isinstance(f.Surface, Part.Plane)]
+    group = fk.study_object(bar, os.path.join(OUT, "bar"), contacts=4, mu=0.5, keep_free=ends)
+    rows = []
+    for f in fk.fixels_of(group):
+        rows.append({"face": f.Face, "volume": f.Shape.Volume, "common_volume": f.Shape.common(bar.Shape).Volume,
+                     "distance": f.Shape.distToShape(bar.Shape)[0]})
+    return {"ends": ends, "ranked": group.Ranked, "fixels": rows,
+            "cylinder": [fk.face_name(i) for i, f in enumerate(bar.Shape.Faces)
+                         if isinstance(f.Surface, Part.Cylinder)]}
+
+
 with open(os.path.join(OUT, "results.json"), "w") as f:
     json.dump(results, f, indent=1, default=str)
