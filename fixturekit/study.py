@@ -21,15 +21,16 @@ import pandas as pd
 from . import __version__, status
 from .access import check_candidates, check_layouts
 from .candidates import CandidateSet, keep_free_faces, sample_candidates
-from .closure import ray_shooting_batch
+from .closure import check_solver_health, lp_attempts
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
 from .faces import segment_faces
 from .part import Part, load_part
 from .progress import Progress
-from .refine import FaceSurface, refine_layouts
+from .refine import FaceSurface
 from .search import STOP_REASONS, prune_layouts, search_layouts, unique_layouts
 from .tables import CONTACT_COLUMNS, GIVEN_CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
+from .workers import StudyWorkers
 from .wrenches import wrench_margin
 
 __all__ = ["CONTACT_COLUMNS", "LAYOUT_COLUMNS", "StudyResult", "check_layouts_given", "run_study"]
@@ -40,6 +41,9 @@ log = logging.getLogger(__name__)
 #: the search key of a layout that fails an access check is its p plus this (so every accessible
 #: layout comes first)
 _INACCESSIBLE = 1e6
+
+#: at most this many warm-start layouts are used (the first ones given)
+_MAX_SEEDS = 64
 
 
 @dataclass(frozen=True)
@@ -112,13 +116,18 @@ class _Timer:
 class _Evaluator:
     """Scores layouts (exact pruning, closure, per-layout access) and keeps every record."""
 
-    def __init__(self, candidates, access, config: StudyConfig, timer: _Timer, *, prune: bool = True):
+    def __init__(self, candidates, access, config: StudyConfig, timer: _Timer, *, prune: bool = True,
+                 workers: StudyWorkers | None = None):
         self.prune = prune
+        self.workers = StudyWorkers(1) if workers is None else workers
         self.candidates = candidates
         self.access = access
         self.config = config
         self.timer = timer
         self.records: list[dict[str, np.ndarray]] = []
+        #: layouts that reached the LP, and those on which every solver failed (SolverFailed check)
+        self.lp_attempted = 0
+        self.lp_failed = 0
 
     def __call__(self, layouts: np.ndarray) -> np.ndarray:
         cfg = self.config
@@ -139,6 +148,7 @@ class _Evaluator:
             "wrench_rank": np.full(K, -1, dtype=np.int64),
             "residual": np.full(K, np.nan),
             "p": np.full(K, np.nan),
+            "p_is_bound": np.zeros(K, dtype=bool),
             "force_closure": np.zeros(K, dtype=bool),
             "on_boundary": np.zeros(K, dtype=bool),
             "safety_factor": np.full(K, np.nan),
@@ -151,12 +161,16 @@ class _Evaluator:
         idx = np.flatnonzero(keep)
         if len(idx):
             with self.timer("closure"):
-                res = ray_shooting_batch(pts[idx], nrm[idx], mu=cfg.mu, cone_sides=cfg.cone_sides,
-                                         config=cfg.closure)
+                res = self.workers.closure(pts[idx], nrm[idx], mu=cfg.mu, cone_sides=cfg.cone_sides,
+                                           config=cfg.closure)
+            attempted, failed = lp_attempts(res)
+            self.lp_attempted += attempted
+            self.lp_failed += failed
             rec["category"][idx] = res.category
             rec["wrench_rank"][idx] = res.rank
             rec["residual"][idx] = res.residual
             rec["p"][idx] = np.asarray(res.p, dtype=float)
+            rec["p_is_bound"][idx] = res.p_is_bound
             rec["force_closure"][idx] = res.force_closure
             rec["on_boundary"][idx] = res.on_boundary
             rec["safety_factor"][idx] = res.safety_factor
@@ -189,7 +203,8 @@ class _Evaluator:
         return {
             "layouts": np.zeros((0, m), dtype=np.int64), "pruned": np.zeros(0, bool),
             "category": np.zeros(0, object), "wrench_rank": np.zeros(0, np.int64),
-            "residual": np.zeros(0), "p": np.zeros(0), "force_closure": np.zeros(0, bool),
+            "residual": np.zeros(0), "p": np.zeros(0), "p_is_bound": np.zeros(0, bool),
+            "force_closure": np.zeros(0, bool),
             "on_boundary": np.zeros(0, bool), "safety_factor": np.zeros(0), "sigma": np.zeros(0),
             "normal_forces": np.zeros((0, m)), "xi_bound": np.zeros((0, m)),
             "closure_status": np.zeros(0, object), "closure_reason": np.zeros(0, object),
@@ -223,7 +238,7 @@ def _final_status(rec: dict[str, np.ndarray], config: StudyConfig) -> tuple[np.n
     if p_max is not None:
         above = todo & (rec["p"] > p_max)
         st[above] = status.ABOVE_P_MAX
-        reason[above] = [f"p = {p:.4g} is above p_max = {p_max:g}" for p in rec["p"][above]]
+        reason[above] = [f"p = {p:.4g} is above p_max = {p_max:g}" for p in rec["p"][above]]  # never a bound
         todo &= ~above
     reason[todo] = rec["closure_reason"][todo]
     return st, reason
@@ -321,6 +336,7 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
         "origin": pd.array([origin] * K, dtype="str"),
         "reason": pd.array(reason.astype(str), dtype="str"),
         "closure_reason": pd.array(rec["closure_reason"].astype(str), dtype="str"),
+        "p_is_bound": rec["p_is_bound"].astype(bool),
     })
     pts = candidates.points[layouts].reshape(-1, 3)
     nrm = candidates.normals[layouts].reshape(-1, 3)
@@ -386,6 +402,8 @@ def _counts(recs, table: pd.DataFrame, faces, candidates, cand_access, usable, o
         "layouts_evaluated": len(table),
         "layouts_pruned": int(sum(r["pruned"].sum() for r, _, _ in recs)),
         "layouts_scored": int(sum((~r["pruned"]).sum() for r, _, _ in recs)),
+        # layouts whose LP failed with every solver (status SOLVER_FAILED unless access rejected them)
+        "layouts_solver_failed": int(sum((r["closure_status"] == status.SOLVER_FAILED).sum() for r, _, _ in recs)),
         "accessible": int(table["accessible"].sum()),
         "force_closure": int(table["force_closure"].sum()),
         "accessible_force_closure": int((table["accessible"] & table["force_closure"]).sum()),
@@ -405,20 +423,28 @@ def _empty_note(counts: dict, m: int) -> str | None:
 
 def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> dict:
     cats = table["category"].value_counts().to_dict()
+    categories = {c: int(cats.get(c, 0)) for c in ("a", "b", "c", "d")}
+    # category '' is both a layout pruned before the LP and a rank-6 layout whose LP failed
+    unscored = int(((table["category"] == "") & (table["wrench_rank"] >= 0)).sum())
+    if counts["layouts_pruned"]:
+        categories["pruned"] = counts["layouts_pruned"]
+    if unscored:
+        categories["solver_failed"] = unscored
     best = None
     ranked = table[table["rank"].notna()]
     if len(ranked):
         row = ranked.sort_values("rank").iloc[0]
-        best = {"layout_id": int(row["layout_id"]), "p": float(row["p"]),
+        best = {"layout_id": int(row["layout_id"]), "p": float(row["p"]), "p_is_bound": bool(row["p_is_bound"]),
                 "safety_factor": float(row["safety_factor"]), "accessibility": float(row["accessibility"]),
                 "min_clearance": float(row["min_clearance"]), "faces": str(row["faces"])}
     return {
         "part": part.summary(),
         "units": part.units,
+        # the length unit a STEP/IGES file declares (its coordinates were converted to units)
+        "file_units": part.file_units,
         "warnings": list(part.warnings),
         "counts": counts,
-        "categories": {c: int(cats.get(c, 0)) for c in ("a", "b", "c", "d")} | (
-            {"pruned": int(cats.get("", 0))} if cats.get("", 0) else {}),
+        "categories": categories,
         "statuses": {s: int(v) for s, v in table["status"].value_counts().items()},
         "best": best,
         "note": _empty_note(counts, config.search.min_contacts or config.contacts),
@@ -429,16 +455,24 @@ def _summary(part, config: StudyConfig, table, counts, timings, search_info) -> 
     }
 
 
-def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None, *, require_solid: bool = True):
+def prepare_part(part_or_path, config: StudyConfig, timer: _Timer | None = None, *, require_solid: bool = True,
+                 face_ids=None):
     """Load (if needed), segment and sample a part: the stages before any fixel check.
 
     Returns ``(part, config, faces, candidates, kept_free)`` with the configuration's lengths
     resolved against the part and ``kept_free`` the (k,) ids of the faces kept free. An open
     surface is a PartError when ``require_solid`` (the access checks need inside and outside).
+    ``face_ids`` (a file or array, one CAD face id per triangle of a mesh file) is passed to
+    :func:`~fixturekit.part.load_part`; it is an error with an already loaded part.
     """
     timer = _Timer() if timer is None else timer
     with timer("load"):
-        part = part_or_path if isinstance(part_or_path, Part) else load_part(part_or_path, units=config.units)
+        if isinstance(part_or_path, Part):
+            if face_ids is not None:
+                raise ConfigError(f"{part_or_path.name}: face_ids are read with the part file; pass the file")
+            part = part_or_path
+        else:
+            part = load_part(part_or_path, units=config.units, cad=config.cad, face_ids=face_ids)
     if part.units != config.units:
         # every length in the configuration is read in config.units: they must be the part's
         raise ConfigError(f"{part.name}: the part is in {part.units} but the configuration says units = "
@@ -492,7 +526,9 @@ def _seed_contacts(part, faces, surface: FaceSurface, seed_layouts: pd.DataFrame
     df = seed_layouts.copy()
     if "contact" not in df.columns:
         df["contact"] = df.groupby("layout_id").cumcount()
-    df = df.sort_values(["layout_id", "contact"], kind="mergesort")
+    # keep the file's order of layouts (a study's contacts.csv is ranked), contacts in order
+    first = {lid: i for i, lid in enumerate(pd.unique(df["layout_id"]))}
+    df = df.assign(_o=df["layout_id"].map(first)).sort_values(["_o", "contact"], kind="mergesort")
     xyz = df[["x", "y", "z"]].to_numpy(dtype=float)
     if not np.all(np.isfinite(xyz)):
         raise ConfigError("seed layouts have non-finite coordinates")
@@ -502,6 +538,11 @@ def _seed_contacts(part, faces, surface: FaceSurface, seed_layouts: pd.DataFrame
     bad = ~np.isfinite(nrm).all(axis=1)
     nrm[bad] = -np.asarray(part.mesh.face_normals)[tri[bad]]
     sizes = df.groupby("layout_id", sort=False).size()
+    if len(sizes) > _MAX_SEEDS:
+        # a study's contacts.csv lists its ranked layouts first: keep the best
+        log.info("using the first %d of %d seed layouts", _MAX_SEEDS, len(sizes))
+        keep = int(sizes.iloc[:_MAX_SEEDS].sum())
+        sizes, pts, nrm, face = sizes.iloc[:_MAX_SEEDS], pts[:keep], nrm[:keep], face[:keep]
     out: dict[int, list] = {}
     start = 0
     for size in sizes.to_numpy():
@@ -525,20 +566,24 @@ def _snap_to_candidates(points: np.ndarray, face_id: np.ndarray, candidates, usa
     return unique_layouts(out.reshape(-1, m))
 
 
-def _extend(previous, candidates, usable: np.ndarray, evaluator, config: StudyConfig) -> np.ndarray:
-    """Layouts of one more contact: the smaller size's best layouts plus a coarse candidate."""
-    ok = np.flatnonzero(previous.keys < _INACCESSIBLE)
-    if len(ok) == 0 or len(usable) == 0:
-        return np.zeros((0, previous.layouts.shape[1] + 1), dtype=np.int64)
-    top = previous.layouts[ok[np.argsort(previous.keys[ok], kind="stable")[:4]]]
+def _best_of(outcome, count: int = 4) -> np.ndarray:
+    """(k, m) the best accessible layouts of a search outcome."""
+    ok = np.flatnonzero(outcome.keys < _INACCESSIBLE)
+    return outcome.layouts[ok[np.argsort(outcome.keys[ok], kind="stable")[:count]]]
+
+
+def _extend(top: np.ndarray, candidates, usable: np.ndarray, config: StudyConfig) -> np.ndarray:
+    """Layouts of one more contact: each of the given (k, m) layouts plus a coarse candidate."""
+    if len(top) == 0 or len(usable) == 0:
+        return np.zeros((0, top.shape[1] + 1), dtype=np.int64)
     coarse = np.concatenate([usable[candidates.face_id[usable] == f][: config.search.coarse_per_face]
                              for f in np.unique(candidates.face_id[usable])])
     rows = np.concatenate([np.column_stack([np.repeat(t[None], len(coarse), axis=0), coarse]) for t in top])
     return unique_layouts(rows)
 
 
-def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig, diagonal: float,
-                 extra=None):
+def _refine_best(surface: FaceSurface, outcome, candidates, usable_idx: np.ndarray, config: StudyConfig,
+                 diagonal: float, workers: StudyWorkers, extra=None):
     """Refine the best searched layouts (and any seeds) on the surface; None when there are none.
 
     The best layout of each of the best face multisets comes first, so the refinement works on
@@ -569,7 +614,11 @@ def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig,
         pts, nrm, fid = (np.concatenate([a, b]) for a, b in zip((pts, nrm, fid), extra, strict=True))
     if len(pts) == 0:
         return None
-    result = refine_layouts(surface, pts, nrm, fid, mu=config.mu, cone_sides=config.cone_sides,
+    # moves towards a candidate that failed its access checks are refused (the exact check follows)
+    usable = np.zeros(len(candidates.face_id), dtype=bool)
+    usable[usable_idx] = True
+    surface = surface.guarded(candidates.points, candidates.face_id, usable)
+    result = workers.refine(surface, pts, nrm, fid, mu=config.mu, cone_sides=config.cone_sides,
                             closure_config=config.closure, step=float(candidates.spacing),
                             min_step=sc.refine_min_step * diagonal, iterations=sc.refine_rounds,
                             p_floor=config.closure.certificate_tol, seed=config.seed)
@@ -583,7 +632,7 @@ def _refine_best(surface: FaceSurface, outcome, candidates, config: StudyConfig,
 
 
 def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: StudyConfig, timer: _Timer,
-                       keep_free_triangles: np.ndarray, origin: str):
+                       keep_free_triangles: np.ndarray, origin: str, workers: StudyWorkers | None = None):
     """Score and access-check layouts given as contacts (K, m, 3) off the candidate set.
 
     Returns ``(records, candidate set, origin)`` for :func:`_tables`; every contact gets the same
@@ -598,19 +647,21 @@ def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stu
                             spacing=float("nan"), inset=0.0, usable=usable)
     with timer("access"):
         access = check_candidates(part.mesh, flat_p, flat_n, config, keep_free_triangles=keep_free_triangles)
-    evaluator = _Evaluator(contacts, access, config, timer, prune=False)
+    evaluator = _Evaluator(contacts, access, config, timer, prune=False, workers=workers)
     evaluator(np.arange(K * m, dtype=np.int64).reshape(K, m))
     return evaluator.merged(), contacts, origin
 
 
 def run_study(part_or_path, config: StudyConfig | None = None, *,
-              progress: Progress | None = None, seed_layouts: pd.DataFrame | None = None) -> StudyResult:
+              progress: Progress | None = None, seed_layouts: pd.DataFrame | None = None,
+              workers: int = 1, face_ids=None) -> StudyResult:
     """Design fixture layouts for one part.
 
     Parameters
     ----------
     part_or_path : Part or str or Path
-        A loaded part, or a part file (STL, OBJ, PLY, OFF, 3MF) loaded with ``config.units``.
+        A loaded part, or a part file (STL, OBJ, PLY, OFF, 3MF; STEP or IGES, whose B-rep faces
+        are its faces) loaded with ``config.units``.
     config : StudyConfig, optional
         Defaults to ``StudyConfig()``. Relative lengths are resolved against the part.
     progress : callable, optional
@@ -622,7 +673,14 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         the surface's normal there), for example the best layouts of another study. Each seed is
         scored under this study's configuration and reported (origin "seed"), starts a local
         search and a continuous refinement, so the best layout reported is never worse than an
-        accessible seed. Seeds whose size is not searched are ignored.
+        accessible seed. Seeds whose size is not searched are ignored; at most the first 64
+        layouts are used.
+    workers : int
+        Processes that score the LP batches and refine layouts (1: this process only). The
+        result does not depend on it.
+    face_ids : str, Path or (n,) int array, optional
+        With a mesh file: the CAD face of every triangle (one integer per triangle, in the file's
+        triangle order), used as the part's faces instead of a segmentation.
 
     Returns
     -------
@@ -638,9 +696,17 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     config = StudyConfig() if config is None else config
     if not isinstance(config, StudyConfig):
         raise ConfigError(f"config must be a StudyConfig, got {type(config).__name__}")
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    with StudyWorkers(workers) as pool:
+        return _run_study(part_or_path, config, progress, seed_layouts, pool, face_ids)
+
+
+def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: StudyWorkers,
+               face_ids) -> StudyResult:
     timer = _Timer()
     t0 = time.perf_counter()
-    part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer)
+    part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer, face_ids=face_ids)
     log.debug("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
              len(faces.area), len(candidates.face_id))
     keep_tris = np.flatnonzero(np.isin(faces.triangle_face, kept))
@@ -654,19 +720,24 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     recs, outcomes, refinements = [], [], []
     seeds = _seed_contacts(part, faces, surface, seed_layouts) if seed_layouts is not None else {}
     previous = None
+    lp_attempted = lp_failed = 0
     for m in sizes:
         # the budget is shared evenly by the layout sizes searched
         sub = config.replace(contacts=m, max_layouts=max(1, config.search.max_layouts // len(sizes)),
                              max_seconds=config.search.max_seconds / len(sizes))
-        evaluator = _Evaluator(candidates, cand_access, sub, timer)
+        evaluator = _Evaluator(candidates, cand_access, sub, timer, workers=pool)
         report = (lambda d, t, info={"stage": f"search ({m} fixels)"}: progress(d, t, info)) if progress else None
         seed_here = seeds.get(m)
         starts = []
         if seed_here is not None:
             starts.append(_snap_to_candidates(seed_here[0], seed_here[2], candidates, usable))
-        if previous is not None:
-            # a larger layout starts from the smaller size's best layouts plus one contact
-            starts.append(_extend(previous, candidates, usable, evaluator, sub))
+        # a larger layout starts from the smaller size's best layouts plus one contact (those
+        # searched here, and seeds one contact short)
+        smaller = [] if previous is None else [_best_of(previous)]
+        if seeds.get(m - 1) is not None:
+            smaller.append(_snap_to_candidates(seeds[m - 1][0], seeds[m - 1][2], candidates, usable))
+        for top in smaller:
+            starts.append(_extend(top, candidates, usable, sub))
         starts = np.concatenate(starts) if starts else None
         outcome = search_layouts(usable, candidates.face_id, candidates.points, m, sub, evaluator,
                                  starts=starts, progress=report)
@@ -674,16 +745,20 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         recs.append((evaluator.merged(), candidates, "search"))
         if seed_here is not None:
             recs.append(_evaluate_contacts(part, len(faces.area), seed_here[0], seed_here[1], seed_here[2], sub, timer,
-                                           keep_tris, "seed"))
+                                           keep_tris, "seed", pool))
         with timer("refine"):
-            refined = _refine_best(surface, outcome, candidates, sub, part.diagonal,
+            refined = _refine_best(surface, outcome, candidates, usable, sub, part.diagonal, pool,
                                    extra=seed_here)
         if refined is not None:
             refinements.append(refined)
             recs.append(_evaluate_contacts(part, len(faces.area), refined.points, refined.normals, refined.face_id, sub,
-                                           timer, keep_tris, "refined"))
+                                           timer, keep_tris, "refined", pool))
+        lp_attempted += evaluator.lp_attempted
+        lp_failed += evaluator.lp_failed
         previous = outcome
     timer.timings["search"] = time.perf_counter() - t_search
+    # a broken solver is an error, not "no layout found"
+    check_solver_health(lp_attempted, lp_failed, config.closure)
     with timer("rank"):
         table, contacts = _tables(recs, config)
     face_rows = faces_table(faces, candidates, kept)
@@ -695,7 +770,8 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary)
 
 
-def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfig | None = None) -> StudyResult:
+def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfig | None = None, *,
+                        face_ids=None) -> StudyResult:
     """Score and check layouts a user gives (the ``check`` command).
 
     Parameters
@@ -706,6 +782,8 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
         an optional ``contact`` column orders the contacts of a layout. Every layout must have the
         same number of contacts (3 to 8).
     config : StudyConfig, optional
+    face_ids : str, Path or (n,) int array, optional
+        As for :func:`run_study`: the CAD face of every triangle of a mesh file.
 
     Returns
     -------
@@ -739,7 +817,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     config = config.replace(contacts=m, min_contacts=None)
     timer = _Timer()
     t0 = time.perf_counter()
-    part, config, faces, _sampled, kept = prepare_part(part_or_path, config, timer)
+    part, config, faces, _sampled, kept = prepare_part(part_or_path, config, timer, face_ids=face_ids)
 
     points = values[:, :3]
     normals = values[:, 3:]
@@ -771,6 +849,7 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     # a user's layout gets the full test (category, rank, p), not just a pruning reason
     evaluator = _Evaluator(candidates, cand_access, config, timer, prune=False)
     evaluator(layouts)
+    check_solver_health(evaluator.lp_attempted, evaluator.lp_failed, config.closure)
     rec = evaluator.merged()
     with timer("rank"):
         table, contacts_out = _tables([(rec, candidates, "given")], config)
@@ -786,24 +865,33 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, face_rows, summary)
 
 
-def read_contacts_csv(path: str | Path) -> pd.DataFrame:
+def read_seed_layouts(path: str | Path) -> pd.DataFrame:
+    """Read warm-start layouts for :func:`run_study` (``--seed-layouts``).
+
+    Any CSV with ``layout_id, x, y, z`` (``contact`` optional), for example another study's
+    contacts.csv (its ranked layouts come first). Errors as :func:`read_contacts_csv`.
+    """
+    return read_contacts_csv(path, columns=("layout_id", "x", "y", "z"), what="seed layouts")
+
+
+def read_contacts_csv(path: str | Path, *, columns=GIVEN_CONTACT_COLUMNS, what: str = "contacts") -> pd.DataFrame:
     """Read a user's contacts CSV for :func:`check_layouts_given`.
 
-    The file needs ``layout_id, x, y, z, nx, ny, nz`` (``contact`` optional); coordinates are
-    returned as floats. A missing or unreadable file, a missing column or a non-numeric value is a
-    ConfigError naming the file (and the column and row).
+    The file needs ``layout_id, x, y, z, nx, ny, nz`` (``contact`` optional; ``columns`` says
+    otherwise); coordinates are returned as floats. A missing or unreadable file, a missing
+    column or a non-numeric value is a ConfigError naming the file (and the column and row).
     """
     path = Path(path)
     try:
         table = pd.read_csv(path)
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such contacts file") from None
+        raise ConfigError(f"{path}: no such {what} file") from None
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise ConfigError(f"{path}: cannot read contacts CSV ({str(exc).splitlines()[0]})") from None
-    needed = list(GIVEN_CONTACT_COLUMNS)
+        raise ConfigError(f"{path}: cannot read {what} CSV ({str(exc).splitlines()[0]})") from None
+    needed = list(columns)
     missing = [c for c in needed if c not in table.columns]
     if missing:
-        raise ConfigError(f"{path}: contacts CSV lacks column(s) {', '.join(missing)} "
+        raise ConfigError(f"{path}: {what} CSV lacks column(s) {', '.join(missing)} "
                           f"(needs {', '.join(needed)})")
     for col in needed[1:]:
         values = pd.to_numeric(table[col], errors="coerce")

@@ -97,15 +97,31 @@ def test_only_the_command_line_imports_argparse_tqdm_or_the_cli(name):
     assert not bad, f"{name} imports {', '.join(bad)}: that belongs in fixturekit/cli/"
 
 
+def _flatten_try(body):
+    """The statements of a loop body, looking into ``try`` blocks (not their handlers)."""
+    out = []
+    for stmt in body:
+        out.extend(_flatten_try(stmt.body) if isinstance(stmt, ast.Try) else [stmt])
+    return out
+
+
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if not _in(n, CLI_ROOMS)))
 def test_only_the_command_line_prints(name):
     tree = ast.parse(MODULES[name].read_text(encoding="utf-8"))
     bad = []
+    # a native library's output is captured by redirecting the file descriptors; Python's own
+    # buffers must be flushed first (``for stream in (sys.stdout, sys.stderr): stream.flush()``)
+    flushes = {node.iter.lineno for node in ast.walk(tree)
+               if isinstance(node, ast.For) and isinstance(node.iter, ast.Tuple)
+               and all(isinstance(b, ast.Expr) and isinstance(b.value, ast.Call)
+                       and isinstance(b.value.func, ast.Attribute) and b.value.func.attr == "flush"
+                       for b in _flatten_try(node.body))}
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "print":
             bad.append(f"print() on line {node.lineno}")
         if (isinstance(node, ast.Attribute) and node.attr in ("stdout", "stderr")
-                and isinstance(node.value, ast.Name) and node.value.id == "sys"):
+                and isinstance(node.value, ast.Name) and node.value.id == "sys"
+                and node.lineno not in flushes):
             bad.append(f"sys.{node.attr} on line {node.lineno}")
     assert not bad, f"{name} writes to the terminal ({'; '.join(bad)}); the library logs, the CLI prints"
 

@@ -6,7 +6,7 @@ import argparse
 import logging
 import sys
 
-from .common import EXIT_OK, config_from_args, default, out_dir
+from .common import EXIT_OK, add_face_ids_option, config_from_args, default, out_dir
 
 log = logging.getLogger("fixturekit")
 
@@ -19,10 +19,12 @@ COLUMNS = ("face_id", "kind", "area", "n_triangles", "normal", "radius", "candid
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("faces", help=HELP, description="Segment a part into the smooth faces a fixel can "
                        "touch and list them (faces.csv with --out).")
-    p.add_argument("part", help="part file")
+    p.add_argument("part", help="part file (STL, OBJ, PLY, OFF, 3MF, STEP, IGES)")
     p.add_argument("--out", metavar="DIR", help="write faces.csv here" + default("none: print a summary"))
     p.add_argument("--config", metavar="FILE.toml", help="study configuration (TOML)" + default("none"))
-    p.add_argument("--units", choices=("mm", "m", "in"), help="units of the part file" + default("mm"))
+    p.add_argument("--units", choices=("mm", "m", "in"),
+                   help="units of a mesh file; for STEP and IGES the units to convert to" + default("mm"))
+    add_face_ids_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -34,7 +36,8 @@ def run(args: argparse.Namespace) -> int:
 
     config = config_from_args(args)
     # segmentation only: an open surface can still be segmented, so no solid is required
-    part, config, faces, candidates, kept = prepare_part(args.part, config, require_solid=False)
+    part, config, faces, candidates, kept = prepare_part(args.part, config, require_solid=False,
+                                                           face_ids=args.face_ids)
     table = faces_table(faces, candidates, kept)  # the same columns as a study's faces.csv
     if args.out:
         path = write_table(faces_for_csv(table), out_dir(args.out) / "faces.csv", FACE_COLUMNS, name="faces")

@@ -176,7 +176,9 @@ def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
     best = summary.get("best")
     if best:
         return (f'<div class="verdict good" id="verdict"><strong>Best layout #{int(best["layout_id"])}</strong>: '
-                f'p = {esc(fmt_value(best["p"]))}, safety factor {esc(fmt_value(best["safety_factor"]))}'
+                + (f'p &le; {esc(fmt_value(best["p"]))} (below the LP\'s certified accuracy), safety factor '
+                   f'&ge; {esc(fmt_value(best["safety_factor"]))}' if best.get("p_is_bound") else
+                   f'p = {esc(fmt_value(best["p"]))}, safety factor {esc(fmt_value(best["safety_factor"]))}')
                 + (f', accessibility {esc(fmt_value(best["accessibility"], 3))}' if "accessibility" in best else "")
                 + (f', clearance {esc(fmt_value(best["min_clearance"], 3))} {esc(units)}' if "min_clearance" in best else "")
                 + "</div>")
@@ -241,6 +243,29 @@ def _charts(layouts: pd.DataFrame, summary: dict) -> str:
             + "</div>")
 
 
+def _search_note(summary: dict) -> str:
+    """How the search went and why it stopped, in words, and its progress as a chart."""
+    search = summary.get("search") or {}
+    if "stop" not in search:
+        return ""
+    text = (f"Search: {esc(search.get('strategy', ''))}; stopped: <strong>{esc(search['stop'])}</strong> "
+            f"({esc(search.get('stop_reason', ''))})")
+    if search.get("starts"):
+        text += f"; {int(search['starts'])} local searches, {int(search.get('rounds', 0))} improving moves"
+    if search.get("refined"):
+        text += (f"; {int(search['refined'])} layouts refined on the surface "
+                 f"({int(search.get('refine_evaluated', 0))} more LPs"
+                 + (", converged" if search.get("refine_converged") else ", stopped by its round limit") + ")")
+    if search.get("seed_layouts"):
+        text += f"; {int(search['seed_layouts'])} warm-start layouts"
+    chart = ""
+    if search.get("history"):
+        chart = (f'<figure id="search-history">{plots.best_p_history(search["history"])}'
+                 "<figcaption>Best accessible p found by the discrete search against layouts evaluated "
+                 "(before the continuous refinement).</figcaption></figure>")
+    return f'<p id="search-stop">{text}.</p>' + chart
+
+
 def _facts(result, summary: dict) -> list[tuple[str, str]]:
     """The header's facts about the part and the study's main settings (name: HTML)."""
     part, config = result.part, result.config
@@ -261,11 +286,20 @@ def _facts(result, summary: dict) -> list[tuple[str, str]]:
     ]
 
 
-def _warnings(summary: dict, part) -> str:
+def _warnings(summary: dict, part, config) -> str:
+    """The part's load warnings, and how many layouts the LP could not score."""
     warnings = list(summary.get("warnings", part.warnings))
-    if not warnings:
-        return ""
-    return '<ul class="warnings" id="warnings">' + "".join(f"<li>{esc(w)}</li>" for w in warnings) + "</ul>"
+    out = ('<ul class="warnings" id="warnings">' + "".join(f"<li>{esc(w)}</li>" for w in warnings) + "</ul>"
+           if warnings else "")
+    counts = summary.get("counts", {})
+    n_failed = int(counts.get("layouts_solver_failed", 0) or 0)
+    if n_failed:
+        out += (f'<p class="warnings" id="solver-failures">{n_failed} of {int(counts.get("layouts_scored", 0))} '
+                "scored layouts were not scored: the LP failed with every solver "
+                f"({esc(config.closure.lp_solver)}"
+                + (f", then {esc(config.closure.fallback_solver)}" if config.closure.fallback_solver else "")
+                + "); they are listed as SOLVER_FAILED.</p>")
+    return out
 
 
 def _ranked_section(ranked: pd.DataFrame, n_ranked: int, scene: SceneInfo) -> tuple[str, str]:
@@ -323,7 +357,7 @@ def _overview(layouts: pd.DataFrame, summary: dict) -> str:
     statuses = summary.get("statuses", {})
     timings = summary.get("timings", {})
     return "".join([
-        '<section id="overview"><h2>Overview</h2>', _charts(layouts, summary),
+        '<section id="overview"><h2>Overview</h2>', _search_note(summary), _charts(layouts, summary),
         '<div class="count-tables">',
         _counts_table(counts, "counts per stage") if counts else "",
         _counts_table(categories, "layouts per category") if categories else "",
@@ -362,7 +396,7 @@ def render_report(result, *, viewer_src: str | None = None) -> str:
     return "".join([
         _head(f"fixturekit report: {part.name}", viewer_src),
         f'<header><h1>Fixture study <span class="name">{esc(part.name)}</span></h1>',
-        _definition_list(_facts(result, summary)), _warnings(summary, part), _verdict(summary, layouts, units),
+        _definition_list(_facts(result, summary)), _warnings(summary, part, config), _verdict(summary, layouts, units),
         "</header><main>",
         '<section id="layouts-section"><h2>Ranked layouts</h2><div class="split">',
         f'<div class="table-wrap">{ranked_html}</div>',
