@@ -176,6 +176,18 @@ def test_with_face_ids_fixturekits_faces_are_the_brep_faces(headless):
 
 @pytest.mark.slow
 @pytest.mark.freecad
+def test_fixturekit_reading_the_step_file_names_faces_as_freecad_does(headless):
+    result = _ok(headless, "study_step")
+    assert result["part_args"][0].endswith("part.step") and result["brep_face_ids"]
+    assert result["ranked"] >= 1 and len(result["fixels"]) == 4 and result["check_status"]
+    for fixel in result["fixels"]:
+        assert fixel["face"] == fixel["nearest"] == f"Face{fixel['face_id'] + 1}"
+        assert fixel["face"] != headless["part"]["top"]
+        assert fixel["distance"] <= 1e-6 and fixel["common_volume"] <= 1e-6 * fixel["volume"]
+
+
+@pytest.mark.slow
+@pytest.mark.freecad
 def test_fixels_on_a_curved_face_touch_the_brep_not_the_mesh(headless):
     shaft = _ok(headless, "shaft")
     assert shaft["ranked"] >= 1 and len(shaft["fixels"]) == 4

@@ -179,9 +179,11 @@ def export_part(shape, folder) -> dict:
     return {**{k: str(v) for k, v in paths.items()}, "triangles": len(facets)}
 
 
-def _part_args(paths: dict) -> tuple[list[str], bool]:
+def _part_args(paths: dict, part_format: str) -> tuple[list[str], bool]:
     """The part arguments of a study or check, and whether fixturekit's face ids are B-rep indices."""
-    if PART_FORMAT == "step":
+    if part_format not in ("stl", "step"):
+        raise FixturekitError(f"fixturekit: error: part_format must be 'stl' or 'step', got {part_format!r}")
+    if part_format == "step":
         return [paths["step"]], True
     if "--face-ids" in command_flags("study"):
         return [paths["stl"], "--face-ids", paths["face_ids"]], True
@@ -361,7 +363,7 @@ def fixels_of(group) -> list:
     return sorted((o for o in group.Group if "Role" in o.PropertiesList), key=lambda o: o.Contact)
 
 
-def study_object(obj, out_dir, *, keep_free=(), timeout=None, **options):
+def study_object(obj, out_dir, *, keep_free=(), timeout=None, part_format=None, **options):
     """Study a solid with fixturekit and add its rank-1 fixture to the document as group "Fixture".
 
     Parameters
@@ -376,6 +378,11 @@ def study_object(obj, out_dir, *, keep_free=(), timeout=None, **options):
         selectors such as "+z".
     timeout : float, optional
         Seconds the study may take.
+    part_format : {"stl", "step"}, optional
+        What fixturekit reads (default :data:`PART_FORMAT`): "stl", the mesh with each
+        triangle's B-rep face (``--face-ids``: the ids are FreeCAD's by construction), or "step",
+        the B-rep itself (exact surfaces; fixturekit's face i is the i-th face OpenCASCADE reads
+        back, FreeCAD's order too).
     **options
         ``contacts``, ``mu``, ``scheme``, ``clamps``, ``seed``, ``cone_sides``, ``rank_by``,
         ``min_contacts``, ``baseplate`` (bool), ``solver``, ``config``, and any other option of
@@ -400,7 +407,7 @@ def study_object(obj, out_dir, *, keep_free=(), timeout=None, **options):
         raise FixturekitError(f"fixturekit: error: {getattr(obj, 'Label', obj)} is not a solid")
     out = Path(out_dir).resolve()
     paths = export_part(shape, out)
-    part_args, brep_ids = _part_args(paths)
+    part_args, brep_ids = _part_args(paths, PART_FORMAT if part_format is None else part_format)
     option_args = _flag_args(options, "study")
     free_args = _keep_free_args(keep_free, shape, paths, brep_ids)
     run_fixturekit(["study", *part_args, "--out", str(out), "--units", "mm", "-q", *option_args, *free_args],

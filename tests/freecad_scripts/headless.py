@@ -167,6 +167,27 @@ def _():
             "objects": len(doc.Objects)}
 
 
+@step("study_step")
+def _():
+    # fixturekit reads the STEP file itself: its face i must be FreeCAD's Face{i+1}, the face the
+    # contact lies on (an independent check: the B-rep face nearest the contact)
+    other = doc.addObject("Part::Feature", "BlockStep")
+    other.Shape = part.Shape.copy()
+    doc.recompute()
+    group = fk.study_object(other, os.path.join(OUT, "study_step"), part_format="step", contacts=4, mu=0.3,
+                            keep_free=[results["part"]["top"]])
+    rows = []
+    for f in fk.fixels_of(group):
+        vertex = Part.Vertex(f.Placement.Base)
+        distances = [face.distToShape(vertex)[0] for face in other.Shape.Faces]
+        rows.append({"face_id": f.FaceId, "face": f.Face, "nearest": fk.face_name(distances.index(min(distances))),
+                     "volume": f.Shape.Volume, "common_volume": f.Shape.common(other.Shape).Volume,
+                     "distance": f.Shape.distToShape(other.Shape)[0]})
+    row = fk.check_fixels(group)
+    return {"part_args": list(group.PartArgs), "brep_face_ids": group.BrepFaceIds, "fixels": rows,
+            "check_status": row["status"], "ranked": group.Ranked}
+
+
 @step("shaft")
 def _():
     # a round bar with both end faces kept free: every contact is on the cylinder, where the mesh's
