@@ -303,6 +303,7 @@ def test_the_workbench_in_freecads_gui(freecad_home, tmp_path, artifacts_dir):
     assert "FixtureWorkbench" in results["workbenches"] and results["active"] == "FixtureWorkbench"
     assert results["commands"] == ["Fixturekit_CheckFixels", "Fixturekit_OpenReport", "Fixturekit_RunStudy",
                                    "Fixturekit_ShowLayout"]
+    assert results["task_panel"] is True
     # a failed study: the CLI's one line in the report view, no dialog, no traceback
     assert results["bad_group"] is False and results["dialogs"] == []
     report = results["report_view"]

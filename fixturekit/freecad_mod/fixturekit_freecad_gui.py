@@ -113,9 +113,12 @@ class StudyPanel:
     def addSelection(self, doc, obj, sub, pos=None):
         if obj != self.obj.Name:
             return
-        for name in str(sub).split(","):
-            if name.startswith("Face") and not self.keep_free.findItems(name, QtCore.Qt.MatchExactly):
-                self.keep_free.addItem(name)
+        try:
+            for name in str(sub).split(","):
+                if name.startswith("Face") and not self.keep_free.findItems(name, QtCore.Qt.MatchExactly):
+                    self.keep_free.addItem(name)
+        except RuntimeError:  # the panel was closed without accept or reject: stop observing
+            Gui.Selection.removeObserver(self)
 
     def _remove_items(self):
         for item in self.keep_free.selectedItems():

@@ -55,6 +55,16 @@ def main():
         results["run_study_active"] = Gui.Command.get("Fixturekit_RunStudy").isActive() if hasattr(
             Gui, "Command") else None
 
+        # Run study opens its task panel on the selected solid
+        Gui.runCommand("Fixturekit_RunStudy")
+        QtWidgets.QApplication.processEvents()
+        dialog = Gui.Control.activeDialog()
+        results["task_panel"] = bool(dialog)
+        if dialog:
+            Gui.Control.closeDialog()
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(part)
+
         # a failing study: its one-line error in the report view, no dialog, the panel stays
         panel = fg.StudyPanel(part)
         panel.folder.setText(os.path.join(OUT, "bad"))
