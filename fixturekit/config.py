@@ -27,6 +27,7 @@ from typing import Any
 from .errors import ConfigError
 
 __all__ = [
+    "SCHEMES",
     "SIDES",
     "UNITS",
     "AccessConfig",
@@ -34,6 +35,8 @@ __all__ = [
     "ClosureConfig",
     "FaceConfig",
     "FixelConfig",
+    "FixtureConfig",
+    "LoadCase",
     "RankingConfig",
     "SearchConfig",
     "StudyConfig",
@@ -342,7 +345,9 @@ class SearchConfig:
 class RankingConfig:
     """How accessible force-closure layouts are ranked."""
 
-    #: "p" (smaller is better), "accessibility", "fixels" (fewest) or "clearance" (largest)
+    #: "p" (smaller is better), "accessibility", "fixels" (fewest), "clearance" (largest) or
+    #: "clamp_force" (the least total clamp preload that holds the load cases; the layouts
+    #: analysed, fixture.analysis_top of them by p, are re-ranked, those that hold first)
     rank_by: str = "p"
     #: optional constraint p <= p_max; layouts above it get status ABOVE_P_MAX
     p_max: float | None = None
@@ -357,8 +362,8 @@ class RankingConfig:
     tie_limit: int = 256
 
     def __post_init__(self) -> None:
-        _check(self.rank_by in ("p", "accessibility", "fixels", "clearance"), "ranking.rank_by",
-               f"must be 'p', 'accessibility', 'fixels' or 'clearance', got {self.rank_by!r}")
+        _check(self.rank_by in ("p", "accessibility", "fixels", "clearance", "clamp_force"), "ranking.rank_by",
+               f"must be 'p', 'accessibility', 'fixels', 'clearance' or 'clamp_force', got {self.rank_by!r}")
         if self.p_max is not None:
             _check(_is_number(self.p_max) and 0 < self.p_max <= 1, "ranking.p_max",
                    f"must be in (0, 1], got {self.p_max!r}")
@@ -369,6 +374,154 @@ class RankingConfig:
         _check(isinstance(self.tie_limit, int) and not isinstance(self.tie_limit, bool) and self.tie_limit >= 0,
                "ranking.tie_limit", f"must be an integer >= 0, got {self.tie_limit!r}")
 
+#: the fixture schemes: "free" (the searched layouts, roles assigned), "3-2-1" and "N-2-1"
+SCHEMES = ("free", "3-2-1", "N-2-1")
+
+
+@dataclass(frozen=True)
+class FixtureConfig:
+    """The fixture's roles, scheme and analysis (locating, clamping, placement tolerance)."""
+
+    #: "free": the searched layouts of ``contacts`` fixels, each contact assigned a role
+    #: (locator or clamp); "3-2-1": 6 locators (3 on a primary datum face, 2 on a secondary, 1 on
+    #: a tertiary; the three faces mutually non-parallel) plus ``clamps`` clamps; "N-2-1": as
+    #: 3-2-1 with ``locators - 3`` primary locators (large or flexible parts)
+    scheme: str = "free"
+    #: clamps per layout (None: 1 for "free", 3 for the schemes: one opposing each datum face).
+    #: With "free" the clamps are the contacts whose removal leaves the best locating set
+    clamps: int | None = None
+    #: locators of an "N-2-1" layout (7 to 12: N = locators - 3 on the primary face)
+    locators: int = 7
+    #: datum faces of a scheme, as face ids ("12") or outward-normal selectors ("-z"); "" lets
+    #: the search choose
+    primary: str = ""
+    secondary: str = ""
+    tertiary: str = ""
+    #: datum faces' normals must be at least this far from parallel, degrees
+    datum_angle: float = 30.0
+    #: locator tolerance (|dh| of every locator along its normal) for the position error, length
+    #: (None: diagonal / 1000)
+    tolerance: float | None = None
+    #: the largest preload one clamp can apply, N (None: unrated; load_capacity is then NaN)
+    clamp_rating: float | None = None
+    #: the part's mass, kg, for a gravity load (along -z through the centre of mass); or
+    mass: float | None = None
+    #: its density, kg/m^3 (the mass then comes from the mesh's volume)
+    density: float | None = None
+    #: gravitational acceleration, m/s^2
+    gravity: float = 9.81
+    #: the fixture analysis (locating, clamping, placement tolerance) is computed for at most this
+    #: many ranked layouts, best first (rank_by = "clamp_force" re-ranks these)
+    analysis_top: int = 50
+
+    def __post_init__(self) -> None:
+        _check(self.scheme in SCHEMES, "fixture.scheme", f"must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
+        if self.clamps is not None:
+            _check(isinstance(self.clamps, int) and not isinstance(self.clamps, bool) and 0 <= self.clamps <= 6,
+                   "fixture.clamps", f"must be an integer from 0 to 6 or omitted, got {self.clamps!r}")
+        _check(isinstance(self.locators, int) and not isinstance(self.locators, bool) and 7 <= self.locators <= 12,
+               "fixture.locators", f"must be an integer from 7 to 12, got {self.locators!r}")
+        for name in ("primary", "secondary", "tertiary"):
+            v = getattr(self, name)
+            _check(isinstance(v, (str, int)) and not isinstance(v, bool), f"fixture.{name}",
+                   f"must be a face id or a selector such as '-z', got {v!r}")
+            if str(v).strip():
+                parse_face_selector(v, f"fixture.{name}")
+        _check(_is_number(self.datum_angle) and 0 < self.datum_angle <= 90, "fixture.datum_angle",
+               f"must be in (0, 90] degrees, got {self.datum_angle!r}")
+        _positive_or_none(self.tolerance, "fixture.tolerance")
+        for name in ("clamp_rating", "mass", "density"):
+            v = getattr(self, name)
+            _check(v is None or (_is_number(v) and math.isfinite(v) and v > 0), f"fixture.{name}",
+                   f"must be a positive number or omitted, got {v!r}")
+        _check(self.mass is None or self.density is None, "fixture.mass",
+               "and fixture.density cannot both be given")
+        _check(_is_number(self.gravity) and math.isfinite(self.gravity) and self.gravity >= 0, "fixture.gravity",
+               f"must be a number >= 0, got {self.gravity!r}")
+        _check(isinstance(self.analysis_top, int) and not isinstance(self.analysis_top, bool)
+               and self.analysis_top >= 0, "fixture.analysis_top",
+               f"must be an integer >= 0, got {self.analysis_top!r}")
+
+    def n_clamps(self) -> int:
+        """The number of clamps per layout (the default resolved for the scheme)."""
+        return self.clamps if self.clamps is not None else (1 if self.scheme == "free" else 3)
+
+    def n_locators(self) -> int:
+        """Locators per scheme layout (6 for 3-2-1, ``locators`` for N-2-1; unused for free)."""
+        return 6 if self.scheme == "3-2-1" else self.locators
+
+
+@dataclass(frozen=True)
+class LoadCase:
+    """One machining (or other) load case: a force through a point, and/or a pure moment.
+
+    Forces are in N, points in the part's units, moments in N x the part's unit, about the part's
+    origin. A ``[[loads]]`` table of a TOML study file has these keys.
+    """
+
+    name: str
+    #: (fx, fy, fz), N
+    force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: where the force acts (None: at the origin)
+    point: tuple[float, float, float] | None = None
+    #: an extra pure moment (mx, my, mz), N x length
+    moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.name, str) and self.name.strip() != "", "loads.name",
+               f"must be a non-empty name, got {self.name!r}")
+        for key in ("force", "point", "moment"):
+            v = getattr(self, key)
+            if v is None and key == "point":
+                continue
+            _check(isinstance(v, tuple) and len(v) == 3 and all(_is_number(x) and math.isfinite(x) for x in v),
+                   f"loads '{self.name}'.{key}", f"must be three finite numbers, got {v!r}")
+
+    def wrench(self) -> tuple[float, ...]:
+        """(6,) force, then moment about the origin (point x force + moment)."""
+        f = self.force
+        p = self.point or (0.0, 0.0, 0.0)
+        m = (p[1] * f[2] - p[2] * f[1], p[2] * f[0] - p[0] * f[2], p[0] * f[1] - p[1] * f[0])
+        return (*map(float, f), *(float(a + b) for a, b in zip(m, self.moment, strict=True)))
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.name, "force": list(self.force), "moment": list(self.moment)}
+        if self.point is not None:
+            out["point"] = list(self.point)
+        return out
+
+
+def _load_cases(value: Any, source: str) -> tuple[LoadCase, ...]:
+    """``[[loads]]`` tables (or LoadCase objects) as LoadCases; a bad one is a ConfigError."""
+    if isinstance(value, LoadCase):
+        return (value,)
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{source}: loads must be an array of tables ([[loads]]), got {type(value).__name__}")
+    out = []
+    known = {"name", "force", "point", "moment"}
+    for i, item in enumerate(value):
+        if isinstance(item, LoadCase):
+            out.append(item)
+            continue
+        if not isinstance(item, dict):
+            raise ConfigError(f"{source}: loads[{i}] must be a table with name, force, point or moment")
+        unknown = sorted(set(item) - known)
+        if unknown:
+            raise ConfigError(f"{source}: unknown key 'loads[{i}].{unknown[0]}' (known: {', '.join(sorted(known))})")
+        if "name" not in item:
+            raise ConfigError(f"{source}: loads[{i}] needs a name")
+        kw = {k: (tuple(float(x) if _is_number(x) else x for x in v) if isinstance(v, (list, tuple)) else v)
+              for k, v in item.items()}
+        try:
+            out.append(LoadCase(**kw))
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
+    names = [c.name for c in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"{source}: load case name {dup[0]!r} is given twice")
+    return tuple(out)
+
 
 _SECTIONS = {
     "closure": ClosureConfig,
@@ -378,6 +531,7 @@ _SECTIONS = {
     "access": AccessConfig,
     "search": SearchConfig,
     "ranking": RankingConfig,
+    "fixture": FixtureConfig,
 }
 
 
@@ -405,6 +559,9 @@ class StudyConfig:
     access: AccessConfig = field(default_factory=AccessConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
     ranking: RankingConfig = field(default_factory=RankingConfig)
+    fixture: FixtureConfig = field(default_factory=FixtureConfig)
+    #: load cases (``[[loads]]`` in TOML): the wrenches the clamps must hold (see LoadCase)
+    loads: tuple[LoadCase, ...] = ()
 
     def __post_init__(self) -> None:
         _check(self.units in UNITS, "units", f"must be one of {', '.join(UNITS)}, got {self.units!r}")
@@ -419,6 +576,7 @@ class StudyConfig:
                f"must be an integer >= 0, got {self.seed!r}")
         for name, cls in _SECTIONS.items():
             _check(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__}")
+        object.__setattr__(self, "loads", _load_cases(self.loads, "loads"))
         if self.search.min_contacts is not None:
             _check(self.search.min_contacts <= self.contacts, "search.min_contacts",
                    f"must be at most contacts ({self.contacts}), got {self.search.min_contacts}")
@@ -439,6 +597,9 @@ class StudyConfig:
         top_names = {f.name for f in fields(cls)} - set(_SECTIONS)
         for key, value in data.items():
             if key == "sweep":
+                continue
+            if key == "loads":
+                top[key] = _load_cases(value, source)
                 continue
             if key in _SECTIONS:
                 if not isinstance(value, dict):
@@ -493,6 +654,8 @@ class StudyConfig:
             v = getattr(self, f.name)
             if f.name in _SECTIONS:
                 out[f.name] = {g.name: plain(getattr(v, g.name)) for g in fields(v)}
+            elif f.name == "loads":
+                out[f.name] = [case.to_dict() for case in v]
             else:
                 out[f.name] = plain(v)
         return out
@@ -684,6 +847,7 @@ RELATIVE_LENGTHS = {
     "access.tool_length": 1 / 2,
     "fixel.pad_radius": 1 / 30,
     "fixel.pad_thickness": 1 / 200,
+    "fixture.tolerance": 1 / 1000,
     "access.contact_allowance": 1 / 2000,
 }
 

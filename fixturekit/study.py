@@ -20,14 +20,17 @@ import pandas as pd
 
 from . import __version__, status
 from .access import check_candidates, check_layouts
+from .analysis import fixture_columns
 from .candidates import CandidateSet, keep_free_faces, sample_candidates
 from .closure import ray_shooting_batch
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
 from .faces import segment_faces
+from .locating import assign_roles
 from .part import Part, load_part
 from .progress import Progress
 from .refine import FaceSurface, refine_layouts
+from .schemes import scheme_layouts
 from .search import STOP_REASONS, prune_layouts, search_layouts, unique_layouts
 from .tables import CONTACT_COLUMNS, GIVEN_CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
 from .wrenches import wrench_margin
@@ -269,23 +272,23 @@ def _tie_margins(table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfi
     return margin
 
 
-def contact_roles(normals: np.ndarray) -> np.ndarray:
-    """Role of each contact from its inward normal: 'support' from below, 'clamp' from above.
+def contact_roles(points: np.ndarray, normals: np.ndarray, config: StudyConfig) -> np.ndarray:
+    """Role of each contact of free layouts: "locator" or "clamp".
+
+    ``fixture.clamps`` contacts of each layout (1 by default) are clamps: those whose removal leaves
+    the best locating set (:func:`fixturekit.locating.assign_roles`: the highest locator Jacobian
+    rank, then the largest D-optimality, then the clamps pressing down most).
 
     Parameters
     ----------
-    normals : (..., 3) float
-        Unit inward normals (z up).
+    points, normals : (K, m, 3) float
+    config : StudyConfig
 
     Returns
     -------
-    (...,) str
-        'support' where the fixel pushes up (n_z > cos 45 deg), 'clamp' where it pushes down
-        (n_z < -cos 45 deg), 'locator' otherwise.
+    (K, m) str
     """
-    nz = np.asarray(normals)[..., 2]
-    c = np.cos(np.pi / 4)
-    return np.where(nz > c, "support", np.where(nz < -c, "clamp", "locator"))
+    return assign_roles(points, normals, config.fixture.n_clamps())
 
 
 def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
@@ -294,7 +297,9 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
 
     ``origin`` says where the layouts came from: "search" (candidate indices into the study's
     candidates), "refined" (moved on the surface from a searched layout), "seed" (a warm start
-    given to the study) or "given" (``check``); only "search" rows list candidate indices.
+    given to the study), "scheme" (a 3-2-1 / N-2-1 layout of :mod:`fixturekit.schemes`) or "given"
+    (``check``); only "search" and "scheme" rows list candidate indices. ``rec["roles"]`` (K, m),
+    when present, gives the contacts' roles; otherwise :func:`contact_roles` assigns them.
     """
     layouts = rec["layouts"]
     K, m = layouts.shape
@@ -317,11 +322,14 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
         "accessibility": rec["accessibility"].astype(float),
         "n_contacts": np.full(K, m, dtype=np.int64),
         "faces": [";".join(str(f) for f in row) for row in face_id],
-        "candidates": [";".join(str(c) for c in row) for row in layouts] if origin == "search" else [""] * K,
+        "candidates": [";".join(str(c) for c in row) for row in layouts] if origin in ("search", "scheme") else [""] * K,
         "origin": pd.array([origin] * K, dtype="str"),
         "reason": pd.array(reason.astype(str), dtype="str"),
         "closure_reason": pd.array(rec["closure_reason"].astype(str), dtype="str"),
     })
+    roles = rec.get("roles")
+    if roles is None:
+        roles = contact_roles(candidates.points[layouts], candidates.normals[layouts], config)
     pts = candidates.points[layouts].reshape(-1, 3)
     nrm = candidates.normals[layouts].reshape(-1, 3)
     contacts = pd.DataFrame({
@@ -330,7 +338,7 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
         "face_id": face_id.reshape(-1).astype(np.int64),
         "x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2],
         "nx": nrm[:, 0], "ny": nrm[:, 1], "nz": nrm[:, 2],
-        "role": pd.array(contact_roles(nrm).astype(str), dtype="str"),
+        "role": pd.array(np.asarray(roles).reshape(-1).astype(str), dtype="str"),
         "normal_force": rec["normal_forces"].reshape(-1),
         "xi_bound": rec["xi_bound"].reshape(-1),
     })
@@ -603,6 +611,19 @@ def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stu
     return evaluator.merged(), contacts, origin
 
 
+def _scheme_records(candidates, usable, faces, cand_access, config: StudyConfig, timer: _Timer):
+    """The 3-2-1 / N-2-1 layouts of :mod:`fixturekit.schemes`, scored by the study's evaluator."""
+    built = scheme_layouts(candidates, usable, faces, config)
+    info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts)}
+    if len(built.layouts) == 0:
+        return [], info
+    evaluator = _Evaluator(candidates, cand_access, config, timer)
+    evaluator(built.layouts)
+    rec = evaluator.merged()
+    rec["roles"] = built.roles
+    return [(rec, candidates, "scheme")], info
+
+
 def run_study(part_or_path, config: StudyConfig | None = None, *,
               progress: Progress | None = None, seed_layouts: pd.DataFrame | None = None) -> StudyResult:
     """Design fixture layouts for one part.
@@ -648,7 +669,9 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         cand_access = check_candidates(part.mesh, candidates.points, candidates.normals, config,
                                        keep_free_triangles=keep_tris)
     usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
-    sizes = list(range(config.search.min_contacts or config.contacts, config.contacts + 1))
+    scheme = config.fixture.scheme != "free"
+    # a scheme builds its own layouts (below); the free search runs only for the "free" scheme
+    sizes = [] if scheme else list(range(config.search.min_contacts or config.contacts, config.contacts + 1))
     surface = FaceSurface(part.mesh, faces, candidates.inset)
     t_search = time.perf_counter()
     recs, outcomes, refinements = [], [], []
@@ -683,14 +706,24 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
             recs.append(_evaluate_contacts(part, len(faces.area), refined.points, refined.normals, refined.face_id, sub,
                                            timer, keep_tris, "refined"))
         previous = outcome
+    scheme_info = None
+    if scheme:
+        with timer("scheme"):
+            recs_scheme, scheme_info = _scheme_records(candidates, usable, faces, cand_access, config, timer)
+        recs.extend(recs_scheme)
     timer.timings["search"] = time.perf_counter() - t_search
     with timer("rank"):
         table, contacts = _tables(recs, config)
+    with timer("fixture"):
+        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, faces)
     face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
     counts = _counts(recs, table, faces, candidates, cand_access, usable, outcomes)
     search_info = _search_info(sizes, outcomes, refinements, seeds)
+    if scheme_info is not None:
+        search_info.update(strategy=f"scheme {config.fixture.scheme}", scheme=scheme_info)
     summary = _summary(part, config, table, counts, timer.timings, search_info)
+    summary["fixture"] = fixture_info
     log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary)
 
@@ -774,15 +807,30 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     rec = evaluator.merged()
     with timer("rank"):
         table, contacts_out = _tables([(rec, candidates, "given")], config)
+    if "role" in df.columns:
+        given = df["role"].astype(str).str.strip().str.lower().to_numpy()
+        bad = sorted(set(given) - {"locator", "clamp"})
+        if bad:
+            raise ConfigError(f"contacts table: role must be 'locator' or 'clamp', got {bad[0]!r}")
+        # the user's roles, in the order of the output's contacts (same layouts, same contact order)
+        roles_by = dict(zip(zip(df["layout_id"], df.groupby("layout_id").cumcount(), strict=True), given, strict=True))
+        back = dict(zip(range(1, len(df["layout_id"].unique()) + 1), df["layout_id"].drop_duplicates(), strict=True))
+        contacts_out["role"] = pd.array([roles_by[(back[lid], k)] for lid, k in
+                                         zip(contacts_out["layout_id"], contacts_out["contact"], strict=True)],
+                                        dtype="str")
     user_ids = df["layout_id"].drop_duplicates().to_numpy()
     id_map = dict(zip(range(1, len(user_ids) + 1), user_ids, strict=True))
     table["layout_id"] = table["layout_id"].map(id_map)
     contacts_out["layout_id"] = contacts_out["layout_id"].map(id_map)
+    with timer("fixture"):
+        table, contacts_out, fixture_info = fixture_columns(table, contacts_out, config, part, faces,
+                                                           analyse_all=True)
     face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
     counts = _counts([(rec, candidates, "given")], table, faces, candidates, cand_access, np.arange(len(points)), [])
     summary = _summary(part, config, table, counts, timer.timings, {"strategy": "given", "rounds": 0,
                                                                    "truncated": False})
+    summary["fixture"] = fixture_info
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, face_rows, summary)
 
 

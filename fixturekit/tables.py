@@ -6,7 +6,8 @@ then any extras; the writers and readers in :mod:`fixturekit.report` use the sam
 
 from __future__ import annotations
 
-__all__ = ["CONTACT_COLUMNS", "FACE_COLUMNS", "GIVEN_CONTACT_COLUMNS", "LAYOUT_COLUMNS", "LAYOUT_EXTRAS"]
+__all__ = ["CONTACT_COLUMNS", "CONTACT_EXTRAS", "FACE_COLUMNS", "FIXTURE_COLUMNS", "GIVEN_CONTACT_COLUMNS",
+           "LAYOUT_COLUMNS", "LAYOUT_EXTRAS"]
 
 #: layouts.csv: documented columns and their dtypes. ``rank`` is 1 for the best accessible
 #: force-closure layout and <NA> for rejected ones; ``category`` is '' and ``wrench_rank`` -1 for
@@ -33,7 +34,8 @@ LAYOUT_COLUMNS: dict[str, str] = {
     "reason": "str",
 }
 
-#: contacts.csv: m rows per layout; (nx, ny, nz) is the unit INWARD normal used for scoring;
+#: contacts.csv: m rows per layout; (nx, ny, nz) is the unit INWARD normal used for scoring; ``role``
+#: is "locator" (passive: fixes the position) or "clamp" (presses the part onto the locators);
 #: ``normal_force`` (from the LP's dual) and ``xi_bound`` (eq. 36) are NaN where undefined.
 CONTACT_COLUMNS: dict[str, str] = {
     "layout_id": "int64",
@@ -77,4 +79,42 @@ LAYOUT_EXTRAS: dict[str, str] = {
     "closure_reason": "str",
     "origin": "str",
     "margin": "float64",
+}
+
+#: layouts.csv columns of the fixture analysis (after LAYOUT_EXTRAS), computed for the best
+#: ``fixture.analysis_top`` ranked layouts (every layout of ``check``) and NaN / <NA> / "" for the
+#: others. Locating uses the layout's locators (contacts.csv ``role``): ``locating_rank`` is the
+#: rank of their Jacobian J (rows [n_i, r_i x n_i]), ``deterministic`` rank 6 (Asada & By);
+#: ``d_optimality`` det(Js^T Js) (larger better), ``a_optimality`` trace((Js^T Js)^-1) (smaller
+#: better), ``e_optimality`` the least eigenvalue of Js^T Js (larger better), Js being J with
+#: moments about the locators' centroid over their RMS distance from it (dimensionless);
+#: ``position_error`` the largest displacement of any part vertex over every locator error
+#: |dh_i| <= fixture.tolerance (length; worst case), ``rss_position_error`` its root-sum-square
+#: figure; ``free_motions`` the motions the locators leave free, in words (';'-joined);
+#: ``locating_warning`` over-constraint or non-determinism in words. Clamping (needs load cases):
+#: ``clamp_holds`` whether preloads (within fixture.clamp_rating) hold every load case,
+#: ``min_clamp_force`` the least total clamp preload that does (N), ``load_capacity`` the largest
+#: factor on the loads the rated clamps hold (NaN without a rating). ``placement_tolerance``: a
+#: certified radius (length) within which every contact may move on its face with force closure
+#: kept (0 unless force closure; NaN on faces of unknown curvature)
+FIXTURE_COLUMNS: dict[str, str] = {
+    "locating_rank": "Int64",
+    "deterministic": "boolean",
+    "d_optimality": "float64",
+    "a_optimality": "float64",
+    "e_optimality": "float64",
+    "position_error": "float64",
+    "rss_position_error": "float64",
+    "free_motions": "str",
+    "locating_warning": "str",
+    "clamp_holds": "boolean",
+    "min_clamp_force": "float64",
+    "load_capacity": "float64",
+    "placement_tolerance": "float64",
+}
+
+#: contacts.csv columns after the documented ones: ``clamp_force``, a clamp's preload in the
+#: least-preload solution for the load cases (N; NaN for locators and layouts not analysed)
+CONTACT_EXTRAS: dict[str, str] = {
+    "clamp_force": "float64",
 }

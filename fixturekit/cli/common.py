@@ -43,7 +43,14 @@ def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_
         p.add_argument("--min-contacts", type=int, metavar="M",
                        help="also search layouts with fewer fixels, down to M (see --rank-by fixels)"
                             + default("only --contacts"))
-    p.add_argument("--rank-by", choices=("p", "accessibility", "fixels", "clearance"),
+    p.add_argument("--scheme", choices=("free", "3-2-1", "N-2-1"),
+                   help="fixture scheme: free (searched layouts, each contact a locator or a clamp), "
+                        "3-2-1 or N-2-1 (locators on three datum faces plus clamps)" + default(d.fixture.scheme))
+    p.add_argument("--clamps", type=int, metavar="N",
+                   help="clamps per layout" + default("1 for free, 3 for the schemes"))
+    p.add_argument("--locators", type=int, metavar="M",
+                   help="locators of an N-2-1 layout (M - 3 on the primary face)" + default(d.fixture.locators))
+    p.add_argument("--rank-by", choices=("p", "accessibility", "fixels", "clearance", "clamp_force"),
                    help="ranking criterion of the accessible force-closure layouts" + default(d.ranking.rank_by))
     p.add_argument("--mu", type=float, metavar="MU", help="Coulomb friction coefficient" + default(d.mu))
     p.add_argument("--cone-sides", type=int, metavar="N",
@@ -74,7 +81,8 @@ def add_engine_options(p: argparse.ArgumentParser) -> None:
 #: flag (argparse dest) -> the configuration field it sets
 _FLAGS = {"contacts": "contacts", "mu": "mu", "cone_sides": "cone_sides", "units": "units", "seed": "seed",
           "solver": "closure.lp_solver", "min_contacts": "search.min_contacts", "rank_by": "ranking.rank_by",
-          "baseplate": "access.baseplate"}
+          "baseplate": "access.baseplate", "scheme": "fixture.scheme", "clamps": "fixture.clamps",
+          "locators": "fixture.locators"}
 
 
 def config_from_args(args: argparse.Namespace) -> StudyConfig:

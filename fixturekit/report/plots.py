@@ -175,3 +175,44 @@ def p_histogram(p: np.ndarray, *, title: str = "distribution of p among full-ran
                 f'<text x="{x1 + 3:.1f}" y="{_PAD_T + 10}" class="threshold-label">p = 1</text>')
     return _frame(title, body, y_axis, x_label="p  (force closure: p < 1; smaller is better)",
                   y_label="layouts")
+
+
+def force_chart(labels: Sequence[str], forces: Sequence[float], *, title: str, x_label: str = "",
+                y_label: str = "force (N)", colors: Sequence[str] | None = None) -> str:
+    """A vertical bar chart of forces (one bar per label, values shown to 4 digits).
+
+    Parameters
+    ----------
+    labels : (k,) sequence of str
+    forces : (k,) sequence of float
+        Non-negative forces; NaN bars are drawn empty.
+    title : str
+        Accessible name of the chart.
+
+    Returns
+    -------
+    str
+        One ``<svg>`` element.
+    """
+    values = np.nan_to_num(np.asarray(forces, dtype=float), nan=0.0)
+    if len(labels) != len(values):
+        raise ValueError(f"labels and forces must have the same length, got {len(labels)} and {len(values)}")
+    y_axis = _axis(float(values.max()) if len(values) else 0.0)
+    y_max = y_axis[0]
+    plot_w = _W - _PAD_L - _PAD_R
+    plot_h = _H - _PAD_T - _PAD_B
+    slot = plot_w / max(len(labels), 1)
+    body = []
+    for i, (label, value) in enumerate(zip(labels, values, strict=True)):
+        h = plot_h * value / y_max
+        x = _PAD_L + i * slot + slot * 0.15
+        y = _PAD_T + plot_h - h
+        color = colors[i] if colors is not None else _NEUTRAL
+        body.append(
+            f'<rect x="{x:.1f}" y="{y:.1f}" width="{slot * 0.7:.1f}" height="{h:.1f}" fill="{_e(color)}">'
+            f"<title>{_e(label)}: {value:.4g}</title></rect>"
+            f'<text x="{x + slot * 0.35:.1f}" y="{y - 3:.1f}" text-anchor="middle" class="value">{value:.4g}</text>'
+            f'<text x="{x + slot * 0.35:.1f}" y="{_PAD_T + plot_h + 13}" text-anchor="middle" '
+            f'class="tick">{_e(label)}</text>'
+        )
+    return _frame(title, body, y_axis, x_label=x_label, y_label=y_label)

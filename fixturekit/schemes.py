@@ -1,0 +1,233 @@
+"""Scheme layouts: 3-2-1 and N-2-1 locating with clamps, built over the candidates.
+
+A 3-2-1 layout puts 3 locators on a primary datum face, 2 on a secondary and 1 on a tertiary; the
+three faces are planar and mutually non-parallel (pairwise at least ``fixture.datum_angle`` apart,
+and their normals spanning space), so the six locators fix the part (rank J = 6). N-2-1 puts
+``fixture.locators - 3`` locators on the primary face. Clamps push the part onto the locators: the
+first opposes the primary face, the second the secondary, the third the tertiary (further ones
+oppose the primary again), each at the opposing face's candidate nearest the line through its
+datum locators' centroid along the datum's normal, so the clamp presses through them.
+
+The builder works per datum triple (the given faces, or the largest planar faces' combinations):
+locators spread on their faces (the largest triangle, or greedy farthest points, on the primary;
+the widest pair along the primary's plane on the secondary; on the tertiary the candidate that
+makes |det J| largest), a few variants each, then the clamps. Layouts are (K, m) candidate indices,
+locators first (primary, secondary, tertiary), then clamps; only deterministic ones are kept.
+They are scored by the study's evaluator like any searched layout and are not refined (moving
+contacts to lower p alone would trade the locating quality away).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .candidates import keep_free_faces
+from .config import StudyConfig
+from .errors import ConfigError
+from .locating import locator_jacobian
+
+__all__ = ["SchemeLayouts", "scheme_layouts"]
+
+#: datum triples tried when the search chooses: primary among this many largest planar faces, ...
+_PRIMARY_FACES, _SECONDARY_FACES, _TERTIARY_FACES = 4, 6, 8
+#: variants per datum triple (primary spreads x secondary pairs)
+_PRIMARY_VARIANTS, _SECONDARY_VARIANTS = 2, 2
+#: at most this many candidates of a face enter the spread search (the best spread first)
+_FACE_POOL = 40
+
+
+@dataclass(frozen=True)
+class SchemeLayouts:
+    """Layouts of a scheme.
+
+    Attributes
+    ----------
+    layouts : (K, m) int
+        Candidate indices, locators first, then clamps.
+    roles : (K, m) str
+        "locator" or "clamp".
+    datums : (K, 3) int
+        Primary, secondary and tertiary face ids.
+    triples : int
+        Datum triples tried.
+    """
+
+    layouts: np.ndarray
+    roles: np.ndarray
+    datums: np.ndarray
+    triples: int
+
+
+def _named_face(faces, selector: str, field: str) -> list[int]:
+    try:
+        ids = keep_free_faces(faces, (selector,))
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace("candidates.keep_free", f"fixture.{field}")) from None
+    ids = [int(f) for f in ids if faces.kind[f] == "planar"]
+    if not ids:
+        raise ConfigError(f"fixture.{field}: {selector!r} names no planar face of the part")
+    return sorted(ids, key=lambda f: -faces.area[f])
+
+
+def _max_triangles(pts: np.ndarray, k: int) -> list[np.ndarray]:
+    """Up to k index triples of ``pts`` with the largest triangle areas (distinct triples)."""
+    n = len(pts)
+    if n < 3:
+        return []
+    combos = np.array(list(itertools.combinations(range(n), 3)))
+    a, b, c = pts[combos[:, 0]], pts[combos[:, 1]], pts[combos[:, 2]]
+    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    order = np.argsort(-area, kind="stable")[:k]
+    return [combos[i] for i in order if area[i] > 0]
+
+
+def _spread(pts: np.ndarray, count: int, k: int) -> list[np.ndarray]:
+    """Up to k index sets of ``count`` points spread out: the largest triangles plus farthest points."""
+    out = []
+    for tri in _max_triangles(pts, k):
+        chosen = list(tri)
+        while len(chosen) < count and len(chosen) < len(pts):
+            d = np.min(np.linalg.norm(pts[:, None] - pts[chosen][None], axis=2), axis=1)
+            d[chosen] = -1
+            chosen.append(int(np.argmax(d)))
+        if len(chosen) == count:
+            out.append(np.array(chosen))
+    return out
+
+
+def _widest_pairs(pts: np.ndarray, direction: np.ndarray, k: int) -> list[np.ndarray]:
+    """Up to k index pairs of ``pts`` farthest apart along ``direction``."""
+    n = len(pts)
+    if n < 2:
+        return []
+    s = pts @ direction
+    pairs = np.array(list(itertools.combinations(range(n), 2)))
+    gap = np.abs(s[pairs[:, 0]] - s[pairs[:, 1]])
+    order = np.argsort(-gap, kind="stable")[:k]
+    return [pairs[i] for i in order if gap[i] > 0]
+
+
+def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig) -> SchemeLayouts:
+    """3-2-1 or N-2-1 layouts with clamps over the usable candidates.
+
+    Parameters
+    ----------
+    candidates : CandidateSet
+    usable : (u,) int
+        Indices of the candidates that pass the per-candidate access checks.
+    faces : FaceSet
+    config : StudyConfig
+        ``fixture.scheme`` "3-2-1" or "N-2-1", ``fixture.clamps``, ``fixture.locators``, the datum
+        selectors and ``fixture.datum_angle``; at most ``search.max_layouts`` layouts are built.
+
+    Returns
+    -------
+    SchemeLayouts
+        Possibly empty (no three usable, mutually non-parallel planar faces).
+
+    Raises
+    ------
+    ConfigError
+        A datum selector that names no planar face, or two datums naming the same face.
+    """
+    fx = config.fixture
+    n_loc = fx.n_locators()
+    n_primary = n_loc - 3
+    n_clamps = fx.n_clamps()
+    m = n_loc + n_clamps
+    usable = np.asarray(usable, dtype=np.int64)
+    fid = candidates.face_id
+    planar = [f for f in np.unique(fid[usable]) if faces.kind[f] == "planar"]
+    planar = sorted(planar, key=lambda f: -faces.area[f])
+    pools = {int(f): usable[fid[usable] == f][:_FACE_POOL] for f in planar}
+    inward = {f: -np.asarray(faces.normal[f], dtype=float) for f in pools}
+    cos_par = np.cos(np.radians(fx.datum_angle))
+
+    def choices(field: str, limit: int) -> list[int]:
+        sel = str(getattr(fx, field)).strip()
+        if sel:
+            return [f for f in _named_face(faces, sel, field) if f in pools] or []
+        return [int(f) for f in planar[:limit]]
+
+    prim, sec, ter = (choices("primary", _PRIMARY_FACES), choices("secondary", _SECONDARY_FACES),
+                      choices("tertiary", _TERTIARY_FACES))
+    rows, datums, triples = [], [], 0
+    for f1, f2, f3 in itertools.product(prim, sec, ter):
+        if len({f1, f2, f3}) < 3:
+            continue
+        n1, n2, n3 = inward[f1], inward[f2], inward[f3]
+        if max(abs(n1 @ n2), abs(n1 @ n3), abs(n2 @ n3)) > cos_par:
+            continue
+        if abs(np.linalg.det(np.stack([n1, n2, n3]))) < (1 - cos_par) / 2:
+            continue
+        if len(pools[f1]) < n_primary or len(pools[f2]) < 2 or len(pools[f3]) < 1:
+            continue
+        triples += 1
+        line = np.cross(n1, n2)
+        line /= np.linalg.norm(line)
+        for p_set in _spread(candidates.points[pools[f1]], n_primary, _PRIMARY_VARIANTS):
+            for s_pair in _widest_pairs(candidates.points[pools[f2]], line, _SECONDARY_VARIANTS):
+                base = np.concatenate([pools[f1][p_set], pools[f2][s_pair]])
+                t = _best_tertiary(candidates, base, pools[f3])
+                if t is None:
+                    continue
+                locators = np.append(base, t)
+                clamps = _clamps(candidates, usable, locators, [f1, f2, f3], n_primary, n_clamps, cos_par)
+                if clamps is None:
+                    continue
+                rows.append(np.concatenate([locators, clamps]))
+                datums.append((f1, f2, f3))
+        if len(rows) >= config.search.max_layouts:
+            break
+    roles = np.array(["locator"] * n_loc + ["clamp"] * n_clamps, dtype=object)
+    if not rows:
+        return SchemeLayouts(np.zeros((0, m), dtype=np.int64), np.zeros((0, m), dtype=object),
+                             np.zeros((0, 3), dtype=np.int64), triples)
+    layouts = np.stack(rows)[: config.search.max_layouts].astype(np.int64)
+    datums = np.asarray(datums, dtype=np.int64)[: len(layouts)]
+    _, first = np.unique(layouts, axis=0, return_index=True)
+    first = np.sort(first)
+    layouts, datums = layouts[first], datums[first]
+    return SchemeLayouts(layouts, np.tile(roles, (len(layouts), 1)), datums, triples)
+
+
+def _best_tertiary(candidates, base: np.ndarray, pool: np.ndarray) -> int | None:
+    """The candidate of ``pool`` that makes the locators' |det J| (or its Gram volume) largest."""
+    J = locator_jacobian(candidates.points[np.concatenate([np.repeat(base[None], len(pool), 0),
+                                                           pool[:, None]], axis=1)],
+                         candidates.normals[np.concatenate([np.repeat(base[None], len(pool), 0),
+                                                            pool[:, None]], axis=1)])
+    gram = np.linalg.det(np.swapaxes(J, 1, 2) @ J)
+    i = int(np.argmax(gram))
+    return int(pool[i]) if gram[i] > 0 else None
+
+
+def _clamps(candidates, usable, locators, datum_faces, n_primary, n_clamps, cos_par) -> np.ndarray | None:
+    """Clamp candidates opposing the datums in turn (primary, secondary, tertiary, primary ...)."""
+    groups = [locators[:n_primary], locators[n_primary:n_primary + 2], locators[n_primary + 2:]]
+    taken = set(int(i) for i in locators)
+    out = []
+    pts, nrm = candidates.points, candidates.normals
+    for k in range(n_clamps):
+        g = groups[k % 3]
+        n_d = nrm[g[0]]
+        through = pts[g].mean(axis=0)
+        free = np.array([i for i in usable if int(i) not in taken], dtype=np.int64)
+        if len(free) == 0:
+            return None
+        facing = nrm[free] @ n_d
+        opposed = free[facing < -cos_par]
+        pool = opposed if len(opposed) else free[facing == facing.min()]
+        # distance from the line through the datum locators' centroid along the datum normal
+        rel = pts[pool] - through
+        off = np.linalg.norm(rel - (rel @ n_d)[:, None] * n_d, axis=1)
+        if k >= 3 and out:
+            # a further clamp on the same side: away from the clamps already there
+            off = -np.min(np.linalg.norm(pts[pool][:, None] - pts[out][None], axis=2), axis=1)
+        pick = int(pool[np.argmin(off)])
+        out.append(pick)
+        taken.add(pick)
+    return np.array(out, dtype=np.int64)

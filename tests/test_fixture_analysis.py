@@ -1,0 +1,235 @@
+"""Locating, clamping and placement tolerance against values derived by hand.
+
+The box is [0, 100] x [0, 60] x [0, 40] (mm). A 3-2-1 layout: primary locators on the bottom
+(z = 0, inward normal +z), secondary on the front (y = 0, +y), tertiary on the left (x = 0, +x).
+Rows of J are [n, r x n]:
+    bottom (x, y, 0), n = +z:  [0, 0, 1,  y, -x, 0]
+    front  (x, 0, z), n = +y:  [0, 1, 0, -z,  0, x]
+    left   (0, y, z), n = +x:  [1, 0, 0,  0,  z, -y]
+In the variable order (v_z, w_x, w_y | v_y, w_z | v_x) J is block lower triangular, so
+|det J| = |det[[1, y_i, -x_i]]| * |x_5 - x_4| * 1 = 2 * (area of the primary triangle) * |x_5 - x_4|.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fixturekit as fk
+from fixturekit.clamping import clamping_forces
+from fixturekit.locating import assign_roles, locating_analysis, twist_in_words
+from fixturekit.placement import placement_tolerance
+
+PRIMARY = np.array([[10.0, 10, 0], [90, 10, 0], [50, 50, 0]])
+SECONDARY = np.array([[20.0, 0, 20], [80, 0, 20]])
+TERTIARY = np.array([[0.0, 30, 20]])
+P321 = np.vstack([PRIMARY, SECONDARY, TERTIARY])
+N321 = np.array([[0, 0, 1.0]] * 3 + [[0, 1.0, 0]] * 2 + [[1.0, 0, 0]])
+
+
+def test_public_names():
+    assert fk.locating_analysis is locating_analysis
+    assert fk.clamping_forces is clamping_forces
+    assert fk.placement_tolerance is placement_tolerance
+
+
+def test_321_on_a_box_has_full_rank_and_the_hand_determinant():
+    a = locating_analysis(P321, N321)
+    assert a.rank == 6 and a.deterministic and a.free_motions.shape == (0, 6)
+    area = 0.5 * 80 * 40                       # triangle (10,10) (90,10) (50,50)
+    assert a.det == pytest.approx(2 * area * 60, rel=1e-12)     # 192000 mm^3
+    assert a.warning == "" and a.redundant == 0
+    assert a.d_optimality > 0 and a.e_optimality > 0 and np.isfinite(a.a_optimality)
+    # the loading direction lifts the part off every locator
+    assert np.all(a.jacobian @ a.loading_direction > 0)
+
+
+def test_collinear_primary_locators_leave_one_rocking_motion_about_their_line():
+    # primary locators on the line y = 30, z = 0. A rotation w about an x-parallel line through
+    # (0, y0, z0) moves (x, y, z) by w (0, -(z - z0), y - y0): the primary locators keep v_z = 0 iff
+    # y0 = 30, the front locators at z = 20 keep v_y = 0 iff z0 = 20, the left one never moves in x
+    p = P321.copy()
+    p[:3] = [[10, 30, 0], [50, 30, 0], [90, 30, 0]]
+    a = locating_analysis(p, N321)
+    assert a.rank == 5 and not a.deterministic
+    assert a.free_motions.shape == (1, 6)
+    t = a.free_motions[0]
+    # pure rotation about +x: omega = (w, 0, 0), v = -omega x a with a = (0, 30, 20)
+    w = t[3]
+    assert abs(w) > 0
+    expected = np.array([*-np.cross([w, 0, 0], [0, 30, 20]), w, 0, 0])
+    np.testing.assert_allclose(t, expected, atol=1e-12)
+    assert a.free_motions_text == ("rocks about the line through (0, 30, 20) along +x",)
+    assert "not deterministic" in a.warning
+
+
+def test_raising_one_locator_gives_the_hand_twist():
+    # raise the third primary locator (50, 50, 0) by dh: the part tilts about the line y = 10
+    # through the other two; z = (y - 10) dh / 40, so w_x = dh / 40, v_z = -10 w_x; the front
+    # locators at z = 20 then need v_y = 20 w_x; nothing moves in x or about y, z
+    dh = 0.02
+    a = locating_analysis(P321, N321)
+    twist = a.position_error([0, 0, dh, 0, 0, 0])
+    wx = dh / 40
+    np.testing.assert_allclose(twist, [0, 20 * wx, -10 * wx, wx, 0, 0], atol=1e-15)
+    # the locator itself rises by dh, the other two stay
+    d = a.displacement([0, 0, dh, 0, 0, 0], PRIMARY)
+    np.testing.assert_allclose(d[:, 2], [0, 0, dh], atol=1e-15)
+
+
+def test_worst_case_error_bounds_every_sampled_error_and_is_reached(rng):
+    tol = 0.01
+    corners = np.array([[x, y, z] for x in (0, 100) for y in (0, 60) for z in (0, 40)], float)
+    a = locating_analysis(P321, N321, tolerance=tol, feature_points=corners)
+    signs = rng.choice([-1.0, 1.0], size=(500, 6))
+    inner = rng.uniform(-1, 1, size=(500, 6))
+    for dh in np.vstack([signs, inner]) * tol:
+        assert np.max(np.linalg.norm(a.displacement(dh, corners), axis=1)) <= a.worst_error * (1 + 1e-12)
+    # the worst case is at a vertex of the box of errors: one of the 64 sign patterns reaches it
+    import itertools
+    best = max(np.max(np.linalg.norm(a.displacement(np.array(s) * tol, corners), axis=1))
+               for s in itertools.product((-1, 1), repeat=6))
+    assert a.worst_error == pytest.approx(best, rel=1e-12)
+    assert a.rss_error <= a.worst_error * np.sqrt(6)
+
+
+def test_more_than_six_locators_least_squares_and_an_over_constraint_warning():
+    p = np.vstack([P321, [[50, 10, 0]]])
+    n = np.vstack([N321, [[0, 0, 1.0]]])
+    a = locating_analysis(p, n)
+    assert a.rank == 6 and a.redundant == 1 and "over-constrained" in a.warning
+    assert a.det == pytest.approx(np.sqrt(np.linalg.det(a.jacobian.T @ a.jacobian)))
+    dh = np.array([0, 0, 0, 0, 0, 0, 0.01])
+    t = a.position_error(dh)
+    np.testing.assert_allclose(t, np.linalg.lstsq(a.jacobian, dh, rcond=None)[0])
+
+
+def test_criteria_do_not_change_under_rigid_motion_and_units():
+    a = locating_analysis(P321, N321)
+    rot = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]) @ np.array([[1, 0, 0], [0, 0.6, -0.8], [0, 0.8, 0.6]])
+    b = locating_analysis((P321 @ rot.T + [5, -7, 3]) * 25.4, N321 @ rot.T)
+    assert b.d_optimality == pytest.approx(a.d_optimality, rel=1e-9)
+    assert b.a_optimality == pytest.approx(a.a_optimality, rel=1e-9)
+    assert b.e_optimality == pytest.approx(a.e_optimality, rel=1e-9)
+
+
+def test_twists_in_words():
+    assert twist_in_words([0, 0, 2.0, 0, 0, 0]) == "slides along +z"
+    assert twist_in_words([0, 0, 0, 0, 0, 1.0]) == "rocks about the line through (0, 0, 0) along +z"
+
+
+def test_free_roles_make_the_best_locating_set_locators():
+    # a 3-2-1 plus a top contact: the top one must be the clamp (the others locate uniquely)
+    p = np.vstack([P321, [[50, 30, 40]]])[None]
+    n = np.vstack([N321, [[0, 0, -1.0]]])[None]
+    roles = assign_roles(p, n, 1)
+    assert list(roles[0]) == ["locator"] * 6 + ["clamp"]
+
+
+# -- clamping ---------------------------------------------------------------------------------
+
+JAWS = np.array([[0, 0, 0], [0, 0, 10.0]])
+JAW_NORMALS = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+
+
+@pytest.mark.parametrize("mu", [0.2, 0.5])
+def test_opposed_jaws_hold_a_tangential_load_through_their_midpoint_iff_t_le_2_mu_n(mu):
+    # the tangential load along y lies on a cone edge of both contacts' 8-sided cones (o = +-y),
+    # so the linearised cone is exact there
+    N = 100.0
+    for T in (0.5 * 2 * mu * N, 0.999 * 2 * mu * N, 1.001 * 2 * mu * N, 1.5 * 2 * mu * N):
+        load = np.array([0, T, 0, *np.cross([0, 0, 5.0], [0, T, 0])])
+        res = clamping_forces(JAWS, JAW_NORMALS, ["locator", "clamp"], load, mu=mu, ratings=N)
+        assert res.holds == (T <= 2 * mu * N)
+        if res.holds:
+            assert res.clamp_forces[0] == pytest.approx(T / (2 * mu), rel=1e-6)
+            assert res.locator_forces[0, 0] == pytest.approx(T / (2 * mu), rel=1e-6)
+        assert res.capacity == pytest.approx(2 * mu * N / T, rel=1e-6)
+
+
+def test_a_load_pushed_straight_into_a_locator_needs_no_clamp_force():
+    load = np.array([0, 0, -500.0, 0, 0, 0])               # straight down onto the bottom jaw
+    res = clamping_forces(JAWS, JAW_NORMALS, ["locator", "clamp"], load, mu=0.3)
+    assert res.holds and res.total_clamp_force == pytest.approx(0, abs=1e-6)
+    assert res.locator_forces[0, 0] == pytest.approx(500, rel=1e-6) and res.carrying[0, 0]
+    assert np.isnan(res.capacity)                          # no rating given
+
+
+def test_frictionless_part_cannot_hold_a_load_pulling_it_off_an_unopposed_locator():
+    # 3-2-1 locators plus one clamp on top; pull the part off the left locator (+x): only a clamp
+    # opposing it, or friction, could hold that, and there is neither
+    p = np.vstack([P321, [[50, 30, 40]]])
+    n = np.vstack([N321, [[0, 0, -1.0]]])
+    roles = ["locator"] * 6 + ["clamp"]
+    centre = np.array([50, 30, 20.0])
+    off = np.array([10.0, 0, 0])
+    res = clamping_forces(p, n, roles, np.concatenate([off, np.cross(centre, off)]), mu=0.0)
+    assert not res.holds and res.status == "infeasible"
+    # pushing it onto that locator instead is held without clamp force
+    on = -off
+    res = clamping_forces(p, n, roles, np.concatenate([on, np.cross(centre, on)]), mu=0.0)
+    assert res.holds and res.total_clamp_force == pytest.approx(0, abs=1e-6)
+    # and the top clamp alone holds a lifting load through the centre, with clamp force = the load
+    up = np.array([0, 0, 50.0])
+    res = clamping_forces(p, n, roles, np.concatenate([up, np.cross(centre, up)]), mu=0.0)
+    assert res.holds and res.clamp_forces[0] == pytest.approx(50, rel=1e-6)
+
+
+def test_one_preload_holds_every_load_case():
+    loads = np.array([[0, 0, -100.0, 0, 0, 0], [0, 60.0, 0, *np.cross([0, 0, 5.0], [0, 60, 0])]])
+    res = clamping_forces(JAWS, JAW_NORMALS, ["locator", "clamp"], loads, mu=0.3)
+    assert res.holds and res.clamp_forces[0] == pytest.approx(100, rel=1e-6)   # the second case's need
+    assert res.locator_forces.shape == (2, 1)
+
+
+def test_clamping_validates_its_arguments():
+    with pytest.raises(ValueError, match="roles"):
+        clamping_forces(JAWS, JAW_NORMALS, ["locator", "support"], [0] * 6, mu=0.3)
+    with pytest.raises(ValueError, match="loads"):
+        clamping_forces(JAWS, JAW_NORMALS, ["locator", "clamp"], [0] * 5, mu=0.3)
+
+
+# -- placement tolerance ----------------------------------------------------------------------
+
+def test_placement_tolerance_is_certified_by_sampling(rng):
+    # a box layout, every contact on a planar face: move every contact anywhere within r on its
+    # face (normals unchanged) and force closure holds
+    p = np.array([[10, 10, 0], [90, 50, 0], [50, 30, 40], [0, 30, 20], [100, 30, 20]], float)
+    n = np.array([[0, 0, 1], [0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0]], float)
+    r = placement_tolerance(p[None], n[None], mu=0.3)[0]
+    assert 0 < r < 50
+    for _ in range(300):
+        moved = p.copy()
+        for i in range(len(p)):
+            tangent = rng.normal(size=3)
+            tangent -= (tangent @ n[i]) * n[i]
+            moved[i] += tangent / np.linalg.norm(tangent) * r * rng.uniform(0.5, 1.0)
+        assert fk.ray_shooting_test(moved, n, mu=0.3).force_closure
+    # a layout that is not force closure has no tolerance
+    r_open = placement_tolerance(p[None, :2], n[None, :2], mu=0.3)[0]
+    assert np.isnan(r_open) or r_open == 0
+
+
+def test_placement_tolerance_on_a_cylinder_accounts_for_the_turning_normal(rng):
+    # three contacts around a cylinder of radius 20 plus end faces: moving on the cylinder turns
+    # the normal by arc / R
+    R = 20.0
+    ang = np.radians([0, 120, 240])
+    p = np.vstack([np.column_stack([R * np.cos(ang), R * np.sin(ang), [10, 10, 10]]), [[0, 0, 0], [0, 0, 20]]])
+    n = np.vstack([np.column_stack([-np.cos(ang), -np.sin(ang), [0, 0, 0]]), [[0, 0, 1], [0, 0, -1]]])
+    kappa = np.array([1 / R, 1 / R, 1 / R, 0, 0])
+    r = placement_tolerance(p[None], n[None], kappa[None], mu=0.3)[0]
+    flat = placement_tolerance(p[None], n[None], mu=0.3)[0]
+    assert 0 < r < flat
+    for _ in range(200):
+        moved, normals = p.copy(), n.copy()
+        for i in range(3):
+            da = rng.uniform(-1, 1) * r / R / np.sqrt(2)
+            dz = rng.uniform(-1, 1) * r / np.sqrt(2)
+            a = ang[i] + da
+            moved[i] = [R * np.cos(a), R * np.sin(a), 10 + dz]
+            normals[i] = [-np.cos(a), -np.sin(a), 0]
+        for i in (3, 4):
+            d = rng.normal(size=2)
+            moved[i, :2] += d / np.linalg.norm(d) * r * rng.uniform()
+        assert fk.ray_shooting_test(moved, normals, mu=0.3).force_closure
