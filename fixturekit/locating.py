@@ -56,8 +56,13 @@ def locator_jacobian(points, normals) -> np.ndarray:
     return np.concatenate([n, np.cross(p, n)], axis=-1)
 
 
-def _fmt(x: np.ndarray) -> str:
-    x = np.where(np.abs(x) < 5e-10 * max(1.0, float(np.max(np.abs(x)))), 0.0, x)
+#: a free motion's rotation below this fraction of its translation over the part's size is a
+#: slide; a pitch, or a coordinate, below this fraction of the size is zero (SVD noise)
+_WORDS_RTOL = 1e-6
+
+
+def _fmt(x: np.ndarray, zero: float) -> str:
+    x = np.where(np.abs(x) < zero, 0.0, x)
     return "(" + ", ".join(f"{v:.4g}" for v in x) + ")"
 
 
@@ -67,9 +72,9 @@ _AXES = {0: "x", 1: "y", 2: "z"}
 def _direction(d: np.ndarray) -> str:
     d = d / np.linalg.norm(d)
     i = int(np.argmax(np.abs(d)))
-    if abs(abs(d[i]) - 1.0) < 1e-9:
+    if abs(abs(d[i]) - 1.0) < _WORDS_RTOL:
         return ("+" if d[i] > 0 else "-") + _AXES[i]
-    return _fmt(d)
+    return _fmt(d, _WORDS_RTOL)
 
 
 def twist_in_words(twist, *, length: float = 1.0) -> str:
@@ -80,7 +85,8 @@ def twist_in_words(twist, *, length: float = 1.0) -> str:
     twist : (6,) array_like
         ``(v, omega)``, v the velocity of the origin.
     length : float
-        The part's characteristic length: a pitch below ``1e-9 * length`` is a pure rotation.
+        The part's size: a rotation with ``|omega| * length`` below ``1e-6 |v|`` is a slide, and a
+        pitch or a coordinate below ``1e-6 * length`` is zero.
 
     Returns
     -------
@@ -89,18 +95,17 @@ def twist_in_words(twist, *, length: float = 1.0) -> str:
     t = np.asarray(twist, dtype=float)
     v, w = t[:3], t[3:]
     nw, nv = float(np.linalg.norm(w)), float(np.linalg.norm(v))
-    if nw <= 1e-12 * max(nv, 1e-300) * 1.0 / max(length, 1e-300) or nw == 0.0:
+    if nw * length <= _WORDS_RTOL * nv or nw == 0.0:
         return f"slides along {_direction(v)}"
     axis = w / nw
     point = np.cross(w, v) / nw**2            # the point of the screw axis nearest the origin
     pitch = float(np.dot(w, v)) / nw**2
-    # the axis direction's sign is arbitrary for a free motion: show it with a positive first
-    # non-zero component
-    first = axis[np.flatnonzero(np.abs(axis) > 1e-9)[0]]
-    axis = axis if first > 0 else -axis
-    if abs(pitch) <= 1e-9 * max(length, 1e-300):
-        return f"rocks about the line through {_fmt(point)} along {_direction(axis)}"
-    return f"screws about the line through {_fmt(point)} along {_direction(axis)} (pitch {pitch:.4g})"
+    # a free motion's sign is arbitrary: show the axis with its largest component positive
+    axis = axis if axis[np.argmax(np.abs(axis))] > 0 else -axis
+    where = _fmt(point, _WORDS_RTOL * length)
+    if abs(pitch) <= _WORDS_RTOL * length:
+        return f"rocks about the line through {where} along {_direction(axis)}"
+    return f"screws about the line through {where} along {_direction(axis)} (pitch {pitch:.4g})"
 
 
 @dataclass(frozen=True)
@@ -197,20 +202,56 @@ class LocatingAnalysis:
         return t[:3] + np.cross(t[3:], x)
 
 
+def _axis_aligned(B: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """(6, k) a basis of span(B) whose ``key`` parts (3, k) line up with coordinate axes where possible.
+
+    The coordinate axis closest to span(key) is taken first (its projection), then the next
+    closest orthogonal to it, and so on; ``key`` must have full column rank.
+    """
+    k = B.shape[1]
+    q, _ = np.linalg.qr(key)                              # orthonormal basis of span(key)
+    chosen: list[np.ndarray] = []
+    axes = list(np.eye(3))
+    for _ in range(k):
+        best, best_norm = None, -1.0
+        for e in axes:
+            d = q @ (q.T @ e)
+            for c in chosen:
+                d = d - (c @ d) * c
+            if np.linalg.norm(d) > best_norm + 1e-12:
+                best, best_norm = d, float(np.linalg.norm(d))
+        if best is None or best_norm < 1e-9:
+            # fewer axes than freedoms: fall back to the remaining directions of span(key)
+            rest = q - sum(np.outer(c, c @ q) for c in chosen) if chosen else q
+            best = np.linalg.svd(rest)[0][:, 0]
+        best = best / np.linalg.norm(best)
+        chosen.append(best)
+    target = np.stack(chosen, axis=1)                     # (3, k) in span(key)
+    coeffs = np.linalg.lstsq(key, target, rcond=None)[0]   # key @ coeffs = target
+    return B @ coeffs
+
+
 def _null_space(J: np.ndarray, rank: int) -> np.ndarray:
-    """(6 - rank, 6) an orthonormal basis of J's null space, pure translations first."""
+    """(6 - rank, 6) unit twists spanning J's null space: slides first, along axes where possible."""
     _, _, vt = np.linalg.svd(J)
     null = vt[rank:].T                                  # (6, k)
     k = null.shape[1]
     if k == 0:
         return np.zeros((0, 6))
-    # translations: combinations with zero omega (the kernel of null's omega rows)
+    # slides: combinations with zero omega (the kernel of null's omega rows)
     _, s, wt = np.linalg.svd(null[3:], full_matrices=True)
     r_w = int(np.sum(s > _RANK_RTOL))                  # null is orthonormal: s <= 1
-    basis = null @ np.concatenate([wt[r_w:], wt[:r_w]]).T
-    out = basis.T
+    slides, turns = null @ wt[r_w:].T, null @ wt[:r_w].T
+    parts = []
+    if slides.shape[1]:
+        parts.append(_axis_aligned(slides, slides[:3]))
+    if turns.shape[1]:
+        if slides.shape[1]:
+            # take the slides out of the turns' velocity, so each turn's axis is where it turns
+            turns = turns - slides @ np.linalg.pinv(slides[:3]) @ turns[:3]
+        parts.append(_axis_aligned(turns, turns[3:]))
+    out = np.concatenate(parts, axis=1).T
     out = out / np.linalg.norm(out, axis=1, keepdims=True)
-    # a deterministic sign: the largest component positive
     sign = np.sign(out[np.arange(len(out)), np.argmax(np.abs(out), axis=1)])
     return out * sign[:, None]
 

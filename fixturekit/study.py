@@ -247,6 +247,8 @@ def _rank(table: pd.DataFrame, ranking) -> pd.Series:
         "accessibility": (["accessibility", *p_keys, "layout_id"], [False, True, True, True, True]),
         "fixels": (["n_contacts", *p_keys, "layout_id"], [True, True, True, True, True]),
         "clearance": (["min_clearance", *p_keys, "layout_id"], [False, True, True, True, True]),
+        # by p here; fixturekit.analysis re-ranks the analysed layouts by their clamp force
+        "clamp_force": ([*p_keys, "layout_id"], [True, True, True, True]),
     }[ranking.rank_by]
     ordered = ok.sort_values(keys[0], ascending=keys[1], kind="mergesort")
     rank = pd.Series(pd.NA, index=table.index, dtype="Int64")

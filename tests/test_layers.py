@@ -135,3 +135,16 @@ def test_the_old_module_paths_still_work_with_a_deprecation_warning():
     import fixturekit
 
     assert fixturekit.run_batch is runs_batch.run_batch and fixturekit.run_sweep is runs_sweep.run_sweep
+
+
+#: the native libraries and the adapter modules that alone may import them (clamping.py is the
+#: second cvxpy adapter: the clamp-force LP; closure.py is the force-closure LP)
+ADAPTERS = {"cvxpy": ("fixturekit.closure", "fixturekit.clamping"), "fcl": ("fixturekit.collision",),
+            "manifold3d": ("fixturekit.solids",)}
+
+
+@pytest.mark.parametrize("library", sorted(ADAPTERS))
+def test_one_adapter_module_per_native_library(library):
+    users = sorted(n for n, p in MODULES.items() if any(m == library or m.startswith(library + ".")
+                                                        for m in _imports(n, p)))
+    assert set(users) <= set(ADAPTERS[library]), f"{library} is imported by {', '.join(users)}"
