@@ -738,8 +738,10 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     part_or_path : Part or path
     contacts : DataFrame
         Columns ``layout_id, x, y, z, nx, ny, nz`` (unit INWARD normals, in the part's units);
-        an optional ``contact`` column orders the contacts of a layout. Every layout must have the
-        same number of contacts (3 to 8).
+        an optional ``contact`` column orders the contacts of a layout, an optional ``role`` column
+        ("locator" or "clamp") gives their roles (otherwise assigned as for the free scheme). Every
+        layout must have the same number of contacts (3 to 15: a 3-2-1 or N-2-1 layout with its
+        clamps may have more than the 8 a search takes).
     config : StudyConfig, optional
 
     Returns
@@ -769,9 +771,10 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     if sizes.nunique() != 1:
         raise ConfigError(f"every layout must have the same number of contacts, got {sorted(set(sizes))}")
     m = int(sizes.iloc[0])
-    if not 3 <= m <= 8:
-        raise ConfigError(f"layouts must have 3 to 8 contacts, got {m}")
-    config = config.replace(contacts=m, min_contacts=None)
+    if not 3 <= m <= 15:
+        raise ConfigError(f"layouts must have 3 to 15 contacts, got {m}")
+    # ``contacts`` is the search's layout size (3 to 8); the layouts' own size is n_contacts
+    config = config.replace(contacts=min(m, 8), min_contacts=None)
     timer = _Timer()
     t0 = time.perf_counter()
     part, config, faces, _sampled, kept = prepare_part(part_or_path, config, timer)

@@ -53,7 +53,8 @@ CONTACT_COLUMNS: dict[str, str] = {
 }
 
 #: the columns a user's layouts file needs (``fixturekit check --layouts``): the contacts.csv
-#: columns that define a layout; ``contact`` (the order within a layout) is optional
+#: columns that define a layout; ``contact`` (the order within a layout) and ``role`` ("locator" or
+#: "clamp"; assigned as for the free scheme when absent) are optional
 GIVEN_CONTACT_COLUMNS: tuple[str, ...] = ("layout_id", "x", "y", "z", "nx", "ny", "nz")
 
 #: faces.csv: one row per smooth face; ``centroid`` and ``normal`` are "x y z" strings and
@@ -72,7 +73,8 @@ FACE_COLUMNS: dict[str, str] = {
 #: empty for layouts whose contacts are not candidates), the closure verdict in words (kept even
 #: when an access check gave the status), and where the layout came from: "search" (the discrete
 #: search over the candidates), "refined" (its contacts moved over their faces to lower p),
-#: "seed" (a warm start given to the study) or "given" (a layout scored by ``check``); and the
+#: "seed" (a warm start given to the study), "scheme" (a 3-2-1 / N-2-1 layout, fixture.scheme) or
+#: "given" (a layout scored by ``check``); and the
 #: Ferrari-Canny margin that ranks layouts whose p ties below ``ranking.p_tie`` (NaN elsewhere)
 LAYOUT_EXTRAS: dict[str, str] = {
     "candidates": "str",

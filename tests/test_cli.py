@@ -237,7 +237,7 @@ def _bad_cases(parts: Path, tmp: Path, rng: np.random.Generator) -> dict[str, tu
         "check: missing CSV": (["check", part, "--contacts", tmp / "nowhere.csv"], "nowhere.csv"),
         "check: layouts of different sizes": (["check", part, "--contacts", tmp / "uneven.csv"],
                                               "same number of contacts"),
-        "check: two contacts": (["check", part, "--contacts", tmp / "two.csv"], "3 to 8 contacts"),
+        "check: two contacts": (["check", part, "--contacts", tmp / "two.csv"], "3 to 15 contacts"),
         "check: zero normal": (["check", part, "--contacts", tmp / "zero_normal.csv"], "zero-length normal"),
     }
 

@@ -168,3 +168,14 @@ def test_command_line_scheme_flags_and_report_sections(box, tmp_path):
     html = (out / "report.html").read_text()
     assert 'id="locating"' in html and 'id="clamping"' in html and "face milling" in html
     assert "deterministic" in html
+
+
+def test_check_recomputes_the_analysis_of_a_321_layout_from_its_contacts(box, study_321):
+    best = study_321.best
+    given = study_321.layout_contacts(int(best["layout_id"]))[["layout_id", "contact", "x", "y", "z",
+                                                                "nx", "ny", "nz", "role"]]
+    r = check_layouts_given(box, given, study_321.config)
+    row = r.layouts.iloc[0]
+    assert row["n_contacts"] == 9 and list(r.contacts["role"]) == list(given["role"])
+    for col in ("p", "locating_rank", "d_optimality", "position_error", "min_clamp_force", "placement_tolerance"):
+        assert row[col] == pytest.approx(best[col], rel=1e-6, abs=1e-6), col

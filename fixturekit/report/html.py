@@ -116,6 +116,10 @@ _RANKED_COLUMNS = [
     ("accessibility", "accessibility", "fraction of the remaining surface a tool can still reach", "num"),
     ("min_clearance", "clearance", "least distance fixel to part or fixel to fixel (part units)", "num"),
     ("n_contacts", "fixels", "number of contacts (fixels)", "num"),
+    ("deterministic", "locates", "the locators fix the part uniquely (rank of the locator Jacobian is 6)", "text"),
+    ("min_clamp_force", "clamp force", "least total clamp preload that holds every load case (N)", "num"),
+    ("placement_tolerance", "placement tol.", "every contact may move this far on its face with force "
+     "closure kept (certified; part units)", "num"),
     ("faces", "faces", "face ids touched (faces.csv)", "text"),
 ]
 
@@ -131,7 +135,9 @@ def _ranked_table(ranked: pd.DataFrame, in_scene: set[int]) -> str:
         lid = int(rec["layout_id"])
         cells = []
         for c, _h, _tip, kind in _RANKED_COLUMNS:
-            v = rec[c]
+            v = rec.get(c)
+            if isinstance(v, (bool, np.bool_)) or v is pd.NA or v is None:
+                v = fmt_value(v)
             text = esc(v) if kind == "text" else esc(fmt_value(v))
             dv = esc(v) if kind == "text" else esc(_sort_value(v))
             cells.append(f'<td data-v="{dv}" class="{kind}">{text}</td>')
@@ -253,12 +259,21 @@ def _facts(result, summary: dict) -> list[tuple[str, str]]:
         ("size", esc(size)),
         ("triangles", esc(len(part.mesh.faces))),
         ("smooth faces", esc(len(result.faces.kind))),
-        ("contacts per layout", esc(config.contacts)),
+        ("contacts per layout", esc(_contacts_fact(config, result.layouts))),
         ("friction μ", esc(fmt_value(config.mu))),
         ("cone sides", esc(config.cone_sides)),
         ("ranked by", esc(config.ranking.rank_by)),
         ("fixturekit", esc(summary.get("version", ""))),
     ]
+
+
+def _contacts_fact(config, layouts: pd.DataFrame) -> str:
+    fx = config.fixture
+    sizes = sorted(set(layouts["n_contacts"].tolist())) if len(layouts) else [config.contacts]
+    if fx.scheme == "free" or len(sizes) != 1 or sizes[0] != fx.n_locators() + fx.n_clamps():
+        size = " to ".join(map(str, sorted({sizes[0], sizes[-1]})))
+        return f"{size} ({fx.n_clamps()} clamp{'s' if fx.n_clamps() != 1 else ''})"
+    return f"{fx.n_locators()} locators ({fx.scheme}) + {fx.n_clamps()} clamps"
 
 
 def _warnings(summary: dict, part) -> str:
