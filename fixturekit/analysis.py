@@ -179,10 +179,17 @@ def fixture_columns(table: pd.DataFrame, contacts: pd.DataFrame, config: StudyCo
 
 
 def _rerank_by_clamp_force(table: pd.DataFrame, contacts: pd.DataFrame, rows: np.ndarray):
-    """Ranks 1..k of the analysed layouts by the least total clamp preload (holding ones first)."""
+    """Ranks 1..k of the analysed layouts by the least total clamp preload (holding ones first).
+
+    Layouts that hold nothing come after those that hold; ties (to 6 significant digits of the
+    largest force) keep their order by p.
+    """
     sub = table.iloc[rows]
     holds = sub["clamp_holds"].fillna(False).to_numpy(bool)
     force = np.where(holds, sub["min_clamp_force"].to_numpy(float), np.inf)
+    # forces equal to 6 significant digits tie (LP noise), and tied layouts keep their order by p
+    scale = np.max(force[np.isfinite(force)], initial=1.0) or 1.0
+    force = np.where(np.isfinite(force), np.round(force / scale, 6), np.inf)
     order = np.lexsort((sub["rank"].to_numpy(float), force))
     table = table.copy()
     table.loc[sub.index[order], "rank"] = np.arange(1, len(rows) + 1)

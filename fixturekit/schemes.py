@@ -13,8 +13,9 @@ locators spread on their faces (the largest triangle, or greedy farthest points,
 the widest pair along the primary's plane on the secondary; on the tertiary the candidate that
 makes |det J| largest), a few variants each, then the clamps. Layouts are (K, m) candidate indices,
 locators first (primary, secondary, tertiary), then clamps; only deterministic ones are kept.
-They are scored by the study's evaluator like any searched layout and are not refined (moving
-contacts to lower p alone would trade the locating quality away).
+They are scored by the study's evaluator like any searched layout; :func:`fixturekit.run_study`
+refines the best of them on the surface (contacts stay on their faces, so the datums keep their
+locators) and keeps a refined layout only when its locators still fix the part.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from .closure import ray_shooting_batch
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
 from .faces import segment_faces
-from .locating import assign_roles
+from .locating import assign_roles, locating_analysis
 from .part import Part, load_part
 from .progress import Progress
 from .refine import FaceSurface, refine_layouts
@@ -613,17 +613,47 @@ def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stu
     return evaluator.merged(), contacts, origin
 
 
-def _scheme_records(candidates, usable, faces, cand_access, config: StudyConfig, timer: _Timer):
-    """The 3-2-1 / N-2-1 layouts of :mod:`fixturekit.schemes`, scored by the study's evaluator."""
+def _scheme_records(part, faces, candidates, usable, cand_access, surface: FaceSurface, config: StudyConfig,
+                    timer: _Timer, keep_tris: np.ndarray):
+    """The 3-2-1 / N-2-1 layouts of :mod:`fixturekit.schemes`, scored by the study's evaluator.
+
+    The best ``search.refine_top`` of them are refined on the surface (contacts stay on their
+    faces, so every datum keeps its locators); a refined layout is kept only when it is better and
+    its locators still fix the part (rank 6).
+    """
     built = scheme_layouts(candidates, usable, faces, config)
-    info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts)}
+    info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts),
+            "refined": 0}
     if len(built.layouts) == 0:
         return [], info
     evaluator = _Evaluator(candidates, cand_access, config, timer)
-    evaluator(built.layouts)
+    keys = evaluator(built.layouts)
     rec = evaluator.merged()
     rec["roles"] = built.roles
-    return [(rec, candidates, "scheme")], info
+    out = [(rec, candidates, "scheme")]
+    sc = config.search
+    ok = np.flatnonzero(keys < _INACCESSIBLE)
+    top = ok[np.argsort(keys[ok], kind="stable")[: sc.refine_top]]
+    if len(top) == 0:
+        return out, info
+    layouts = built.layouts[top]
+    with timer("refine"):
+        result = refine_layouts(surface, candidates.points[layouts], candidates.normals[layouts],
+                                candidates.face_id[layouts], mu=config.mu, cone_sides=config.cone_sides,
+                                closure_config=config.closure, step=float(candidates.spacing),
+                                min_step=sc.refine_min_step * part.diagonal, iterations=sc.refine_rounds,
+                                p_floor=config.closure.certificate_tol, seed=config.seed)
+    locators = built.roles[0] == "locator"
+    rank = np.array([locating_analysis(p[locators], n[locators]).rank
+                     for p, n in zip(result.points, result.normals, strict=True)])
+    keep = (result.p < result.p_start) & (rank == 6)
+    if keep.any():
+        refined = _evaluate_contacts(part, len(faces.area), result.points[keep], result.normals[keep],
+                                     result.face_id[keep], config, timer, keep_tris, "refined")
+        refined[0]["roles"] = built.roles[top][keep]
+        out.append(refined)
+        info["refined"] = int(keep.sum())
+    return out, info
 
 
 def run_study(part_or_path, config: StudyConfig | None = None, *,
@@ -711,7 +741,8 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     scheme_info = None
     if scheme:
         with timer("scheme"):
-            recs_scheme, scheme_info = _scheme_records(candidates, usable, faces, cand_access, config, timer)
+            recs_scheme, scheme_info = _scheme_records(part, faces, candidates, usable, cand_access, surface,
+                                                       config, timer, keep_tris)
         recs.extend(recs_scheme)
     timer.timings["search"] = time.perf_counter() - t_search
     with timer("rank"):

@@ -45,7 +45,7 @@ def _face_normal(result, face: int) -> np.ndarray:
 def test_a_321_study_of_a_box_ranks_first_six_deterministic_locators_on_three_faces(study_321):
     r = study_321
     best = r.best
-    assert best is not None and best["origin"] == "scheme"
+    assert best is not None and best["origin"] in ("scheme", "refined")
     c = r.layout_contacts(int(best["layout_id"]))
     loc = c[c["role"] == "locator"]
     clamps = c[c["role"] == "clamp"]
@@ -179,3 +179,15 @@ def test_check_recomputes_the_analysis_of_a_321_layout_from_its_contacts(box, st
     assert row["n_contacts"] == 9 and list(r.contacts["role"]) == list(given["role"])
     for col in ("p", "locating_rank", "d_optimality", "position_error", "min_clamp_force", "placement_tolerance"):
         assert row[col] == pytest.approx(best[col], rel=1e-6, abs=1e-6), col
+
+
+def test_the_readme_worked_example_configuration_is_valid():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"```toml\n# block.toml\n(.*?)```", text, re.S).group(1)
+    config = StudyConfig.from_dict(tomllib.loads(block))
+    assert config.fixture.scheme == "3-2-1" and [c.name for c in config.loads] == ["face milling", "side milling"]
+    assert config.ranking.rank_by == "clamp_force" and config.fixture.clamp_rating == 2500.0
