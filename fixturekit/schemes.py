@@ -54,12 +54,15 @@ class SchemeLayouts:
         Primary, secondary and tertiary face ids.
     triples : int
         Datum triples tried.
+    reason : str
+        Why there is no layout, in words ("" when there are some).
     """
 
     layouts: np.ndarray
     roles: np.ndarray
     datums: np.ndarray
     triples: int
+    reason: str = ""
 
 
 def _named_face(faces, selector: str, field: str) -> list[int]:
@@ -185,8 +188,13 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig) -
             break
     roles = np.array(["locator"] * n_loc + ["clamp"] * n_clamps, dtype=object)
     if not rows:
+        reason = (f"no {fx.scheme} layout: the part has {len(planar)} planar face(s) with usable candidates; "
+                  f"a {fx.scheme} layout needs three planar datum faces at least {fx.datum_angle:g} degrees "
+                  f"from parallel with {n_primary}, 2 and 1 usable candidates"
+                  + (", and clamp candidates" if triples else "")
+                  + " (try fixture.primary/secondary/tertiary, a smaller fixel or a finer candidates.spacing)")
         return SchemeLayouts(np.zeros((0, m), dtype=np.int64), np.zeros((0, m), dtype=object),
-                             np.zeros((0, 3), dtype=np.int64), triples)
+                             np.zeros((0, 3), dtype=np.int64), triples, reason)
     layouts = np.stack(rows)[: config.search.max_layouts].astype(np.int64)
     datums = np.asarray(datums, dtype=np.int64)[: len(layouts)]
     _, first = np.unique(layouts, axis=0, return_index=True)

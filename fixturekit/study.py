@@ -623,10 +623,12 @@ def _scheme_records(part, faces, candidates, usable, cand_access, surface: FaceS
     """
     built = scheme_layouts(candidates, usable, faces, config)
     info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts),
-            "refined": 0}
-    if len(built.layouts) == 0:
-        return [], info
+            "refined": 0, "reason": built.reason}
     evaluator = _Evaluator(candidates, cand_access, config, timer)
+    if len(built.layouts) == 0:
+        rec = evaluator._empty(built.layouts.shape[1])
+        rec["roles"] = built.roles
+        return [(rec, candidates, "scheme")], info
     keys = evaluator(built.layouts)
     rec = evaluator.merged()
     rec["roles"] = built.roles
@@ -756,6 +758,8 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
     if scheme_info is not None:
         search_info.update(strategy=f"scheme {config.fixture.scheme}", scheme=scheme_info)
     summary = _summary(part, config, table, counts, timer.timings, search_info)
+    if scheme_info is not None and scheme_info["reason"]:
+        summary["note"] = scheme_info["reason"]
     summary["fixture"] = fixture_info
     log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary)

@@ -191,3 +191,9 @@ def test_the_readme_worked_example_configuration_is_valid():
     config = StudyConfig.from_dict(tomllib.loads(block))
     assert config.fixture.scheme == "3-2-1" and [c.name for c in config.loads] == ["face milling", "side milling"]
     assert config.ranking.rank_by == "clamp_force" and config.fixture.clamp_rating == 2500.0
+
+
+def test_a_scheme_the_part_cannot_take_is_reported_not_raised(parts_dir):
+    r = run_study(parts_dir / "jar.stl", StudyConfig().replace(**{"fixture.scheme": "3-2-1"}))
+    assert r.best is None and len(r.layouts) == 0
+    assert r.summary["note"].startswith("no 3-2-1 layout") and "planar" in r.summary["note"]
