@@ -82,7 +82,8 @@ def fixture_columns(table: pd.DataFrame, contacts: pd.DataFrame, config: StudyCo
     config : StudyConfig
         With lengths resolved (``fixture.tolerance`` a number).
     part : Part
-        Its vertices are the feature points of the position error.
+        Its vertices are the feature points of the position error (those of its convex hull: the
+        largest displacement of any vertex is at one of them).
     faces : FaceSet
         Face kinds and radii give each contact's face curvature (placement tolerance).
     analyse_all : bool
@@ -110,7 +111,9 @@ def fixture_columns(table: pd.DataFrame, contacts: pd.DataFrame, config: StudyCo
         rows = np.flatnonzero(ranked)[: fx.analysis_top]
     by_layout = {lid: idx for lid, idx in contacts.groupby("layout_id", sort=False).indices.items()}
     kappa_face = face_curvature(faces.kind, faces.radius)
-    feats = np.asarray(part.mesh.vertices, dtype=float)
+    # a point's displacement is affine in the point, its norm convex: the largest over the part is
+    # at a vertex of its convex hull, so those are the feature points that matter
+    feats = np.asarray(part.mesh.convex_hull.vertices, dtype=float)
     details: dict[str, Any] = {"scheme": fx.scheme, "clamps": fx.n_clamps(), "tolerance": fx.tolerance,
                                "clamp_rating": fx.clamp_rating, "load_cases": list(names),
                                "loads": loads.tolist(), "layout": None}

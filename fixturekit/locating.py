@@ -23,6 +23,7 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import linprog
 
 from .wrenches import characteristic_length
 
@@ -231,13 +232,10 @@ def _axis_aligned(B: np.ndarray, key: np.ndarray) -> np.ndarray:
     return B @ coeffs
 
 
-def _null_space(J: np.ndarray, rank: int) -> np.ndarray:
-    """(6 - rank, 6) unit twists spanning J's null space: slides first, along axes where possible."""
-    _, _, vt = np.linalg.svd(J)
-    null = vt[rank:].T                                  # (6, k)
-    k = null.shape[1]
-    if k == 0:
-        return np.zeros((0, 6))
+def _null_space(basis: np.ndarray) -> np.ndarray:
+    """(k, 6) unit twists spanning the null space given by ``basis`` (6, k): slides first, then
+    turns, each along coordinate axes where possible."""
+    null, _ = np.linalg.qr(basis)                        # orthonormal (6, k)
     # slides: combinations with zero omega (the kernel of null's omega rows)
     _, s, wt = np.linalg.svd(null[3:], full_matrices=True)
     r_w = int(np.sum(s > _RANK_RTOL))                  # null is orthonormal: s <= 1
@@ -256,16 +254,23 @@ def _null_space(J: np.ndarray, rank: int) -> np.ndarray:
     return out * sign[:, None]
 
 
-def _loading_direction(J: np.ndarray) -> np.ndarray | None:
-    from scipy.optimize import linprog
+def _from_scaled(ts: np.ndarray, centroid: np.ndarray, length: float) -> np.ndarray:
+    """(k, 6) twists about the origin from twists (v', w') of the scaled Jacobian.
 
-    m = J.shape[0]
-    # find a twist with J t >= 1 (then scale to unit length); bounded by a box so the LP is bounded
-    big = 1e6
-    res = linprog(np.zeros(6), A_ub=-J, b_ub=-np.ones(m), bounds=[(-big, big)] * 6, method="highs")
+    ``J (v, w) = Js (v + w x c, L w)``, so ``w = w' / L`` and ``v = v' - w x c``.
+    """
+    w = ts[:, 3:] / length
+    return np.concatenate([ts[:, :3] - np.cross(w, centroid), w], axis=1)
+
+
+def _loading_direction(Js: np.ndarray, centroid: np.ndarray, length: float) -> np.ndarray | None:
+    """A unit twist with ``J t > 0`` (lifting the part off every locator), or None."""
+    m = Js.shape[0]
+    # a twist with Js t >= 1; the box keeps the LP bounded (the scaled numbers are of order one)
+    res = linprog(np.zeros(6), A_ub=-Js, b_ub=-np.ones(m), bounds=[(-1e6, 1e6)] * 6, method="highs")
     if res.status != 0:
         return None
-    t = np.asarray(res.x, dtype=float)
+    t = _from_scaled(np.asarray(res.x, dtype=float)[None], centroid, length)[0]
     return t / np.linalg.norm(t)
 
 
@@ -314,9 +319,13 @@ def locating_analysis(points, normals, *, tolerance: float | None = None, featur
     Js = np.concatenate([J[:, :3], np.cross(p - centroid, J[:, :3]) / length], axis=1)
     s = np.linalg.svd(Js, compute_uv=False)
     rank = int(np.sum(s > _RANK_RTOL * s[0])) if len(s) and s[0] > 0 else 0
-    # rank from the scaled Jacobian (its numbers are of order one), null space from J itself
+    # rank and null space from the scaled Jacobian (its numbers are of order one)
     deterministic = rank == 6
-    free = _null_space(J, rank) if not deterministic else np.zeros((0, 6))
+    free = np.zeros((0, 6))
+    if not deterministic:
+        _, _, vt = np.linalg.svd(Js)
+        null = _from_scaled(vt[rank:], centroid, length)
+        free = _null_space(null.T)
     size = float(np.max(np.linalg.norm(p, axis=1))) or 1.0
     words = tuple(twist_in_words(t, length=max(length, size)) for t in free)
     if deterministic:
@@ -328,7 +337,7 @@ def locating_analysis(points, normals, *, tolerance: float | None = None, featur
         det = float(abs(np.linalg.det(J))) if m == 6 else float(np.sqrt(max(np.linalg.det(J.T @ J), 0.0)))
     else:
         d_opt, a_opt, e_opt, det = 0.0, float("inf"), 0.0, 0.0
-    loading = _loading_direction(J)
+    loading = _loading_direction(Js, centroid, length)
     redundant = m - rank
     if not deterministic:
         warning = (f"not deterministic: the locators leave {6 - rank} motion(s) free "
