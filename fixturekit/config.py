@@ -31,6 +31,7 @@ __all__ = [
     "SIDES",
     "UNITS",
     "AccessConfig",
+    "CadConfig",
     "CandidateConfig",
     "ClosureConfig",
     "FaceConfig",
@@ -171,6 +172,24 @@ class FaceConfig:
                f"must be in (0, 1], got {self.split_fraction!r}")
         _check(_is_number(self.normal_tol_deg) and 0 < self.normal_tol_deg < 90, "faces.normal_tol_deg",
                f"must be in (0, 90) degrees, got {self.normal_tol_deg!r}")
+
+
+@dataclass(frozen=True)
+class CadConfig:
+    """Tessellation of STEP and IGES parts (their faces are the B-rep faces, not segmented)."""
+
+    #: linear deflection of the tessellation (greatest distance of a triangle from the surface)
+    #: as a fraction of the part's bounding-box diagonal
+    linear_rtol: float = 5e-4
+    #: angular deflection of the tessellation: greatest angle between neighbouring facets of a
+    #: curved face, degrees
+    angular_deg: float = 20.0
+
+    def __post_init__(self) -> None:
+        _check(_is_number(self.linear_rtol) and 1e-6 <= self.linear_rtol <= 0.1, "cad.linear_rtol",
+               f"must be in [1e-6, 0.1], got {self.linear_rtol!r}")
+        _check(_is_number(self.angular_deg) and 1 <= self.angular_deg <= 60, "cad.angular_deg",
+               f"must be in [1, 60] degrees, got {self.angular_deg!r}")
 
 
 @dataclass(frozen=True)
@@ -532,6 +551,7 @@ _SECTIONS = {
     "search": SearchConfig,
     "ranking": RankingConfig,
     "fixture": FixtureConfig,
+    "cad": CadConfig,
 }
 
 
@@ -562,6 +582,7 @@ class StudyConfig:
     fixture: FixtureConfig = field(default_factory=FixtureConfig)
     #: load cases (``[[loads]]`` in TOML): the wrenches the clamps must hold (see LoadCase)
     loads: tuple[LoadCase, ...] = ()
+    cad: CadConfig = field(default_factory=CadConfig)
 
     def __post_init__(self) -> None:
         _check(self.units in UNITS, "units", f"must be one of {', '.join(UNITS)}, got {self.units!r}")

@@ -80,6 +80,28 @@ class FaceSurface:
         self._tris = [order[start[f]:start[f + 1]] for f in range(len(faces.area))]
         self._trees: dict[int, cKDTree] = {}
         self._segments = [np.asarray(mesh.vertices, dtype=np.float64)[b] for b in faces.boundary]
+        self._guards: dict[int, tuple[cKDTree, np.ndarray]] = {}
+
+    def guarded(self, points: np.ndarray, face_id: np.ndarray, usable: np.ndarray) -> FaceSurface:
+        """A copy that also refuses points whose nearest candidate on their face is not usable.
+
+        The candidates' own access checks (FCL) then steer the refinement away from walls,
+        pockets and kept-free corridors before the refined layout's exact re-check.
+
+        Parameters
+        ----------
+        points : (n, 3) float
+        face_id : (n,) int
+        usable : (n,) bool
+            The candidates, their faces, and which passed their access checks.
+        """
+        out = object.__new__(FaceSurface)
+        out.__dict__.update(self.__dict__)
+        out._guards = {}
+        for f in np.unique(face_id):
+            rows = np.flatnonzero(face_id == f)
+            out._guards[int(f)] = (cKDTree(points[rows]), np.asarray(usable, dtype=bool)[rows])
+        return out
 
     def _candidates_triangles(self, face: int, points: np.ndarray) -> np.ndarray:
         """(k, t) triangle indices of the face to test for each point."""
@@ -138,6 +160,10 @@ class FaceSurface:
             segments = self._segments[f]
             inside = (_distance_to_segments(p, segments) >= self.inset) if len(segments) else \
                 np.ones(k, dtype=bool)
+            guard = self._guards.get(int(f))
+            if guard is not None:
+                _, nearest = guard[0].query(p)
+                inside &= guard[1][nearest]
             out[rows], normals[rows] = p, n
             ok[rows] = inside & np.isfinite(n).all(axis=1)
         return out, normals, ok
@@ -231,7 +257,7 @@ def _surface_gradient(surface: FaceSurface, points, normals, face_id, gradient, 
 
 def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float, cone_sides: int,
                    closure_config, step: float, min_step: float, iterations: int = 40,
-                   p_floor: float = 0.0, seed: int = 0) -> RefineOutcome:
+                   p_floor: float = 0.0, seed: int = 0, first_index: int = 0) -> RefineOutcome:
     """Move every contact of K layouts over its face to lower p (eq. 37 of the paper).
 
     Parameters
@@ -254,6 +280,9 @@ def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float,
         A layout whose p is at or below this is not refined further.
     seed : int
         Seed of the random joint moves (the result is deterministic for a given seed).
+    first_index : int
+        Index of the first layout in a larger list: layout k's random moves are seeded by
+        (seed, first_index + k), so refining a list in pieces (in parallel) gives the same result.
 
     Returns
     -------
@@ -271,7 +300,7 @@ def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float,
     evaluated = K
     history = [(evaluated, float(np.min(p)) if K else np.inf)]
     h = 1e-3 * float(min_step) if min_step > 0 else 1e-9
-    rng = np.random.default_rng(seed)
+    rngs = [np.random.default_rng([seed, first_index + k]) for k in range(K)]
     for _ in range(int(iterations)):
         active = np.flatnonzero((steps >= min_step) & np.isfinite(p) & (p > p_floor))
         if len(active) == 0:
@@ -281,7 +310,7 @@ def refine_layouts(surface: FaceSurface, points, normals, face_id, *, mu: float,
         evaluated += len(active)
         G, J, w_c, e1, e2 = _surface_gradient(surface, P[active], N[active], F[active], np.nan_to_num(grad),
                                               centroid, length, mu, cone_sides, h)
-        moves = [np.concatenate([_moves(G[j], N[k], steps[k], rng),
+        moves = [np.concatenate([_moves(G[j], N[k], steps[k], rngs[k]),
                                  _centroid_moves(J[j], w_c[j], e1[j], e2[j], steps[k])])
                  for j, k in enumerate(active)]
         owner = np.repeat(active, [len(mv) for mv in moves])

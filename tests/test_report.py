@@ -24,6 +24,7 @@ from fixturekit.report import (
     CONTACT_COLUMNS,
     FACE_COLUMNS,
     LAYOUT_COLUMNS,
+    plots,
     read_contacts,
     read_faces,
     read_layouts,
@@ -491,14 +492,12 @@ def test_bad_arguments_are_named(study, tmp_path):
 
 
 def test_run_study_on_a_box_writes_a_report(tmp_path):
-    study_module = pytest.importorskip("fixturekit.study")
+    from fixturekit import study as study_module
+
     path = tmp_path / "block.stl"
     trimesh.creation.box([40.0, 30.0, 20.0]).export(path)
     config = StudyConfig().replace(max_layouts=300, max_seconds=20.0, refine_rounds=0)
-    try:
-        result = study_module.run_study(path, config)
-    except ImportError as exc:  # a stage module not written yet
-        pytest.skip(f"pipeline incomplete: {exc}")
+    result = study_module.run_study(path, config)
     paths = write_report(result, tmp_path / "out")
     layouts = read_layouts(paths["layouts"])
     pd.testing.assert_frame_equal(layouts[list(LAYOUT_COLUMNS)],
@@ -510,6 +509,20 @@ def test_run_study_on_a_box_writes_a_report(tmp_path):
     ranked = layouts[layouts["rank"].notna()].sort_values("rank").head(result.config.ranking.report_top)
     ids = [int(i) for i in re.findall(r'<tr data-layout="(\d+)" tabindex=0', page)]
     assert ids == ranked["layout_id"].tolist()
+    # the page says why the search stopped, as summary.json does, and plots its progress
+    search = json.loads(paths["summary"].read_text())["search"]
+    stop = re.search(r'<p id="search-stop">(.*?)</p>', page, flags=re.S).group(1)
+    assert f"<strong>{search['stop']}</strong>" in stop and search["stop_reason"] in stop
+    assert 'id="search-history"' in page and "best p against layouts evaluated" in page
+
+
+def test_best_p_history_is_a_falling_step_line():
+    svg = plots.best_p_history([(10, None), (20, 0.5), (40, 0.05), (80, 0.0)])
+    d = re.search(r'<path d="([^"]+)"', svg).group(1)
+    ys = [float(v) for v in re.findall(r"V([0-9.]+)", d)]
+    assert ys == sorted(ys)  # p only falls, so the line only goes down the page (y grows)
+    assert "1e-6" in svg  # p = 0 is drawn at the floor of the log scale
+    assert "no accessible" in plots.best_p_history([(5, None)])
 
 
 # -- charts ------------------------------------------------------------------------------------------

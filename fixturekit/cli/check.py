@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from ..errors import ConfigError
-from .common import EXIT_OK, add_study_options, config_from_args, default, out_dir
+from .common import EXIT_OK, add_face_ids_option, add_study_options, config_from_args, default, out_dir
 
 HELP = "score and check the layouts given in a CSV file"
 
@@ -17,13 +17,14 @@ COLUMNS = ["layout_id", "status", "category", "p", "safety_factor", "min_clearan
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("check", help=HELP, description=HELP[0].upper() + HELP[1:] + ", with the same "
                        "access checks and force-closure test as a study; prints one row per layout.")
-    p.add_argument("part", help="part file")
+    p.add_argument("part", help="part file (STL, OBJ, PLY, OFF, 3MF, STEP, IGES)")
     p.add_argument("--layouts", dest="layouts_csv", metavar="FILE.csv",
                    help="the layouts: a CSV with layout_id, x, y, z, nx, ny, nz (unit inward normals, "
                         "the part's units) and optionally contact (required)")
     # the old name, kept working: in `study`, --contacts is a number of fixels, not a file
     p.add_argument("--contacts", dest="contacts_csv", metavar="FILE.csv", help=argparse.SUPPRESS)
     p.add_argument("--out", metavar="DIR", help="also write the report files here" + default("none: print only"))
+    add_face_ids_option(p)
     add_study_options(p, contacts=False)
     p.set_defaults(run=run)
     return p
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = config_from_args(args)
     contacts = read_contacts_csv(path)
-    result = check_layouts_given(args.part, contacts, config)
+    result = check_layouts_given(args.part, contacts, config, face_ids=args.face_ids)
     if args.out:
         write_report(result, out_dir(args.out))
     sys.stdout.write(result.layouts[COLUMNS].to_string(index=False) + "\n")

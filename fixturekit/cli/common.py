@@ -8,7 +8,8 @@ from pathlib import Path
 from ..config import StudyConfig, apply_sets, parse_sets
 from ..errors import ConfigError
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_SOME_FAILED", "add_engine_options", "add_study_options",
+__all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_SOME_FAILED", "add_engine_options", "add_face_ids_option",
+           "add_study_options",
            "check_engine_args", "config_from_args", "default", "exit_status", "out_dir"]
 
 EXIT_OK = 0
@@ -55,7 +56,8 @@ def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_
     p.add_argument("--mu", type=float, metavar="MU", help="Coulomb friction coefficient" + default(d.mu))
     p.add_argument("--cone-sides", type=int, metavar="N",
                    help="sides of the linearised friction cone" + default(d.cone_sides))
-    p.add_argument("--units", choices=("mm", "m", "in"), help="units of the part file" + default(d.units))
+    p.add_argument("--units", choices=("mm", "m", "in"),
+                   help="units of a mesh file; for STEP and IGES the units to convert to" + default(d.units))
     p.add_argument("--seed", type=int, metavar="S", help="seed of every random choice" + default(d.seed))
     p.add_argument("--keep-free", action="append", metavar="FACE",
                    help="face kept free for machining: a face id or an outward-normal selector "
@@ -65,6 +67,13 @@ def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_
     p.add_argument("--baseplate", action=argparse.BooleanOptionalAction, default=None,
                    help="a baseplate under the part (-z side) that fixels must not cross"
                         + default("on" if d.access.baseplate else "off"))
+
+
+def add_face_ids_option(p: argparse.ArgumentParser) -> None:
+    """``--face-ids FILE``: the CAD faces of a mesh (``study``, ``check``, ``faces``)."""
+    p.add_argument("--face-ids", metavar="FILE",
+                   help="the CAD face of every triangle of an STL, PLY or OFF mesh: one integer per "
+                        "triangle, in triangle order; used instead of a segmentation" + default("none"))
 
 
 def add_engine_options(p: argparse.ArgumentParser) -> None:

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["bar_chart", "p_histogram"]
+__all__ = ["bar_chart", "best_p_history", "p_histogram"]
 
 _W, _H = 420, 220
 _PAD_L, _PAD_R, _PAD_T, _PAD_B = 44, 12, 14, 46
@@ -175,6 +175,65 @@ def p_histogram(p: np.ndarray, *, title: str = "distribution of p among full-ran
                 f'<text x="{x1 + 3:.1f}" y="{_PAD_T + 10}" class="threshold-label">p = 1</text>')
     return _frame(title, body, y_axis, x_label="p  (force closure: p < 1; smaller is better)",
                   y_label="layouts")
+
+
+def best_p_history(history: Sequence[Sequence[float | None]], *, title: str = "best p against layouts evaluated",
+                   floor: float = 1e-6) -> str:
+    """The search's progress: the best accessible p so far against layouts evaluated (a step line).
+
+    Parameters
+    ----------
+    history : (h, 2) sequence
+        ``(layouts evaluated, best p so far)``; p is None before the first accessible full-rank
+        layout. p is drawn on a log scale, values below ``floor`` at the floor (p saturates at 0).
+
+    Returns
+    -------
+    str
+        One ``<svg>`` element.
+    """
+    pts = [(float(n), float(p)) for n, p in history if p is not None and np.isfinite(p)]
+    if not pts:
+        return _frame(title, ['<text x="50%" y="50%" text-anchor="middle">no accessible full-rank layout</text>'],
+                      (1.0, 1.0), x_label="layouts evaluated", y_label="best p")
+    n = np.array([a for a, _ in pts])
+    logp = np.log10(np.maximum(np.array([b for _, b in pts]), floor))
+    top = float(np.ceil(max(logp.max(), np.log10(floor) + 1)))
+    bottom = float(np.floor(logp.min()))
+    bottom = min(bottom, top - 1)
+    x_end = float(max(n.max(), 1.0))
+    plot_w = _W - _PAD_L - _PAD_R
+    plot_h = _H - _PAD_T - _PAD_B
+
+    def xy(a: float, b: float) -> tuple[float, float]:
+        return _PAD_L + plot_w * a / x_end, _PAD_T + plot_h * (top - b) / (top - bottom)
+
+    path = []
+    for i, (a, b) in enumerate(zip(n, logp, strict=True)):
+        x, y = xy(a, b)
+        if i:
+            path.append(f"H{x:.1f}V{y:.1f}")
+        else:
+            path.append(f"M{x:.1f},{y:.1f}")
+    x, _ = xy(x_end, logp[-1])
+    path.append(f"H{x:.1f}")
+    body = [f'<path d="{"".join(path)}" fill="none" stroke="{_GOOD}" stroke-width="2"/>']
+    for k in range(int(bottom), int(top) + 1):
+        _, y = xy(0, k)
+        body.append(f'<line x1="{_PAD_L}" x2="{_W - _PAD_R}" y1="{y:.1f}" y2="{y:.1f}" class="grid"/>'
+                    f'<text x="{_PAD_L - 4}" y="{y + 4:.1f}" text-anchor="end">1e{k}</text>')
+    for k in range(6):
+        v = x_end * k / 5
+        body.append(f'<text x="{_PAD_L + plot_w * k / 5:.1f}" y="{_PAD_T + plot_h + 13}" text-anchor="middle" '
+                    f'class="tick">{v:.0f}</text>')
+    svg = (f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_W} {_H}" role="img" '
+           f'aria-label="{_e(title)}" class="chart"><title>{_e(title)}</title>' + "".join(body)
+           + f'<line x1="{_PAD_L}" x2="{_W - _PAD_R}" y1="{_PAD_T + plot_h}" y2="{_PAD_T + plot_h}" class="axis"/>'
+           f'<text x="{(_PAD_L + _W - _PAD_R) / 2}" y="{_H - 6}" text-anchor="middle" class="label">'
+           f'{_e("layouts evaluated by the discrete search")}</text>'
+           f'<text x="12" y="{_PAD_T + plot_h / 2}" text-anchor="middle" class="label" '
+           f'transform="rotate(-90 12 {_PAD_T + plot_h / 2})">best p (log)</text></svg>')
+    return svg
 
 
 def force_chart(labels: Sequence[str], forces: Sequence[float], *, title: str, x_label: str = "",
