@@ -233,3 +233,37 @@ def test_placement_tolerance_on_a_cylinder_accounts_for_the_turning_normal(rng):
             d = rng.normal(size=2)
             moved[i, :2] += d / np.linalg.norm(d) * r * rng.uniform()
         assert fk.ray_shooting_test(moved, normals, mu=0.3).force_closure
+
+
+def test_frictionless_clamp_forces_agree_with_an_independent_linprog(rng):
+    """mu = 0: each contact force is f_i n_i, so the LP is small enough to write out by hand."""
+    from scipy.optimize import linprog
+
+    p = np.vstack([P321, [[50, 30, 40], [50, 60, 20], [100, 30, 20]]])
+    n = np.vstack([N321, [[0, 0, -1.0], [0, -1.0, 0], [-1.0, 0, 0]]])
+    roles = ["locator"] * 6 + ["clamp"] * 3
+    G = np.concatenate([n, np.cross(p, n)], axis=1).T                # (6, 9): wrench of a unit push
+    for _ in range(20):
+        L = 2
+        loads = np.concatenate([rng.normal(size=(L, 3)) * 100, rng.normal(size=(L, 3)) * 2000], axis=1)
+        res = clamping_forces(p, n, roles, loads, mu=0.0)
+        # variables: P (3), then f (L x 9); f_l,clamp = P; G f_l = -w_l; everything >= 0
+        nv = 3 + 9 * L
+        A_eq, b_eq = [], []
+        for case in range(L):
+            for row in range(6):
+                a = np.zeros(nv)
+                a[3 + 9 * case: 3 + 9 * case + 9] = G[row]
+                A_eq.append(a)
+                b_eq.append(-loads[case, row])
+            for k in range(3):
+                a = np.zeros(nv)
+                a[3 + 9 * case + 6 + k] = 1.0
+                a[k] = -1.0
+                A_eq.append(a)
+                b_eq.append(0.0)
+        ref = linprog(np.r_[np.ones(3), np.zeros(9 * L)], A_eq=np.array(A_eq), b_eq=b_eq,
+                      bounds=[(0, None)] * nv, method="highs")
+        assert res.holds == (ref.status == 0)
+        if res.holds:
+            assert res.total_clamp_force == pytest.approx(ref.fun, rel=1e-6, abs=1e-6)

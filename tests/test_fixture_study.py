@@ -113,7 +113,8 @@ def test_rank_by_clamp_force_ranks_the_least_clamp_force_first(box):
     analysed = r.ranked.head(r.config.fixture.analysis_top)
     holding = analysed[analysed["clamp_holds"].fillna(False).astype(bool)]
     forces = holding["min_clamp_force"].to_numpy()
-    assert len(forces) > 1 and np.all(np.diff(forces) >= -1e-9)
+    # ascending, up to the 6 significant digits within which forces tie (LP noise)
+    assert len(forces) > 1 and np.all(np.diff(forces) >= -1e-6 * forces.max())
     assert list(analysed["rank"]) == list(range(1, len(analysed) + 1))
 
 
