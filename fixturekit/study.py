@@ -20,14 +20,17 @@ import pandas as pd
 
 from . import __version__, status
 from .access import check_candidates, check_layouts
+from .analysis import fixture_columns
 from .candidates import CandidateSet, keep_free_faces, sample_candidates
 from .closure import check_solver_health, lp_attempts
 from .config import StudyConfig, resolve_lengths
 from .errors import ConfigError, PartError
 from .faces import segment_faces
+from .locating import assign_roles, locating_analysis
 from .part import Part, load_part
 from .progress import Progress
 from .refine import FaceSurface
+from .schemes import scheme_layouts
 from .search import STOP_REASONS, prune_layouts, search_layouts, unique_layouts
 from .tables import CONTACT_COLUMNS, GIVEN_CONTACT_COLUMNS, LAYOUT_COLUMNS, LAYOUT_EXTRAS
 from .workers import StudyWorkers
@@ -259,6 +262,8 @@ def _rank(table: pd.DataFrame, ranking) -> pd.Series:
         "accessibility": (["accessibility", *p_keys, "layout_id"], [False, True, True, True, True]),
         "fixels": (["n_contacts", *p_keys, "layout_id"], [True, True, True, True, True]),
         "clearance": (["min_clearance", *p_keys, "layout_id"], [False, True, True, True, True]),
+        # by p here; fixturekit.analysis re-ranks the analysed layouts by their clamp force
+        "clamp_force": ([*p_keys, "layout_id"], [True, True, True, True]),
     }[ranking.rank_by]
     ordered = ok.sort_values(keys[0], ascending=keys[1], kind="mergesort")
     rank = pd.Series(pd.NA, index=table.index, dtype="Int64")
@@ -285,23 +290,23 @@ def _tie_margins(table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfi
     return margin
 
 
-def contact_roles(normals: np.ndarray) -> np.ndarray:
-    """Role of each contact from its inward normal: 'support' from below, 'clamp' from above.
+def contact_roles(points: np.ndarray, normals: np.ndarray, config: StudyConfig) -> np.ndarray:
+    """Role of each contact of free layouts: "locator" or "clamp".
+
+    ``fixture.clamps`` contacts of each layout (1 by default) are clamps: those whose removal leaves
+    the best locating set (:func:`fixturekit.locating.assign_roles`: the highest locator Jacobian
+    rank, then the largest D-optimality, then the clamps pressing down most).
 
     Parameters
     ----------
-    normals : (..., 3) float
-        Unit inward normals (z up).
+    points, normals : (K, m, 3) float
+    config : StudyConfig
 
     Returns
     -------
-    (...,) str
-        'support' where the fixel pushes up (n_z > cos 45 deg), 'clamp' where it pushes down
-        (n_z < -cos 45 deg), 'locator' otherwise.
+    (K, m) str
     """
-    nz = np.asarray(normals)[..., 2]
-    c = np.cos(np.pi / 4)
-    return np.where(nz > c, "support", np.where(nz < -c, "clamp", "locator"))
+    return assign_roles(points, normals, config.fixture.n_clamps())
 
 
 def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
@@ -310,7 +315,9 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
 
     ``origin`` says where the layouts came from: "search" (candidate indices into the study's
     candidates), "refined" (moved on the surface from a searched layout), "seed" (a warm start
-    given to the study) or "given" (``check``); only "search" rows list candidate indices.
+    given to the study), "scheme" (a 3-2-1 / N-2-1 layout of :mod:`fixturekit.schemes`) or "given"
+    (``check``); only "search" and "scheme" rows list candidate indices. ``rec["roles"]`` (K, m),
+    when present, gives the contacts' roles; otherwise :func:`contact_roles` assigns them.
     """
     layouts = rec["layouts"]
     K, m = layouts.shape
@@ -333,12 +340,15 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
         "accessibility": rec["accessibility"].astype(float),
         "n_contacts": np.full(K, m, dtype=np.int64),
         "faces": [";".join(str(f) for f in row) for row in face_id],
-        "candidates": [";".join(str(c) for c in row) for row in layouts] if origin == "search" else [""] * K,
+        "candidates": [";".join(str(c) for c in row) for row in layouts] if origin in ("search", "scheme") else [""] * K,
         "origin": pd.array([origin] * K, dtype="str"),
         "reason": pd.array(reason.astype(str), dtype="str"),
         "closure_reason": pd.array(rec["closure_reason"].astype(str), dtype="str"),
         "p_is_bound": rec["p_is_bound"].astype(bool),
     })
+    roles = rec.get("roles")
+    if roles is None:
+        roles = contact_roles(candidates.points[layouts], candidates.normals[layouts], config)
     pts = candidates.points[layouts].reshape(-1, 3)
     nrm = candidates.normals[layouts].reshape(-1, 3)
     contacts = pd.DataFrame({
@@ -347,7 +357,7 @@ def _raw_tables(rec: dict[str, np.ndarray], candidates, config: StudyConfig,
         "face_id": face_id.reshape(-1).astype(np.int64),
         "x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2],
         "nx": nrm[:, 0], "ny": nrm[:, 1], "nz": nrm[:, 2],
-        "role": pd.array(contact_roles(nrm).astype(str), dtype="str"),
+        "role": pd.array(np.asarray(roles).reshape(-1).astype(str), dtype="str"),
         "normal_force": rec["normal_forces"].reshape(-1),
         "xi_bound": rec["xi_bound"].reshape(-1),
     })
@@ -655,6 +665,55 @@ def _evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stu
     return evaluator.merged(), contacts, origin
 
 
+def _scheme_records(part, faces, candidates, usable, cand_access, surface: FaceSurface, config: StudyConfig,
+                    timer: _Timer, keep_tris: np.ndarray, workers: StudyWorkers):
+    """The 3-2-1 / N-2-1 layouts of :mod:`fixturekit.schemes`, scored by the study's evaluator.
+
+    The best ``search.refine_top`` of them are refined on the surface (contacts stay on their
+    faces, so every datum keeps its locators); a refined layout is kept only when it is better and
+    its locators still fix the part (rank 6).
+    """
+    built = scheme_layouts(candidates, usable, faces, config)
+    info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts),
+            "refined": 0, "reason": built.reason}
+    evaluator = _Evaluator(candidates, cand_access, config, timer, workers=workers)
+    if len(built.layouts) == 0:
+        rec = evaluator._empty(built.layouts.shape[1])
+        rec["roles"] = built.roles
+        return [(rec, candidates, "scheme")], info, evaluator
+    keys = evaluator(built.layouts)
+    rec = evaluator.merged()
+    rec["roles"] = built.roles
+    out = [(rec, candidates, "scheme")]
+    sc = config.search
+    ok = np.flatnonzero(keys < _INACCESSIBLE)
+    top = ok[np.argsort(keys[ok], kind="stable")[: sc.refine_top]]
+    if len(top) == 0:
+        return out, info, evaluator
+    layouts = built.layouts[top]
+    # moves towards a candidate that failed its access checks are refused, as in the free search
+    usable_mask = np.zeros(len(candidates.face_id), dtype=bool)
+    usable_mask[usable] = True
+    guarded = surface.guarded(candidates.points, candidates.face_id, usable_mask)
+    with timer("refine"):
+        result = workers.refine(guarded, candidates.points[layouts], candidates.normals[layouts],
+                                candidates.face_id[layouts], mu=config.mu, cone_sides=config.cone_sides,
+                                closure_config=config.closure, step=float(candidates.spacing),
+                                min_step=sc.refine_min_step * part.diagonal, iterations=sc.refine_rounds,
+                                p_floor=config.closure.certificate_tol, seed=config.seed)
+    locators = built.roles[0] == "locator"
+    rank = np.array([locating_analysis(p[locators], n[locators]).rank
+                     for p, n in zip(result.points, result.normals, strict=True)])
+    keep = (result.p < result.p_start) & (rank == 6)
+    if keep.any():
+        refined = _evaluate_contacts(part, len(faces.area), result.points[keep], result.normals[keep],
+                                     result.face_id[keep], config, timer, keep_tris, "refined", workers)
+        refined[0]["roles"] = built.roles[top][keep]
+        out.append(refined)
+        info["refined"] = int(keep.sum())
+    return out, info, evaluator
+
+
 def run_study(part_or_path, config: StudyConfig | None = None, *,
               progress: Progress | None = None, seed_layouts: pd.DataFrame | None = None,
               workers: int = 1, face_ids=None) -> StudyResult:
@@ -717,7 +776,9 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
         cand_access = check_candidates(part.mesh, candidates.points, candidates.normals, config,
                                        keep_free_triangles=keep_tris)
     usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
-    sizes = list(range(config.search.min_contacts or config.contacts, config.contacts + 1))
+    scheme = config.fixture.scheme != "free"
+    # a scheme builds its own layouts (below); the free search runs only for the "free" scheme
+    sizes = [] if scheme else list(range(config.search.min_contacts or config.contacts, config.contacts + 1))
     surface = FaceSurface(part.mesh, faces, candidates.inset)
     t_search = time.perf_counter()
     recs, outcomes, refinements = [], [], []
@@ -759,16 +820,31 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
         lp_attempted += evaluator.lp_attempted
         lp_failed += evaluator.lp_failed
         previous = outcome
+    scheme_info = None
+    if scheme:
+        with timer("scheme"):
+            recs_scheme, scheme_info, scheme_eval = _scheme_records(part, faces, candidates, usable, cand_access,
+                                                                    surface, config, timer, keep_tris, pool)
+        recs.extend(recs_scheme)
+        lp_attempted += scheme_eval.lp_attempted
+        lp_failed += scheme_eval.lp_failed
     timer.timings["search"] = time.perf_counter() - t_search
     # a broken solver is an error, not "no layout found"
     check_solver_health(lp_attempted, lp_failed, config.closure)
     with timer("rank"):
         table, contacts = _tables(recs, config)
+    with timer("fixture"):
+        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, faces)
     face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
     counts = _counts(recs, table, faces, candidates, cand_access, usable, outcomes)
     search_info = _search_info(sizes, outcomes, refinements, seeds)
+    if scheme_info is not None:
+        search_info.update(strategy=f"scheme {config.fixture.scheme}", scheme=scheme_info)
     summary = _summary(part, config, table, counts, timer.timings, search_info)
+    if scheme_info is not None and scheme_info["reason"]:
+        summary["note"] = scheme_info["reason"]
+    summary["fixture"] = fixture_info
     log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary)
 
@@ -782,8 +858,10 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     part_or_path : Part or path
     contacts : DataFrame
         Columns ``layout_id, x, y, z, nx, ny, nz`` (unit INWARD normals, in the part's units);
-        an optional ``contact`` column orders the contacts of a layout. Every layout must have the
-        same number of contacts (3 to 8).
+        an optional ``contact`` column orders the contacts of a layout, an optional ``role`` column
+        ("locator" or "clamp") gives their roles (otherwise assigned as for the free scheme). Every
+        layout must have the same number of contacts (3 to 15: a 3-2-1 or N-2-1 layout with its
+        clamps may have more than the 8 a search takes).
     config : StudyConfig, optional
     face_ids : str, Path or (n,) int array, optional
         As for :func:`run_study`: the CAD face of every triangle of a mesh file.
@@ -811,13 +889,18 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     values = df[["x", "y", "z", "nx", "ny", "nz"]].to_numpy(dtype=float)
     if not np.all(np.isfinite(values)):
         raise ConfigError("contacts table has non-finite coordinates or normals")
+    if "role" in df.columns:
+        bad = sorted(set(df["role"].astype(str).str.strip().str.lower()) - {"locator", "clamp"})
+        if bad:
+            raise ConfigError(f"contacts table: role must be 'locator' or 'clamp', got {bad[0]!r}")
     sizes = df.groupby("layout_id").size()
     if sizes.nunique() != 1:
         raise ConfigError(f"every layout must have the same number of contacts, got {sorted(set(sizes))}")
     m = int(sizes.iloc[0])
-    if not 3 <= m <= 8:
-        raise ConfigError(f"layouts must have 3 to 8 contacts, got {m}")
-    config = config.replace(contacts=m, min_contacts=None)
+    if not 3 <= m <= 15:
+        raise ConfigError(f"layouts must have 3 to 15 contacts, got {m}")
+    # ``contacts`` is the search's layout size (3 to 8); the layouts' own size is n_contacts
+    config = config.replace(contacts=min(m, 8), min_contacts=None)
     timer = _Timer()
     t0 = time.perf_counter()
     part, config, faces, _sampled, kept = prepare_part(part_or_path, config, timer, face_ids=face_ids)
@@ -856,15 +939,27 @@ def check_layouts_given(part_or_path, contacts: pd.DataFrame, config: StudyConfi
     rec = evaluator.merged()
     with timer("rank"):
         table, contacts_out = _tables([(rec, candidates, "given")], config)
+    if "role" in df.columns:
+        given = df["role"].astype(str).str.strip().str.lower().to_numpy()
+        # the user's roles, in the order of the output's contacts (same layouts, same contact order)
+        roles_by = dict(zip(zip(df["layout_id"], df.groupby("layout_id").cumcount(), strict=True), given, strict=True))
+        back = dict(zip(range(1, len(df["layout_id"].unique()) + 1), df["layout_id"].drop_duplicates(), strict=True))
+        contacts_out["role"] = pd.array([roles_by[(back[lid], k)] for lid, k in
+                                         zip(contacts_out["layout_id"], contacts_out["contact"], strict=True)],
+                                        dtype="str")
     user_ids = df["layout_id"].drop_duplicates().to_numpy()
     id_map = dict(zip(range(1, len(user_ids) + 1), user_ids, strict=True))
     table["layout_id"] = table["layout_id"].map(id_map)
     contacts_out["layout_id"] = contacts_out["layout_id"].map(id_map)
+    with timer("fixture"):
+        table, contacts_out, fixture_info = fixture_columns(table, contacts_out, config, part, faces,
+                                                           analyse_all=True)
     face_rows = faces_table(faces, candidates, kept)
     timer.timings["total"] = time.perf_counter() - t0
     counts = _counts([(rec, candidates, "given")], table, faces, candidates, cand_access, np.arange(len(points)), [])
     summary = _summary(part, config, table, counts, timer.timings, {"strategy": "given", "rounds": 0,
                                                                    "truncated": False})
+    summary["fixture"] = fixture_info
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts_out, face_rows, summary)
 
 

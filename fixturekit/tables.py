@@ -6,7 +6,8 @@ then any extras; the writers and readers in :mod:`fixturekit.report` use the sam
 
 from __future__ import annotations
 
-__all__ = ["CONTACT_COLUMNS", "FACE_COLUMNS", "GIVEN_CONTACT_COLUMNS", "LAYOUT_COLUMNS", "LAYOUT_EXTRAS"]
+__all__ = ["CONTACT_COLUMNS", "CONTACT_EXTRAS", "FACE_COLUMNS", "FIXTURE_COLUMNS", "GIVEN_CONTACT_COLUMNS",
+           "LAYOUT_COLUMNS", "LAYOUT_EXTRAS"]
 
 #: layouts.csv: documented columns and their dtypes. ``rank`` is 1 for the best accessible
 #: force-closure layout and <NA> for rejected ones; ``category`` is '' and ``wrench_rank`` -1 for
@@ -33,7 +34,8 @@ LAYOUT_COLUMNS: dict[str, str] = {
     "reason": "str",
 }
 
-#: contacts.csv: m rows per layout; (nx, ny, nz) is the unit INWARD normal used for scoring;
+#: contacts.csv: m rows per layout; (nx, ny, nz) is the unit INWARD normal used for scoring; ``role``
+#: is "locator" (passive: fixes the position) or "clamp" (presses the part onto the locators);
 #: ``normal_force`` (from the LP's dual) and ``xi_bound`` (eq. 36) are NaN where undefined.
 CONTACT_COLUMNS: dict[str, str] = {
     "layout_id": "int64",
@@ -51,7 +53,8 @@ CONTACT_COLUMNS: dict[str, str] = {
 }
 
 #: the columns a user's layouts file needs (``fixturekit check --layouts``): the contacts.csv
-#: columns that define a layout; ``contact`` (the order within a layout) is optional
+#: columns that define a layout; ``contact`` (the order within a layout) and ``role`` ("locator" or
+#: "clamp"; assigned as for the free scheme when absent) are optional
 GIVEN_CONTACT_COLUMNS: tuple[str, ...] = ("layout_id", "x", "y", "z", "nx", "ny", "nz")
 
 #: faces.csv: one row per smooth face; ``centroid`` and ``normal`` are "x y z" strings and
@@ -70,7 +73,8 @@ FACE_COLUMNS: dict[str, str] = {
 #: empty for layouts whose contacts are not candidates), the closure verdict in words (kept even
 #: when an access check gave the status), and where the layout came from: "search" (the discrete
 #: search over the candidates), "refined" (its contacts moved over their faces to lower p),
-#: "seed" (a warm start given to the study) or "given" (a layout scored by ``check``); the
+#: "seed" (a warm start given to the study), "scheme" (a 3-2-1 / N-2-1 layout, fixture.scheme) or
+#: "given" (a layout scored by ``check``); the
 #: Ferrari-Canny margin that ranks layouts whose p ties below ``ranking.p_tie`` (NaN elsewhere); and
 #: ``p_is_bound``: True where p fell below the LP's certified accuracy, so ``p`` holds that
 #: accuracy as an upper bound (p <= it) and ``safety_factor`` a lower bound (>= 1/it)
@@ -80,4 +84,42 @@ LAYOUT_EXTRAS: dict[str, str] = {
     "origin": "str",
     "margin": "float64",
     "p_is_bound": "bool",
+}
+
+#: layouts.csv columns of the fixture analysis (after LAYOUT_EXTRAS), computed for the best
+#: ``fixture.analysis_top`` ranked layouts (every layout of ``check``) and NaN / <NA> / "" for the
+#: others. Locating uses the layout's locators (contacts.csv ``role``): ``locating_rank`` is the
+#: rank of their Jacobian J (rows [n_i, r_i x n_i]), ``deterministic`` rank 6 (Asada & By);
+#: ``d_optimality`` det(Js^T Js) (larger better), ``a_optimality`` trace((Js^T Js)^-1) (smaller
+#: better), ``e_optimality`` the least eigenvalue of Js^T Js (larger better), Js being J with
+#: moments about the locators' centroid over their RMS distance from it (dimensionless);
+#: ``position_error`` the largest displacement of any part vertex over every locator error
+#: |dh_i| <= fixture.tolerance (length; worst case), ``rss_position_error`` its root-sum-square
+#: figure; ``free_motions`` the motions the locators leave free, in words (';'-joined);
+#: ``locating_warning`` over-constraint or non-determinism in words. Clamping (needs load cases):
+#: ``clamp_holds`` whether preloads (within fixture.clamp_rating) hold every load case,
+#: ``min_clamp_force`` the least total clamp preload that does (N), ``load_capacity`` the largest
+#: factor on the loads the rated clamps hold (NaN without a rating). ``placement_tolerance``: a
+#: certified radius (length) within which every contact may move on its face with force closure
+#: kept (0 unless force closure; NaN on faces of unknown curvature)
+FIXTURE_COLUMNS: dict[str, str] = {
+    "locating_rank": "Int64",
+    "deterministic": "boolean",
+    "d_optimality": "float64",
+    "a_optimality": "float64",
+    "e_optimality": "float64",
+    "position_error": "float64",
+    "rss_position_error": "float64",
+    "free_motions": "str",
+    "locating_warning": "str",
+    "clamp_holds": "boolean",
+    "min_clamp_force": "float64",
+    "load_capacity": "float64",
+    "placement_tolerance": "float64",
+}
+
+#: contacts.csv columns after the documented ones: ``clamp_force``, a clamp's preload in the
+#: least-preload solution for the load cases (N; NaN for locators and layouts not analysed)
+CONTACT_EXTRAS: dict[str, str] = {
+    "clamp_force": "float64",
 }
