@@ -19,8 +19,10 @@ sections, each against a baseline measured in the same run:
    access, ranking with the p_tie rule). Compared with the default study's best before the
    continuous refinement (its ``origin == "search"`` rows: the same discrete candidates) and after.
 5. **Workers**: total time of ``run_study(..., workers=2)`` against ``workers=1`` on the
-   ``--workers-parts`` (4) slowest parts of section 1, same run, and whether the two layouts
-   tables are identical.
+   ``--workers-parts`` (4) slowest parts of section 1, same run (the 2-worker time includes
+   starting its processes), and whether the two studies' layouts and contacts tables are the same:
+   every non-float column identical, and the largest relative difference of the float columns
+   (the LP batches are split over the processes, which may change the last bits).
 
 In every comparison of p, differences below 1e-3 (``ranking.p_tie``) count as equal: p saturates
 at 0 and the ranking ties p <= p_tie, breaking ties by the Ferrari-Canny ``margin`` (larger
@@ -232,7 +234,6 @@ def random_layouts(usable: np.ndarray, m: int, count: int, seed: int) -> np.ndar
     usable = np.asarray(usable, dtype=np.int64)
     total = math.comb(len(usable), m)
     if total <= count:
-
         return usable[np.array(list(itertools.combinations(range(len(usable)), m)), dtype=np.int64)]
     rng = np.random.default_rng(seed)
     seen: set[bytes] = set()
@@ -386,21 +387,30 @@ def bench_workers(ok_runs: list[dict], by_label: dict, base: StudyConfig, count:
         config = no_time_limit(base.replace(units=units))
         one, res1 = study(path, config, workers=1, keep=True)
         two, res2 = study(path, config, workers=2, keep=True)
-        identical = res1 is not None and res2 is not None and res1.layouts.equals(res2.layouts)
-        contacts_diff = None
-        if identical:
-            # the LP batches are split over the processes: the contact forces agree to rounding
-            a, b = res1.contacts, res2.contacts
-            floats = [c for c in a.columns if a[c].dtype.kind == "f"]
-            identical = bool(a.drop(columns=floats).equals(b.drop(columns=floats)))
-            contacts_diff = float(np.nanmax(np.abs(a[floats].to_numpy() - b[floats].to_numpy())))
+        # the LP batches are split over the processes, so floats may differ in the last bits: the
+        # other columns (ranks, ids, statuses, faces, candidates) must be identical, floats are compared
+        identical, float_diff = False, None
+        if res1 is not None and res2 is not None:
+            identical, float_diff = True, 0.0
+            for a, b in ((res1.layouts, res2.layouts), (res1.contacts, res2.contacts)):
+                if a.shape != b.shape or list(a.columns) != list(b.columns):
+                    identical = False
+                    break
+                floats = [c for c in a.columns if a[c].dtype.kind == "f"]
+                identical &= bool(a.drop(columns=floats).equals(b.drop(columns=floats)))
+                x, y = a[floats].to_numpy(), b[floats].to_numpy()
+                identical &= bool(np.array_equal(np.isnan(x), np.isnan(y)))
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    rel = np.abs(x - y) / np.maximum(np.maximum(np.abs(x), np.abs(y)), 1e-300)
+                float_diff = max(float_diff, float(np.nanmax(rel, initial=0.0)))
+        contacts_diff = float_diff
         rows.append({"part": r["part"], "workers_1_s": one["wall_s"], "workers_2_s": two["wall_s"],
                      "search_1_s": one.get("timings", {}).get("search"),
                      "search_2_s": two.get("timings", {}).get("search"),
                      "speedup": one["wall_s"] / two["wall_s"], "identical_tables": bool(identical),
-                     "contacts_max_abs_float_diff": contacts_diff})
-        print(f"workers {r['part']}: {one['wall_s']:.2f} s / {two['wall_s']:.2f} s, identical layouts {identical}, "
-              f"contacts' floats to {fmt(contacts_diff, '.2g')}",
+                     "max_rel_float_diff": contacts_diff})
+        print(f"workers {r['part']}: {one['wall_s']:.2f} s / {two['wall_s']:.2f} s, identical tables {identical}, "
+              f"floats to {fmt(contacts_diff, '.2g')} relative",
               file=sys.stderr, flush=True)
     t1 = sum(x["workers_1_s"] for x in rows)
     t2 = sum(x["workers_2_s"] for x in rows)
@@ -519,13 +529,13 @@ def report(runs, ok_runs, args, workers, seeds) -> dict:
 
     if workers:
         print("\n5. workers: run_study total seconds, workers=2 vs 1 (no time limit: the same work):")
-        _print(["part", "1 worker s", "2 workers s", "speed-up", "search 1", "search 2", "identical layouts",
-                "contacts' floats diff"],
+        _print(["part", "1 worker s", "2 workers s", "speed-up", "search 1", "search 2", "identical tables",
+                "max rel float diff"],
                [[x["part"], fmt(x["workers_1_s"], ".2f"), fmt(x["workers_2_s"], ".2f"), fmt(x["speedup"], ".2f"),
                  fmt(x["search_1_s"], ".2f"), fmt(x["search_2_s"], ".2f"), yes(x["identical_tables"]),
-                 fmt(x["contacts_max_abs_float_diff"], ".2g")] for x in workers["rows"]])
-        print("(2 workers: the time includes starting the 2 spawned processes; layouts tables compared exactly, "
-              "contacts tables exactly except their float columns)")
+                 fmt(x["max_rel_float_diff"], ".2g")] for x in workers["rows"]])
+        print("(2 workers: the time includes starting the 2 spawned processes; layouts and contacts tables: "
+              "every non-float column identical, float columns within the relative difference shown)")
         print(f"total {workers['total_1_s']:.2f} s / {workers['total_2_s']:.2f} s: {fmt(workers['speedup'], '.2f')}x; "
               f"tables identical on {'all' if workers['all_identical'] else 'NOT all'} parts")
         summary["workers"] = {"speedup": workers["speedup"], "all_identical": workers["all_identical"]}

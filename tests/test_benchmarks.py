@@ -36,3 +36,17 @@ def test_bench_closure_gives_every_method_the_same_warm_up(tmp_path):
         assert len({tuple(t.values()) for t in row["timing"].values()}) == 1
         assert all(t["warm_up_layouts"] > 0 for t in row["timing"].values())
         assert max(row["max_rel_p_diff"].values()) < 1e-9
+
+
+def test_bench_study_runs_every_quality_section_on_a_tiny_case(tmp_path):
+    out = tmp_path / "study.json"
+    _run("bench_study.py", "--part", "ingot", "--max-layouts", 300, "--seeds", "0", "--scale", 2,
+         "--workers-parts", 1, "--out", out)
+    doc = json.loads(out.read_text())
+    run = doc["runs"][0]
+    assert {"default", "random", "convergence", "invariance"} <= set(run)
+    # the random baseline scores as many layouts as the default search evaluated, of usable candidates
+    assert run["random"]["layouts"] == run["default"]["search_layouts"]
+    assert run["convergence"]["p_ref"] is not None and run["invariance"]["p_moved"] is not None
+    assert {"time", "convergence", "invariance", "random", "workers"} <= set(doc["summary"])
+    assert doc["workers"]["rows"][0]["identical_tables"]
