@@ -518,6 +518,12 @@ def report(runs, ok_runs, args, workers, seeds) -> dict:
                  if r.get("quality_default", r["default"])["best_search"]]
         summary["random"] = {"search_not_worse": beat_search, "final_not_worse": beat_final, "parts": len(rnd),
                              "worse": fails}
+        over = [x for x in (ratio((r["random"]["best"] or {}).get("p"),
+                                  (r.get("quality_default", r["default"])["best_search"] or {}).get("p"))
+                            for r in rnd) if x is not None]
+        if over:
+            summary["random"]["median_random_over_search_p"] = statistics.median(over)
+            print(f"median p ratio random / search (before refinement) {statistics.median(over):.3g}")
         refined_better = sum(
             1 for r in rnd
             if (q := r.get("quality_default", r["default"]))["best_search"] and q["best"]["p"]
