@@ -369,7 +369,9 @@ def search_layouts(usable: np.ndarray, face_id: np.ndarray, points: np.ndarray, 
     3. *local search*: from each start, swap one contact for another usable candidate of its
        face or a coarse candidate of any face (``search.coarse_per_face`` per face), moving to a
        better neighbour as soon as a batch of neighbours holds one, until a whole neighbourhood
-       holds none (a local optimum) or the budget runs out.
+       holds none (a local optimum); while budget is left, the next best face multisets start
+       more local searches, ``search.starts`` at a time, until every multiset of the cover has
+       had one ("converged") or the budget runs out.
 
     Parameters
     ----------
@@ -449,14 +451,33 @@ def search_layouts(usable: np.ndarray, face_id: np.ndarray, points: np.ndarray, 
     if not chosen:
         return ledger.outcome("local", combinations, 0, "converged", 0)
 
-    # 3. local search from every start at once, neighbours in seeded batches
+    # 3. local search from every start at once, neighbours in seeded batches; while budget is
+    # left when they have all converged, the next best face multisets start more
+    unused = [i for i in order if np.sort(face_id[pool[i]]).tobytes() not in multisets]
     current = [np.sort(c) for c in chosen]
     current_key = list(ledger.run(np.stack(current)))
     pending: list[np.ndarray | None] = [None] * len(current)
     active = list(range(len(current)))
     rounds = 0
-    chunk = max(64, _BATCH // max(1, len(current)))
-    while active and not ledger.exhausted:
+    chunk = max(64, _BATCH // max(1, sc.starts))
+    while not ledger.exhausted:
+        if not active:
+            fresh = []
+            while unused and len(fresh) < sc.starts:
+                i = unused.pop(0)
+                sig = np.sort(face_id[pool[i]]).tobytes()
+                if sig not in multisets:
+                    multisets.add(sig)
+                    fresh.append(np.sort(pool[i]))
+            if not fresh:
+                break
+            keys_fresh = ledger.run(np.stack(fresh))
+            for row, key in zip(fresh, keys_fresh, strict=True):
+                current.append(row)
+                current_key.append(key)
+                pending.append(None)
+                active.append(len(current) - 1)
+            continue
         batch_rows, owners = [], []
         for s in active:
             if pending[s] is None:

@@ -48,6 +48,9 @@ _INACCESSIBLE = 1e6
 #: at most this many warm-start layouts are used (the first ones given)
 _MAX_SEEDS = 64
 
+#: the refinement screens this many times search.refine_top layouts with a quarter of its rounds
+_SCREEN = 4
+
 
 @dataclass(frozen=True)
 class StudyResult:
@@ -605,18 +608,22 @@ def _refine_best(surface: FaceSurface, outcome, candidates, usable_idx: np.ndarr
         return None
     ok = np.flatnonzero(outcome.keys < _INACCESSIBLE)
     order = ok[np.argsort(outcome.keys[ok], kind="stable")]
+    # discrete p is a poor guide to where refinement ends: screen _SCREEN times as many face
+    # multisets with a short refinement, then refine the best refine_top of them to the end
+    wanted = _SCREEN * sc.refine_top
     chosen, signatures = [], set()
     for i in order:
         sig = np.sort(candidates.face_id[outcome.layouts[i]]).tobytes()
         if sig not in signatures:
             signatures.add(sig)
             chosen.append(i)
-        if len(chosen) >= sc.refine_top:
+        if len(chosen) >= wanted:
             break
+    taken = set(chosen)
     for i in order:
-        if len(chosen) >= sc.refine_top:
+        if len(chosen) >= wanted:
             break
-        if i not in chosen:
+        if i not in taken:
             chosen.append(i)
     layouts = outcome.layouts[np.asarray(chosen, dtype=np.int64)] if chosen else \
         np.zeros((0, outcome.layouts.shape[1]), dtype=np.int64)
@@ -631,10 +638,21 @@ def _refine_best(surface: FaceSurface, outcome, candidates, usable_idx: np.ndarr
     usable = np.zeros(len(candidates.face_id), dtype=bool)
     usable[usable_idx] = True
     surface = surface.guarded(candidates.points, candidates.face_id, usable)
-    result = workers.refine(surface, pts, nrm, fid, mu=config.mu, cone_sides=config.cone_sides,
-                            closure_config=config.closure, step=float(candidates.spacing),
-                            min_step=sc.refine_min_step * diagonal, iterations=sc.refine_rounds,
-                            p_floor=config.closure.certificate_tol, seed=config.seed)
+    options = dict(mu=config.mu, cone_sides=config.cone_sides, closure_config=config.closure,
+                   min_step=sc.refine_min_step * diagonal, p_floor=config.closure.certificate_tol,
+                   seed=config.seed)
+    screen_rounds = max(1, sc.refine_rounds // 4)
+    result = workers.refine(surface, pts, nrm, fid, step=float(candidates.spacing), iterations=screen_rounds,
+                            **options)
+    if len(pts) > sc.refine_top and sc.refine_rounds > screen_rounds:
+        # the best refine_top after screening go on (from where they are, at the screen's step)
+        best = np.argsort(np.where(np.isfinite(result.p), result.p, np.inf), kind="stable")[: sc.refine_top]
+        more = workers.refine(surface, result.points[best], result.normals[best], result.face_id[best],
+                              step=float(candidates.spacing), iterations=sc.refine_rounds - screen_rounds,
+                              **options)
+        result = dataclasses.replace(
+            more, p_start=result.p_start[best], iterations=more.iterations + result.iterations[best],
+            evaluated=more.evaluated + result.evaluated)
     better = result.p < result.p_start
     if not better.any():
         return None
