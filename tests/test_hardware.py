@@ -18,7 +18,8 @@ from fixturekit.config import HardwareConfig, StudyConfig
 from fixturekit.errors import ConfigError
 from fixturekit.hardware.catalog import catalog_from_dict, load_catalog
 from fixturekit.hardware.checks import check_realised, loading_check
-from fixturekit.hardware.realise import grid_label, realise_contacts, seat_lift, snap_contacts
+from fixturekit.hardware.placing import snap_contacts
+from fixturekit.hardware.realise import grid_label, realise_contacts, seat_lift
 from fixturekit.hardware.shop import bom_table, datum_groups, fixture_table, setup_html
 
 # -- the block of the paper derivation ----------------------------------------------------------

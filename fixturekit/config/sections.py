@@ -427,6 +427,10 @@ class HardwareConfig:
     #: the best this many ranked fixtures of a 3-2-1 / N-2-1 study are realised with the
     #: catalogue (0: none); the buildable ones rank first
     build_top: int = 10
+    #: the best this many fixtures are also placed on the grid with their contacts snapped to where
+    #: catalogue elements reach (each contact stays on its face), and scored again as new layouts
+    #: (origin "snapped"; 0: none)
+    snap_top: int = 8
 
     def __post_init__(self) -> None:
         check(isinstance(self.catalog, str), "hardware.catalog", f"must be a file name or '', got {self.catalog!r}")
@@ -434,6 +438,7 @@ class HardwareConfig:
         for name in ("position_tol", "backoff", "element_clearance"):
             check_range(getattr(self, name), f"hardware.{name}", "[0, inf)", what="a length", unit="mm")
         check_int(self.build_top, "hardware.build_top", low=0)
+        check_int(self.snap_top, "hardware.snap_top", low=0)
         positive_or_none(self.loading_lift, "hardware.loading_lift")
 
 

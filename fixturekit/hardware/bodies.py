@@ -35,6 +35,8 @@ __all__ = ["PartModel", "element_pieces", "element_solid", "part_model", "piece_
 
 #: facets around a round piece (the model's resolution; the tests are exact for the facets)
 _SEGMENTS = 32
+#: a piece thinner than this (mm) is left out: it has no volume to meet anything with
+_THINNEST = 1e-6
 
 
 def push_direction(element: Element, angle_deg: float) -> np.ndarray:
@@ -63,7 +65,7 @@ def _frame(z_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 
 def _cylinder(radius: float, z0: float, z1: float, xy: np.ndarray) -> solids.Solid | None:
-    if z1 - z0 <= 0:
+    if z1 - z0 <= _THINNEST:
         return None
     c = solids.cylinder(z1 - z0, radius, segments=_SEGMENTS)
     return solids.translate(c, (xy[0], xy[1], z0))
@@ -73,7 +75,7 @@ def _bar(start: np.ndarray, end: np.ndarray, width: float, z0: float, z1: float)
     """A horizontal box from ``start`` to ``end`` (x, y), ``width`` wide, between z0 and z1."""
     v = end - start
     length = float(np.hypot(*v))
-    if length <= 0 or z1 <= z0:
+    if length <= _THINNEST or z1 - z0 <= _THINNEST:
         return None
     box = solids.box((length, width, z1 - z0))
     box = solids.translate(box, (0.0, -width / 2, z0))
@@ -117,7 +119,7 @@ def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach:
         out.append(_cylinder(D / 2, 0.0, height + max(D / 2, r), hole))
         end = reach - (r if element.tip == "sphere" else 0.0)
         plunger_r = 0.6 * r if element.tip == "sphere" else r
-        if end > 0:
+        if end > _THINNEST:
             plunger = solids.cylinder(end, plunger_r, segments=_SEGMENTS)
             out.append(solids.transform(plunger, _frame(push, np.array([hx, hy, height]))))
     meshes = []

@@ -35,8 +35,8 @@ from ..config import HardwareConfig
 from .bodies import element_pieces, part_model, piece_hits_part
 from .catalog import ROLES, Catalog, Element
 
-__all__ = ["BUILDABLE", "CONTACT_STATUSES", "NOT_BUILDABLE", "Realisation", "Snap", "grid_label",
-           "realise_contacts", "seat_lift", "snap_contacts"]
+__all__ = ["BUILDABLE", "CONTACT_STATUSES", "NOT_BUILDABLE", "Realisation", "grid_label", "realise_contacts",
+           "seat_lift"]
 
 logger = logging.getLogger(__name__)
 
@@ -433,98 +433,6 @@ def _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, point, part, placed
                for other in placed):
             return int(k)
     return -1
-
-
-@dataclass(frozen=True)
-class Snap:
-    """Contacts moved to the nearest position an element can realise (plate coordinates, mm).
-
-    Attributes
-    ----------
-    points : (m, 3) float
-        The snapped contacts (the given point where none is realisable).
-    moved : (m,) float
-        How far each contact moved, mm (inf where none is realisable).
-    element : (m,) object
-        The element the snapped position is for ("" where none).
-    hole_index : (m, 2) int
-        Its hole (-1 where none).
-    """
-
-    points: np.ndarray
-    moved: np.ndarray
-    element: np.ndarray
-    hole_index: np.ndarray
-
-    @property
-    def ok(self) -> np.ndarray:
-        return np.isfinite(self.moved)
-
-
-def snap_contacts(points: np.ndarray, normals: np.ndarray, roles, catalog: Catalog,
-                  config: HardwareConfig | None = None) -> Snap:
-    """Move each contact to the nearest position some element in some hole realises.
-
-    A contact moves within its tangent plane, so that it stays on the face it touches (a search
-    projects it back onto a curved face): an ``up`` or ``down`` contact moves horizontally onto
-    the ring of the element's reach around a hole, its height kept (it must lie in the element's
-    height range); a ``side`` contact moves along the face's horizontal tangent onto the element's
-    axis through a hole (reach in range, push direction along the normal) and vertically into
-    the height range. Preloads are not considered (they come later); holes may be shared.
-
-    Parameters
-    ----------
-    points : (m, 3) float
-        Contacts, plate coordinates, mm.
-    normals : (m, 3) float
-        Unit inward normals.
-    roles : (m,) str
-    catalog : Catalog
-    config : HardwareConfig, optional
-
-    Returns
-    -------
-    Snap
-    """
-    cfg = _config(config)
-    points, normals, roles = _check_contacts(points, normals, roles)
-    table = _table(catalog)
-    masks = _fit(points, normals, roles, np.full(len(points), np.nan), table, cfg)
-    hole_index, hole_xy = catalog.plate.holes()
-    m = len(points)
-    out = points.copy()
-    moved = np.full(m, np.inf)
-    which = np.full(m, "", dtype=object)
-    hole = np.full((m, 2), -1, dtype=np.int64)
-    for i in range(m):
-        p = points[i]
-        for e in np.flatnonzero(masks["role"][i] & masks["direction"][i]):
-            (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
-            if table["direction"][e] == "side":
-                u = normals[i, :2] / np.linalg.norm(normals[i, :2])
-                t = np.array([-u[1], u[0]])
-                rel = p[:2][None, :] - hole_xy
-                d = rel @ u                                  # (H,) reach along the push
-                s = -(rel @ t)                               # (H,) slide along the face onto the axis
-                z = float(np.clip(p[2], hmin, hmax))
-                cost = np.where((d >= rmin) & (d <= rmax), np.hypot(s, z - p[2]), np.inf)
-                k = int(np.argmin(cost))
-                target = np.array([*(p[:2] + s[k] * t), z])
-            else:
-                if not masks["height"][i, e]:
-                    continue
-                rel = p[:2][None, :] - hole_xy
-                d = np.hypot(rel[:, 0], rel[:, 1])
-                r_star = np.clip(d, rmin, rmax)
-                cost = np.abs(r_star - d)
-                k = int(np.argmin(cost))
-                direction = rel[k] / d[k] if d[k] > 0 else np.array([1.0, 0.0])
-                target = np.array([*(hole_xy[k] + r_star[k] * direction), p[2]])
-            if cost[k] < moved[i]:
-                moved[i], out[i], which[i], hole[i] = cost[k], target, catalog.elements[e].id, hole_index[k]
-    for arr in (out, moved, which, hole):
-        arr.flags.writeable = False
-    return Snap(points=out, moved=moved, element=which, hole_index=hole)
 
 
 def seat_lift(points: np.ndarray, normals: np.ndarray, roles, catalog: Catalog,

@@ -7,7 +7,8 @@ p's comes from the ray-shooting LP's. :func:`refine_fixtures` takes steps agains
 projected onto each contact's face (:class:`~fixturekit.planning.refine.FaceSurface`: on the face,
 inset from its edge, away from candidates that failed their access checks), keeps a step only when
 the total really falls and the locators still fix the part about as well (their conditioning
-kept within ``_CONDITIONING_KEPT`` of the start's), and grows or halves the step. The
+kept within ``_CONDITIONING_KEPT`` of the start's; a contact on a curved face keeps its normal
+within ``_NORMAL_KEPT_DEG`` of where it started), and grows or halves the step. The
 caller checks every refined layout again (closure, access) before it reports it.
 """
 
@@ -28,6 +29,10 @@ _DECREASE_RTOL = 1e-6
 #: a step may not make the locators' conditioning worse than this fraction of the start's (a
 #: lighter clamping bought with a near-singular locator set is no better fixture)
 _CONDITIONING_KEPT = 0.7
+#: a contact's normal may turn at most this far (degrees) from its start: on a curved face (a flat
+#: side running into its fillets) a datum's locator stays on the flat patch it was put on, where
+#: its push direction is the one the scheme chose and an element can push along it
+_NORMAL_KEPT_DEG = 5.0
 
 
 @dataclass(frozen=True)
@@ -94,6 +99,7 @@ def refine_fixtures(surface: FaceSurface, points, normals, face_id, roles, loads
     evaluated = 0
     for k in range(K):
         x, n, f = points[k], normals[k], face_id[k]
+        n_start = n.copy()
         locators = roles[k] == "locator"
         floor = _CONDITIONING_KEPT * float(locator_conditioning(x[locators], n[locators]))
         total, grad = clamp_force_gradient(x, n, roles[k], loads, mu=mu, cone_sides=cone_sides)
@@ -110,6 +116,8 @@ def refine_fixtures(surface: FaceSurface, points, normals, face_id, roles, loads
             if not np.isfinite(size) or size == 0:
                 break
             trial, trial_n, ok = surface.project(x - h * tangent / size, f)
+            # a contact whose normal would turn too far stays where it is
+            ok &= np.sum(trial_n * n_start, axis=1) >= np.cos(np.radians(_NORMAL_KEPT_DEG))
             trial[~ok], trial_n[~ok] = x[~ok], n[~ok]
             if not ok.any() or locator_rank(trial[locators], trial_n[locators]) != 6 or \
                     locator_conditioning(trial[locators], trial_n[locators]) < floor:

@@ -1,13 +1,14 @@
 """Building the fixture: the best layouts realised with catalogue elements on the baseplate grid.
 
 The study's ranked fixtures are contact points; :func:`build_fixtures` turns the best
-``hardware.build_top`` of them into hardware (:mod:`fixturekit.hardware`): the part is set on the
-plate in its set-up pose (:func:`fixturekit.study.setup.setup_transform`, in mm, its centre of
-mass over the plate's middle hole, lifted so that the primary locators' contacts sit at a height
-the catalogue's rest elements have), each contact gets an element and a grid hole, the elements'
-bodies are checked against the part, the plate and each other, and the part must be lowerable onto
-its locators with the clamps open. Buildable layouts then rank first; for the new rank 1 the
-shop gets fixture.csv, bom.csv and a printable setup sheet.
+``hardware.build_top`` of them, and every snapped one (:mod:`fixturekit.study.snapping`), into
+hardware (:mod:`fixturekit.hardware`): the part is set on the plate in its set-up pose
+(:func:`fixturekit.study.snapping.setup_mm`), turned, moved over the grid and seated where its
+contacts are nearest to what elements reach (:func:`fixturekit.hardware.placing.place_on_grid`),
+each contact gets an element and a grid hole, the elements' bodies are checked against the part,
+the plate and each other, and the part must be lowerable onto its locators with the clamps open.
+Buildable layouts then rank first; for the new rank 1 the shop gets fixture.csv, bom.csv and a
+printable setup sheet.
 """
 
 from __future__ import annotations
@@ -19,15 +20,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..config import UNITS, StudyConfig
-from ..hardware.catalog import load_catalog
+from ..config import StudyConfig
+from ..hardware.catalog import Catalog
 from ..hardware.checks import check_realised, loading_check
-from ..hardware.realise import realise_contacts, seat_lift
+from ..hardware.placing import place_on_grid
+from ..hardware.realise import realise_contacts
 from ..hardware.shop import bom_table, fixture_table, setup_html
 from .ranking import _sorted_by_rank
-from .setup import setup_transform
+from .snapping import footprint, layout_key, setup_mm
 
-__all__ = ["BUILD_COLUMNS", "build_fixtures", "plate_transform"]
+__all__ = ["BUILD_COLUMNS", "build_fixtures"]
 
 log = logging.getLogger(__name__)
 
@@ -35,25 +37,12 @@ log = logging.getLogger(__name__)
 BUILD_COLUMNS = {"buildable": "boolean", "build_reason": "str"}
 
 
-def plate_transform(part, up, catalog) -> np.ndarray:
-    """(4, 4) part coordinates -> plate coordinates in mm, before the seat lift: the set-up frame
-    scaled to mm, its origin (under the centre of mass) moved over the plate's middle hole."""
-    mm = UNITS[part.units]
-    T = setup_transform(part, up)
-    S = np.diag([mm, mm, mm, 1.0])
-    nx, ny = catalog.plate.grid_shape
-    centre = np.array([(nx // 2) * catalog.plate.pitch, (ny // 2) * catalog.plate.pitch, 0.0])
-    M = S @ T
-    M[:3, 3] += centre
-    return M
-
-
 def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
 def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfig, up,
-                   datum_names=None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
+                   catalog: Catalog, datum_names=None, placements: dict | None = None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
     """Realise the best ranked layouts with catalogue elements; buildable ones rank first.
 
     Returns
@@ -68,24 +57,23 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
         ranked layout could be built.
     """
     hw = config.hardware
-    catalog = load_catalog(hw.catalog or None)
     table = table.copy()
     table["buildable"] = pd.array([pd.NA] * len(table), dtype="boolean")
     table["build_reason"] = pd.array([""] * len(table), dtype="str")
-    ranked = table[table["rank"].notna()].sort_values("rank").head(hw.build_top)
-    base = plate_transform(part, up, catalog)
+    ranked = table[table["rank"].notna()].sort_values("rank")
+    ranked = ranked[(np.arange(len(ranked)) < hw.build_top) | (ranked["origin"] == "snapped").to_numpy()]
+    M = setup_mm(part, up)
+    outline = footprint(part, M)
     by_layout = contacts.groupby("layout_id", sort=False).indices
     built: dict[int, tuple] = {}
     reasons: Counter = Counter()
     for lid in ranked["layout_id"]:
         c = contacts.iloc[by_layout[lid]].sort_values("contact")
-        pts = _apply(base, c[["x", "y", "z"]].to_numpy(float))
-        nrm = c[["nx", "ny", "nz"]].to_numpy(float) @ base[:3, :3].T
-        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
         roles = c["role"].to_numpy(str)
         preload = np.nan_to_num(c["clamp_force"].to_numpy(float)) if "clamp_force" in c else None
         row = table.index[table["layout_id"] == lid][0]
-        outcome = _realise(part, base, c, pts, nrm, roles, preload, catalog, hw)
+        given = (placements or {}).get(layout_key(c[["x", "y", "z"]].to_numpy(float), part))
+        outcome = _realise(part, M, outline, c, roles, preload, catalog, hw, given)
         if outcome[0] is None:
             why = outcome[1]
             table.loc[row, ["buildable", "build_reason"]] = [False, why]
@@ -97,8 +85,7 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
         table.loc[row, ["buildable", "build_reason"]] = [True, ""]
         built[int(lid)] = (*outcome[0], c)
     table, contacts = _buildable_first(table, contacts, ranked)
-    info: dict[str, Any] = {"catalog": catalog.source if hasattr(catalog, "source") else (hw.catalog or "default"),
-                            "built": len(ranked), "buildable": len(built),
+    info: dict[str, Any] = {"catalog": catalog.source, "built": len(ranked), "buildable": len(built),
                             "rejected": dict(reasons.most_common()), "transform": None}
     first = table[table["rank"].notna()].sort_values("rank")
     shop = None
@@ -114,26 +101,35 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
     return table, contacts, info, shop
 
 
-#: seat heights tried per layout (the least that fits the catalogue's heights, then the next ones)
-_SEATS = 6
+#: placements tried per layout (least contact move first)
+_PLACEMENTS = 3
 
 
-def _realise(part, base, c, pts, nrm, roles, preload, catalog, hw):
-    """((T, mesh, realisation, build check, loading check), "") for the first seat height at which
-    the layout is buildable, else (None, the reason at the least seat height)."""
-    lift = seat_lift(pts, nrm, roles, catalog, hw)
-    if lift is None:
-        return None, "no seat height puts every contact within an element's height range"
-    heights = np.unique([h for e in catalog.elements for h in e.height])
-    seats = [lift, *[float(h) for h in heights if h > lift]][:_SEATS]
-    first_reason = ""
-    for seat in seats:
-        T = base.copy()
-        T[2, 3] += seat
+def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
+    """((T, mesh, realisation, build check, loading check), "") for the first placement on the grid
+    at which the layout is buildable (``given``, the (4, 4) set-up -> plate transform a snapped
+    layout was snapped for, first), else (None, the reason at the best placement)."""
+    points = _apply(M, c[["x", "y", "z"]].to_numpy(float))
+    normals = c[["nx", "ny", "nz"]].to_numpy(float) @ M[:3, :3].T
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    placements, why = place_on_grid(points, normals, roles, catalog, hw, footprint=outline, keep=_PLACEMENTS)
+    transforms = [(p.transform, p.cost) for p in placements]
+    if given is not None:
+        transforms.insert(0, (given, 0.0))
+    first_reason = why if given is None else ""
+    for transform, cost in transforms:
+        T = transform @ M
+        on_grid = cost <= hw.position_tol * len(points)
+        if not on_grid and first_reason:
+            continue
         mesh = part.mesh.copy()
         mesh.apply_transform(T)
-        r = realise_contacts(_apply(T, c[["x", "y", "z"]].to_numpy(float)), nrm, roles, preload, catalog, hw,
-                             part_mesh=mesh)
+        # off the grid: the elements' reasons without the (costly) body checks
+        r = realise_contacts(_apply(transform, points), normals @ transform[:3, :3].T, roles, preload, catalog, hw,
+                             part_mesh=mesh if on_grid else None)
+        if not on_grid:
+            first_reason = r.reason or f"its contacts are {cost:.1f} mm in all off the grid"
+            continue
         why = r.reason
         if r.buildable:
             check = check_realised(mesh, r, hw)

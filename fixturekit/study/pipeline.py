@@ -23,6 +23,7 @@ from ..closure.ray_shooting import check_solver_health
 from ..config import StudyConfig
 from ..errors import ConfigError
 from ..fixture.columns import fixture_columns, fixture_details, load_wrenches
+from ..hardware.catalog import load_catalog
 from ..planning.clamp_refine import refine_fixtures
 from ..planning.refine import FaceSurface
 from ..planning.schemes import scheme_layouts
@@ -37,6 +38,7 @@ from .refining import RefineContext, refine_and_rescore, refine_choice
 from .results import StudyResult
 from .seeds import best_layouts, extend_layouts, seed_contacts, snap_to_candidates
 from .setup import candidate_poses, setup_transform, with_pose
+from .snapping import snap_fixtures
 from .tabulate import (
     faces_table,
     layout_tables,
@@ -147,6 +149,11 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     _, pose, config, cand_access, usable, run, ctx = best
     # only the chosen pose is refined (the poses are compared by their scheme layouts' best)
     run = _refined_run(ctx, config, run)
+    catalog = None
+    if config.fixture.scheme != "free" and config.hardware.build_top:
+        catalog = load_catalog(config.hardware.catalog or None)
+        with timer("snap"):
+            run = _snapped_run(ctx, config, run, pose, catalog)
     timer.timings["search"] = time.perf_counter() - t_search
     # a broken solver is an error, not "no layout found"
     check_solver_health(int(lp[0]), int(lp[1]), config.closure)
@@ -157,9 +164,11 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
         table, contacts, fixture_info = fixture_columns(table, contacts, config, part, faces)
         table, contacts = rerank_analysed(table, contacts, config)
     shop, hardware = None, None
-    if config.fixture.scheme != "free" and config.hardware.build_top:
+    if catalog is not None:
         with timer("build"):
-            table, contacts, hardware, shop = build_fixtures(part, table, contacts, config, pose.up)
+            table, contacts, hardware, shop = build_fixtures(part, table, contacts, config, pose.up, catalog,
+                                                             placements=run.placements)
+            hardware["snapped"] = run.scheme.get("snapped", 0) if run.scheme else 0
     with timer("fixture"):
         fixture_info = fixture_details(table, fixture_info)
     face_rows = faces_table(faces, candidates, kept)
@@ -200,6 +209,8 @@ class _Run:
     scheme: dict | None = None     # the scheme's summary (None for the free search)
     #: scheme layouts still to refine towards a lighter clamping: (layouts, roles, loads)
     to_refine: tuple | None = None
+    #: the grid placement of each snapped layout (:func:`fixturekit.study.snapping.snap_fixtures`)
+    placements: dict = field(default_factory=dict)
 
 
 def _best_key(records: list, config: StudyConfig) -> float:
@@ -330,6 +341,18 @@ def _refined_run(ctx: RefineContext, config: StudyConfig, run: _Run) -> _Run:
         records.append(refined)
         info["refined"] = len(refined[0])
     return dataclasses.replace(run, records=records, scheme=info, to_refine=None)
+
+
+def _snapped_run(ctx: RefineContext, config: StudyConfig, run: _Run, pose, catalog) -> _Run:
+    """The chosen pose's run with its best fixtures placed on the grid and snapped (origin "snapped")."""
+    if not config.hardware.snap_top or run.scheme is None:
+        return run
+    _, loads = load_wrenches(config, ctx.part)
+    snapped, placements = snap_fixtures(ctx, config, run.records, loads, pose.up, catalog)
+    if snapped is None:
+        return dataclasses.replace(run, scheme=dict(run.scheme, snapped=0))
+    return dataclasses.replace(run, records=[*run.records, snapped], placements=placements,
+                               scheme=dict(run.scheme, snapped=len(snapped[0])))
 
 
 def _refine_fixtures(ctx: RefineContext, config: StudyConfig, layouts: np.ndarray, roles: np.ndarray,

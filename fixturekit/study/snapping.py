@@ -1,0 +1,153 @@
+"""Snapping the best fixtures to the baseplate grid, so that the best layout is also buildable.
+
+The search puts contacts where the force-closure and clamping LPs like them; catalogue elements
+stand in grid holes and reach only so far. :func:`snap_fixtures` takes the best
+``hardware.snap_top`` fixtures of the chosen pose and, for each, the placements on the grid whose
+contacts move least (:func:`fixturekit.hardware.placing.place_on_grid`: the part's turn about
+the vertical, its offset over the grid, its seat height). Each contact moves within its face's
+tangent plane and is projected back onto its face (:meth:`FaceSurface.project`, which refuses a
+point within the inset of the face's edge); a placement whose contacts all stay on their faces
+gives a new layout, origin "snapped", scored with every check a searched layout had (closure,
+access, locating rank, the clamping LP). The build (:mod:`fixturekit.study.build`) then realises
+it with elements, and buildable layouts rank first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import UNITS, StudyConfig
+from ..hardware.catalog import Catalog
+from ..hardware.placing import place_on_grid, snap_points
+from .evaluate import UNFIT, evaluate_contacts, fixture_keys, score_fixture
+from .refining import RefineContext
+from .setup import setup_transform
+
+__all__ = ["face_points", "footprint", "layout_key", "setup_mm", "snap_fixtures"]
+
+#: placements tried per fixture (least move first) until ``_KEEP`` keep every contact on its face
+_PLACEMENTS = 12
+#: snapped layouts kept per fixture (different placements)
+_KEEP = 2
+#: snap -> project rounds (a curved face moves a snapped contact; planar ones need one round)
+_ROUNDS = 3
+
+
+def setup_mm(part, up) -> np.ndarray:
+    """(4, 4) part coordinates -> the set-up frame in mm."""
+    mm = UNITS[part.units]
+    return np.diag([mm, mm, mm, 1.0]) @ setup_transform(part, up)
+
+
+def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def footprint(part, M: np.ndarray) -> np.ndarray:
+    """(n, 2) the part's convex outline in the frame of ``M`` (x, y)."""
+    return _apply(M, np.asarray(part.mesh.convex_hull.vertices))[:, :2]
+
+
+def layout_key(points: np.ndarray, part) -> bytes:
+    """A layout's contacts (m, 3), part coordinates, as a key that survives the tables' round trip."""
+    return np.round(np.asarray(points, dtype=float) / part.diagonal, 9).tobytes()
+
+
+def face_points(part, faces, face: int, M: np.ndarray) -> np.ndarray:
+    """(k, 3) the vertices of one face's triangles in the frame of ``M``."""
+    tris = np.asarray(part.mesh.faces)[np.asarray(faces.triangle_face) == face]
+    return _apply(M, np.asarray(part.mesh.vertices)[np.unique(tris)])
+
+
+def _best_fixtures(records: list, top: int):
+    """The ``top`` best fixtures (fit: they locate and hold) of the records: points, normals, faces, roles."""
+    rows = []
+    for rec, cset, _ in records:
+        if len(rec) == 0 or rec.clamp_total is None or rec.roles is None:
+            continue
+        keys = fixture_keys(rec)
+        for k in np.flatnonzero(keys < UNFIT):
+            rows.append((float(keys[k]), cset, rec.layouts[k], rec.roles[k]))
+    rows.sort(key=lambda r: r[0])
+    return [(c.points[lay], c.normals[lay], c.face_id[lay], np.asarray(roles)) for _, c, lay, roles in rows[:top]]
+
+
+def _snapped(surface, M: np.ndarray, placement, points_part, face_id, roles, catalog: Catalog, hw):
+    """The placement's snapped contacts projected onto their faces (part coordinates), or None."""
+    T = placement.transform @ M
+    inverse = np.linalg.inv(T)
+    target = placement.points
+    for _ in range(_ROUNDS):
+        back = _apply(inverse, target)
+        projected, normals, ok = surface.project(back, face_id)
+        if not ok.all():
+            return None
+        plate_p = _apply(T, projected)
+        plate_n = normals @ T[:3, :3].T
+        plate_n /= np.linalg.norm(plate_n, axis=1, keepdims=True)
+        target, moved, _, _ = snap_points(plate_p[None], plate_n, roles, catalog, hw)
+        target, moved = target[0], moved[0]
+        if not np.isfinite(moved).all():
+            return None
+        if float(moved.max()) <= hw.position_tol:
+            return projected, normals
+    return None
+
+
+def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads: np.ndarray, up,
+                  catalog: Catalog):
+    """The best fixtures of ``records`` placed on the grid and snapped: their records, or None.
+
+    Returns
+    -------
+    records : (LayoutRecords, CandidateSet, "snapped") or None
+        The snapped layouts scored as fixtures; None when no fixture could be snapped.
+    placements : dict
+        The placement of each snapped layout (:func:`layout_key` of its contacts -> the (4, 4)
+        set-up frame (mm) -> plate transform it was snapped for), for the build.
+    """
+    hw = config.hardware
+    best = _best_fixtures(records, hw.snap_top)
+    if not best:
+        return None, {}
+    M = setup_mm(ctx.part, up)
+    outline = footprint(ctx.part, M)
+    out_p, out_n, out_f, out_r = [], [], [], []
+    seen: set[bytes] = set()
+    placed: dict[bytes, np.ndarray] = {}
+    for points, normals, face_id, roles in best:
+        pts = _apply(M, points)
+        nrm = normals @ M[:3, :3].T
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        regions = [face_points(ctx.part, ctx.faces, f, M) for f in face_id]
+        placements, _ = place_on_grid(pts, nrm, roles, catalog, hw, footprint=outline, regions=regions,
+                                      inset=ctx.candidates.inset * UNITS[ctx.part.units], keep=_PLACEMENTS)
+        kept = 0
+        for placement in placements:
+            if placement.cost <= hw.position_tol:
+                break                       # on the grid already: the build realises it as it is
+            snapped = _snapped(ctx.surface, M, placement, points, face_id, roles, catalog, hw)
+            if snapped is None:
+                continue
+            # placements that differ only in the seat height give the same contacts on the part
+            key = layout_key(snapped[0], ctx.part)
+            if key in seen:
+                continue
+            seen.add(key)
+            placed[key] = placement.transform
+            out_p.append(snapped[0])
+            out_n.append(snapped[1])
+            out_f.append(face_id)
+            out_r.append(roles)
+            kept += 1
+            if kept == _KEEP:
+                break
+    if not out_p:
+        return None, {}
+    pts, nrm, fid, roles = np.stack(out_p), np.stack(out_n), np.stack(out_f), np.stack(out_r)
+    rec, contacts, origin = evaluate_contacts(ctx.part, len(ctx.faces.area), pts, nrm, fid, config, ctx.timer,
+                                              ctx.keep_free_triangles, "snapped", ctx.workers)
+    rec = rec.with_roles(roles)
+    with ctx.timer("clamping"):
+        rec = score_fixture(rec, pts, nrm, loads, config)
+    return (rec, contacts, origin), placed
