@@ -16,7 +16,9 @@ import sysconfig
 from pathlib import Path
 
 import freecad_runner as freecad
+import numpy as np
 import pytest
+import trimesh
 
 from fixturekit import cli
 from fixturekit.freecad import installer as workbench
@@ -85,7 +87,8 @@ def test_freecad_is_a_command_with_help():
 def test_the_workbench_imports_only_freecad_and_the_standard_library(path):
     """It runs in FreeCAD's Python: fixturekit's stack (numpy, trimesh, ...) must not be imported."""
     allowed = {"FreeCAD", "FreeCADGui", "Part", "MeshPart", "Mesh", "WebGui", "PySide2", "__future__",
-               "fixturekit_freecad", "fixturekit_freecad_gui"}
+               "fixturekit_freecad", "fixturekit_freecad_command", "fixturekit_freecad_gui",
+               "fixturekit_freecad_shapes"}
     stdlib = set(sys.stdlib_module_names)
     found = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -105,7 +108,8 @@ def freecad_home(tmp_path_factory) -> Path:
     home = tmp_path_factory.mktemp("freecad-home")
     exe = Path(sysconfig.get_path("scripts")) / "fixturekit"
     cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "fixturekit"]
-    env = {"HOME": str(home), "PATH": "/usr/bin:/bin"}
+    # the workbench files of the tree under test (a worktree beside an editable install of another)
+    env = {"HOME": str(home), "PATH": "/usr/bin:/bin", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     subprocess.run([*cmd, "freecad", "install"], env=env, check=True, capture_output=True, text=True)
     assert (_mod_dir(home) / "Fixturekit" / "fixturekit_freecad.py").is_file()
     return home
@@ -293,6 +297,71 @@ def test_fixel_solids_have_fixturekits_shape(freecad_home, tmp_path):
         assert valid and solids == 1, kind
         assert zmin == pytest.approx(0, abs=1e-9) and zmax == pytest.approx(20.0), kind
         assert volume == pytest.approx(mesh_volume, rel=2e-3), kind
+
+
+#: part -> plate for the hardware test: the block of test_hardware (plate coordinates
+#: [80, 180] x [80, 140] x [25, 65]) stood in the part's frame on another axis, so that the
+#: document frame and the plate's differ by a rotation as well as a shift
+_PART_TO_PLATE = np.array([[0.0, 0.0, 1.0, 80.0], [1.0, 0.0, 0.0, 80.0], [0.0, 1.0, 0.0, 25.0], [0, 0, 0, 1.0]])
+
+
+@pytest.mark.slow
+@pytest.mark.freecad
+def test_the_built_fixture_becomes_catalogue_solids_in_the_parts_frame(freecad_home, tmp_path):
+    """A block realised on the plate by hand (tests/test_hardware.py, derived on paper): the
+    workbench's "Fixture hardware" has the plate and one solid per element, Label'd with the
+    catalogue id and the hole; each solid's bounds are its pieces' bounds mapped into the document,
+    it touches the part without entering it, and the plate's top face is z = 0 on the plate."""
+    from test_hardware import BLOCK, NORMALS, PART_POINTS, PRELOAD, ROLES
+
+    from fixturekit.hardware.assembly import fixture_solids
+    from fixturekit.hardware.bodies import element_solid
+    from fixturekit.hardware.catalog import load_catalog
+    from fixturekit.hardware.realise import realise_contacts
+
+    T = _PART_TO_PLATE
+    catalog = load_catalog()
+    plate_block = trimesh.creation.box(extents=BLOCK)
+    plate_block.apply_translation(BLOCK / 2 + [80.0, 80.0, 25.0])
+    points = PART_POINTS + np.array([80.0, 80.0, 25.0])  # test_hardware's set-up: the block's corner at (80, 80, 25)
+    r = realise_contacts(points, NORMALS, ROLES, PRELOAD, catalog, part_mesh=plate_block)
+    assert r.buildable, r.reason
+    (tmp_path / "study").mkdir()
+    (tmp_path / "study" / "fixture-solids.json").write_text(json.dumps(fixture_solids(r, T)))
+    back = np.linalg.inv(T)
+    corners = trimesh.transform_points(plate_block.bounds, back)
+    lower = corners.min(axis=0)
+    (tmp_path / "case.json").write_text(json.dumps({"lower": lower.tolist(),
+                                                    "size": (corners.max(axis=0) - lower).tolist()}))
+    results = freecad.run_headless("hardware.py", freecad_home, tmp_path, timeout=120)
+    assert "error" not in results, results["error"]["traceback"]
+    assert results["none_without_file"]
+    assert results["group"] == {"label": "Fixture hardware", "type": "App::DocumentObjectGroup",
+                                "members": 1 + len(r)}
+    tol = 1e-6 * float(np.linalg.norm(BLOCK))
+    plate, lo_hi = results["plate"], catalog.plate.bounds
+    assert plate["label"] == plate["catalog_id"] == catalog.plate.id and plate["valid"]
+    np.testing.assert_allclose(plate["placement"], back, atol=1e-12)
+    np.testing.assert_allclose(plate["bounds"], [*lo_hi[0], *lo_hi[1]], atol=tol)
+    holes = len(catalog.plate.holes()[1])
+    assert plate["top_z"] == [pytest.approx(0.0, abs=1e-9)]
+    assert plate["top_area"] == pytest.approx(np.prod(lo_hi[1, :2] - lo_hi[0, :2])
+                                              - holes * np.pi * (catalog.plate.hole_diameter / 2) ** 2, rel=1e-9)
+    elements = results["elements"]
+    assert [e["label"] for e in elements] == [f"{e} {h}" for e, h in zip(r.element, r.labels, strict=True)]
+    assert [e["catalog_id"] for e in elements] == list(r.element)
+    assert [e["hole"] for e in elements] == list(r.labels) and [e["role"] for e in elements] == ROLES
+    for i, e in enumerate(elements):
+        assert e["contact"] == i and e["height"] == pytest.approx(r.height[i])
+        assert e["solids"] == 1 and e["valid"], e["label"]
+        vertices = trimesh.transform_points(np.vstack([p.vertices for p in r.pieces(i)]), back)
+        np.testing.assert_allclose(e["bounds"], [*vertices.min(axis=0), *vertices.max(axis=0)], atol=tol,
+                                   err_msg=e["label"])
+        # the exact solid against fixturekit's faceted one (32 facets around): the same pieces, sizes
+        faceted = element_solid(catalog.element(r.element[i]), r.hole_xy[i], r.height[i], r.reach[i], r.angle[i])
+        assert e["volume"] == pytest.approx(faceted.volume, rel=1e-2), e["label"]
+        # its tip is on its contact: touching the part, not entering it
+        assert e["distance"] <= 1e-6 and e["common_volume"] <= 1e-6 * e["volume"], e["label"]
 
 
 @pytest.mark.slow

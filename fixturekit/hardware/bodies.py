@@ -1,8 +1,9 @@
 """Element and baseplate solids in plate coordinates, and the part-against-body tests on them.
 
 Every element is a union of *convex pieces* (a post standing in its hole, an arm carrying the
-contact away from the post, a plunger, a tip), built with :mod:`fixturekit.access.solids`
-(manifold3d) and placed in plate coordinates (mm; a hole at the origin, z = 0 on the plate's top
+contact away from the post, a plunger, a tip): each a primitive (sphere, cylinder or box, with a
+rigid pose: :func:`element_primitives`, what a CAD tool builds exactly), faceted with
+:mod:`fixturekit.access.solids` (manifold3d) and placed in plate coordinates (mm; a hole at the origin, z = 0 on the plate's top
 face, +z up). Convex pieces keep the tests exact and cheap: a convex piece lies inside another
 body when the other's surface does not cross it and one of its points is inside, and a convex
 piece translated along a segment sweeps out the convex hull of its two end positions (the loading
@@ -30,8 +31,8 @@ import trimesh
 from ..access import collision, solids
 from .catalog import Element, Plate
 
-__all__ = ["PartModel", "element_pieces", "element_solid", "part_model", "piece_hits_part",
-           "plate_solid", "push_direction"]
+__all__ = ["PartModel", "Primitive", "element_pieces", "element_primitives", "element_solid", "part_model",
+           "piece_hits_part", "plate_solid", "push_direction"]
 
 #: facets around a round piece (the model's resolution; the tests are exact for the facets)
 _SEGMENTS = 32
@@ -62,37 +63,73 @@ def _frame(z_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
     return out
 
 
-def _cylinder(radius: float, z0: float, z1: float, xy: np.ndarray) -> solids.Solid | None:
+@dataclass(frozen=True, eq=False)
+class Primitive:
+    """One convex piece as a primitive solid in its own frame, and its pose in plate coordinates.
+
+    Attributes
+    ----------
+    kind : str
+        "sphere" (centred on the origin), "cylinder" (axis +z from z = 0, centred on the axis) or
+        "box" (a corner at the origin, along +x, +y, +z).
+    size : tuple of float
+        mm: ``(radius,)``, ``(radius, height)`` or ``(x, y, z)`` edge lengths.
+    pose : (4, 4) float
+        Rigid: the primitive's frame -> plate coordinates.
+    """
+
+    kind: str
+    size: tuple[float, ...]
+    pose: np.ndarray
+
+
+def _translation(offset) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, 3] = offset
+    return out
+
+
+def _rotation_z(degrees: float) -> np.ndarray:
+    """(4, 4) rotation about +z; exact at multiples of 90 degrees (as manifold's own rotate)."""
+    quarter = degrees / 90.0
+    if quarter == round(quarter):
+        c, s = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[round(quarter) % 4]
+    else:
+        a = np.radians(degrees)
+        c, s = float(np.cos(a)), float(np.sin(a))
+    out = np.eye(4)
+    out[:2, :2] = [[c, -s], [s, c]]
+    return out
+
+
+def _cylinder(radius: float, z0: float, z1: float, xy: np.ndarray) -> Primitive | None:
     if z1 - z0 <= 0:
         return None
-    c = solids.cylinder(z1 - z0, radius, segments=_SEGMENTS)
-    return solids.translate(c, (xy[0], xy[1], z0))
+    return Primitive("cylinder", (radius, z1 - z0), _translation((xy[0], xy[1], z0)))
 
 
-def _bar(start: np.ndarray, end: np.ndarray, width: float, z0: float, z1: float) -> solids.Solid | None:
+def _bar(start: np.ndarray, end: np.ndarray, width: float, z0: float, z1: float) -> Primitive | None:
     """A horizontal box from ``start`` to ``end`` (x, y), ``width`` wide, between z0 and z1."""
     v = end - start
     length = float(np.hypot(*v))
     if length <= 0 or z1 <= z0:
         return None
-    box = solids.box((length, width, z1 - z0))
-    box = solids.translate(box, (0.0, -width / 2, z0))
-    box = solids.rotate(box, (0.0, 0.0, float(np.degrees(np.arctan2(v[1], v[0])))))
-    return solids.translate(box, (start[0], start[1], 0.0))
+    pose = (_translation((start[0], start[1], 0.0)) @ _rotation_z(float(np.degrees(np.arctan2(v[1], v[0]))))
+            @ _translation((0.0, -width / 2, z0)))
+    return Primitive("box", (length, width, z1 - z0), pose)
 
 
-def _tip(element: Element, contact: np.ndarray, push: np.ndarray) -> solids.Solid:
+def _tip(element: Element, contact: np.ndarray, push: np.ndarray) -> Primitive:
     """The tip whose extreme point along ``push`` is the contact."""
     r = element.tip_radius
     if element.tip == "sphere":
-        return solids.translate(solids.sphere(r, segments=_SEGMENTS), tuple(contact - r * push))
-    pad = solids.cylinder(r, r, segments=_SEGMENTS)  # r high, r wide, along +z from z = 0
-    return solids.transform(pad, _frame(push, contact - r * push))
+        return Primitive("sphere", (r,), _translation(contact - r * push))
+    return Primitive("cylinder", (r, r), _frame(push, contact - r * push))  # a pad r high, r wide
 
 
 @functools.lru_cache(maxsize=4096)
-def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach: float,
-                   angle_deg: float) -> tuple[trimesh.Trimesh, ...]:
+def _primitives_cached(element: Element, hx: float, hy: float, height: float, reach: float,
+                       angle_deg: float) -> tuple[Primitive, ...]:
     hole = np.array([hx, hy])
     a = np.radians(angle_deg)
     u = np.array([np.cos(a), np.sin(a)])
@@ -101,7 +138,7 @@ def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach:
     push = push_direction(element, angle_deg)
     D, r = element.diameter, element.tip_radius
     w, t = element.arm_width, element.arm_thickness
-    out: list[solids.Solid | None] = [_tip(element, contact, push)]
+    out: list[Primitive | None] = [_tip(element, contact, push)]
     if element.direction == "up":
         base = height - r
         if reach > 0:
@@ -118,16 +155,41 @@ def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach:
         end = reach - (r if element.tip == "sphere" else 0.0)
         plunger_r = 0.6 * r if element.tip == "sphere" else r
         if end > 0:
-            plunger = solids.cylinder(end, plunger_r, segments=_SEGMENTS)
-            out.append(solids.transform(plunger, _frame(push, np.array([hx, hy, height]))))
-    meshes = []
-    for piece in out:
-        if piece is not None:
-            mesh = solids.to_trimesh(piece)
-            mesh.vertices.flags.writeable = False
-            mesh.faces.flags.writeable = False
-            meshes.append(mesh)
-    return tuple(meshes)
+            out.append(Primitive("cylinder", (plunger_r, end), _frame(push, np.array([hx, hy, height]))))
+    pieces = tuple(p for p in out if p is not None)
+    for p in pieces:
+        p.pose.flags.writeable = False
+    return pieces
+
+
+def element_primitives(element: Element, hole_xy: np.ndarray, height: float, reach: float,
+                       angle_deg: float) -> tuple[Primitive, ...]:
+    """The element's convex pieces as primitive solids placed in plate coordinates (the tip first).
+
+    Arguments as :func:`element_pieces`, whose meshes are these primitives faceted: a CAD tool
+    builds the exact solids from them (sphere, cylinder, box and a rigid pose each).
+    """
+    return _primitives_cached(element, float(hole_xy[0]), float(hole_xy[1]), float(height), float(reach),
+                              float(angle_deg))
+
+
+def _mesh(piece: Primitive) -> trimesh.Trimesh:
+    if piece.kind == "sphere":
+        solid = solids.sphere(piece.size[0], segments=_SEGMENTS)
+    elif piece.kind == "cylinder":
+        solid = solids.cylinder(piece.size[1], piece.size[0], segments=_SEGMENTS)
+    else:
+        solid = solids.box(piece.size)
+    mesh = solids.to_trimesh(solids.transform(solid, piece.pose))
+    mesh.vertices.flags.writeable = False
+    mesh.faces.flags.writeable = False
+    return mesh
+
+
+@functools.lru_cache(maxsize=4096)
+def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach: float,
+                   angle_deg: float) -> tuple[trimesh.Trimesh, ...]:
+    return tuple(_mesh(p) for p in _primitives_cached(element, hx, hy, height, reach, angle_deg))
 
 
 def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: float, angle_deg: float,

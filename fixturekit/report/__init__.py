@@ -12,6 +12,7 @@ half-written one.
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -41,6 +42,7 @@ __all__ = [
     "FIXTURE_FILES",
     "LAYOUT_COLUMNS",
     "REPORT_FILES",
+    "SOLIDS_FILE",
     "read_contacts",
     "read_faces",
     "read_layouts",
@@ -49,6 +51,9 @@ __all__ = [
 
 #: the fixture assembly of the rank-1 layout (part plus fixel bodies), written when one exists
 FIXTURE_FILES = {"fixture_glb": "fixture-best.glb", "fixture_stl": "fixture-best.stl"}
+
+#: the rank-1 fixture's baseplate and elements as CAD primitives (hardware.assembly), when it was built
+SOLIDS_FILE = "fixture-solids.json"
 
 #: the files a report folder always holds, by key of :func:`write_report`'s result
 REPORT_FILES = {
@@ -104,7 +109,9 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline",
         (thumbnail.png: a small picture of the rank-1 fixture, or of the part alone), plus
         ``"fixture_glb"`` and ``"fixture_stl"`` (the part with the rank-1 layout's fixels, for CAD)
         when an accessible force-closure layout exists, and ``"fixture"``, ``"bom"``, ``"setup"``
-        (fixture.csv, bom.csv, setup.html: the rank-1 fixture in catalogue hardware) when it was built.
+        (fixture.csv, bom.csv, setup.html: the rank-1 fixture in catalogue hardware) and ``"solids"``
+        (fixture-solids.json: its plate and elements for CAD, :mod:`fixturekit.hardware.assembly`)
+        when it was built.
 
     Raises
     ------
@@ -155,6 +162,14 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline",
             atomic_write_text(paths[key], shop[key].to_csv(index=False, float_format="%.6g"))
         paths["setup"] = out / "setup.html"
         atomic_write_text(paths["setup"], shop["setup_html"])
+    # the plate and elements as CAD primitives (the FreeCAD workbench's "Fixture hardware"); a rerun
+    # that built nothing must not leave an old fixture's
+    solids = out / SOLIDS_FILE
+    if shop is not None and shop.get("solids") is not None:
+        paths["solids"] = solids
+        atomic_write_text(solids, json.dumps(shop["solids"]) + "\n")
+    else:
+        solids.unlink(missing_ok=True)
     # the page last: a folder whose report.html is new has new tables too
     atomic_write_text(paths["report"], render_report(view, viewer_src=viewer_src))
     logger.debug("report written to %s", out)

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ..config import UNITS, StudyConfig
+from ..hardware.assembly import fixture_solids
 from ..hardware.catalog import load_catalog
 from ..hardware.checks import check_realised, loading_check
 from ..hardware.realise import realise_contacts, seat_lift
@@ -108,6 +109,7 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
         faces = c["face_id"].to_numpy()
         names = datum_names or [f"face {f}" for f in dict.fromkeys(faces[c["role"].to_numpy(str) == "locator"])]
         shop = {"fixture": fixture_table(r), "bom": bom_table(r),
+                "solids": fixture_solids(r, T, mm_per_unit=UNITS[part.units]),
                 "setup_html": setup_html(mesh, r, part_name=part.name, datums=list(names)[:3], build=check,
                                          loading=load, setup_note=f"up = ({', '.join(f'{x:.3g}' for x in up)}) "
                                                               "in the part's coordinates")}

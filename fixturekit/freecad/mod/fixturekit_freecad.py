@@ -2,8 +2,11 @@
 
 This module runs in FreeCAD's own Python (Debian's Python and numpy), which cannot import
 fixturekit's numerical stack. It only exports the shape, runs the ``fixturekit`` command that
-``fixturekit freecad install`` recorded (``fixturekit.json`` next to this file) as a subprocess,
-and reads the files the study writes with the standard library's csv and json.
+``fixturekit freecad install`` recorded (:mod:`fixturekit_freecad_command`) as a subprocess, reads
+the files the study writes with the standard library's csv and json, and puts the solids that
+:mod:`fixturekit_freecad_shapes` builds from them into the document: the rank-1 layout's fixels
+(group "Fixture") and, when the study built it from catalogue hardware, the baseplate and its
+elements (group "Fixture hardware", :func:`add_hardware`).
 
     import fixturekit_freecad as fk
     group = fk.study_object(doc.getObject("Body"), "/tmp/study", contacts=4, mu=0.3,
@@ -24,34 +27,49 @@ Errors: :class:`FixturekitError` carries the command's one-line message ("fixtur
 from __future__ import annotations
 
 import csv
-import itertools
 import json
 import math
-import os
 import re
 import struct
-import subprocess
 from pathlib import Path
 
 import FreeCAD as App
 import Part
+from fixturekit_freecad_command import (
+    MOD_DIR,
+    SETTINGS_FILE,
+    FixturekitError,
+    command,
+    command_flags,
+    environment,
+    run_fixturekit,
+)
+from fixturekit_freecad_shapes import (
+    element_shape,
+    fixel_pose,
+    fixel_shape,
+    nearest_face,
+    onto_face,
+    placement,
+    plate_shape,
+)
 
-__all__ = ["FixturekitError", "check_fixels", "command", "environment", "export_part", "face_id", "face_name",
-           "find_fixture", "finish_study", "fixel_shape", "open_report", "prepare_study", "show_layout",
-           "study_object"]
+__all__ = ["MOD_DIR", "SETTINGS_FILE", "FixturekitError", "add_hardware", "check_fixels", "command", "environment",
+           "export_part", "face_id", "face_name", "find_fixture", "finish_study", "fixel_shape", "open_report",
+           "prepare_study", "show_layout", "study_object"]
 
-#: this module's folder (the installed workbench)
-MOD_DIR = Path(__file__).resolve().parent
-#: written by ``fixturekit freecad install``: the command line to run and fixturekit's version
-SETTINGS_FILE = MOD_DIR / "fixturekit.json"
 #: what the study reads: "stl" (the mesh, with ``--face-ids`` when the command has it) or "step"
 #: (the B-rep itself, once fixturekit reads STEP): the one switch between them
 PART_FORMAT = "stl"
-#: the group's name in the document
+#: the group's name in the document, and its catalogue hardware's
 GROUP_LABEL = "Fixture"
+HARDWARE_LABEL = "Fixture hardware"
 #: fixel colours by role (RGB 0..1); any other role gets LOCATOR_COLOUR
 CLAMP_COLOUR = (0.86, 0.16, 0.16)
 LOCATOR_COLOUR = (0.96, 0.58, 0.08)
+#: catalogue hardware colours: the baseplate, locating elements, clamps
+PLATE_COLOUR = (0.42, 0.47, 0.56)
+ELEMENT_COLOURS = {"locator": (0.20, 0.42, 0.72), "clamp": (0.62, 0.12, 0.20)}
 #: tessellation of the exported mesh: linear deflection relative to the bounding-box diagonal, and
 #: angular deflection (radians; below fixturekit's 30-degree face-splitting angle)
 LINEAR_RTOL = 5e-4
@@ -65,63 +83,8 @@ _OPTION_FLAGS = {"contacts": "--contacts", "mu": "--mu", "scheme": "--scheme", "
 _STUDY_ONLY = ("contacts", "min_contacts", "rank_by", "scheme", "clamps")
 #: the outputs of a study that this module reads
 CONTACTS, LAYOUTS, SUMMARY, REPORT = "contacts.csv", "layouts.csv", "summary.json", "report.html"
-
-
-class FixturekitError(Exception):
-    """A study or check that failed: the message is the command's one-line error."""
-
-
-# -- the command ---------------------------------------------------------------------------------
-
-def command() -> list[str]:
-    """The command line that runs fixturekit, as ``fixturekit freecad install`` recorded it."""
-    try:
-        settings = json.loads(SETTINGS_FILE.read_text(encoding="utf-8"))
-        return [str(c) for c in settings["command"]]
-    except (OSError, ValueError, KeyError, TypeError):
-        raise FixturekitError(f"fixturekit: error: {SETTINGS_FILE} is missing or unreadable: "
-                              "run `fixturekit freecad install` again") from None
-
-
-def environment() -> dict:
-    """The environment fixturekit runs in: FreeCAD's, less its PYTHON* variables."""
-    return _environment()
-
-
-def _environment() -> dict:
-    # FreeCAD's own Python settings must not reach fixturekit's interpreter (another Python, another
-    # numpy): that is the "numpy.dtype size changed" failure
-    return {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
-
-
-def run_fixturekit(args: list[str], *, timeout: float | None = None) -> subprocess.CompletedProcess:
-    """Run ``fixturekit ARGS``; a non-zero exit raises FixturekitError with its last stderr line."""
-    cmd = command() + [str(a) for a in args]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=_environment(), timeout=timeout,
-                              stdin=subprocess.DEVNULL, check=False)
-    except FileNotFoundError:
-        raise FixturekitError(f"fixturekit: error: {cmd[0]} not found: run `fixturekit freecad install` "
-                              "again from the fixturekit you mean to use") from None
-    except subprocess.TimeoutExpired:
-        raise FixturekitError(f"fixturekit: error: {args[0]} did not finish in {timeout:g} s") from None
-    if proc.returncode != 0:
-        lines = [line for line in proc.stderr.splitlines() if line.strip()]
-        raise FixturekitError(lines[-1] if lines else f"fixturekit: error: {args[0]} exited with "
-                              f"status {proc.returncode}")
-    return proc
-
-
-_FLAGS_CACHE: dict = {}
-
-
-def command_flags(name: str) -> frozenset:
-    """The options ``fixturekit NAME --help`` lists (found at run time: newer commands have more)."""
-    key = (tuple(command()), name)
-    if key not in _FLAGS_CACHE:
-        text = run_fixturekit([name, "--help"]).stdout
-        _FLAGS_CACHE[key] = frozenset(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", text))
-    return _FLAGS_CACHE[key]
+#: the built rank-1 fixture's plate and elements (``fixturekit.hardware.assembly``), and its format
+SOLIDS, SOLIDS_VERSION = "fixture-solids.json", 1
 
 
 # -- face names ----------------------------------------------------------------------------------
@@ -298,66 +261,16 @@ def _ranked(out: Path) -> list[dict]:
     return sorted(rows, key=lambda r: _float(r["rank"]))
 
 
-# -- fixel solids --------------------------------------------------------------------------------
-
-def fixel_shape(fixel: dict):
-    """The fixel as a Part solid in its own frame: tip touching the origin, body along +z.
-
-    ``fixel`` is summary.json's resolved ``config.fixel`` (kind, tip, tip_radius, body_radius,
-    length, pad_radius, pad_thickness, in the part's units). The profile is fixturekit's
-    (``fixturekit.fixels.fixel_profile``), with the spherical tip exact and revolved smoothly.
-    """
-    V = App.Vector
-    length, body = float(fixel["length"]), float(fixel["body_radius"])
-    edges = []
-    if fixel["kind"] == "pin" and fixel.get("tip", "sphere") == "sphere":
-        tip = float(fixel["tip_radius"])
-        s = math.sqrt(0.5)
-        edges.append(Part.Arc(V(0, 0, 0), V(tip * s, 0, tip * (1 - s)), V(tip, 0, tip)).toShape())
-        points = [V(tip, 0, tip)]
-    elif fixel["kind"] == "pin":
-        tip = float(fixel["tip_radius"])
-        points = [V(0, 0, 0), V(tip, 0, 0), V(tip, 0, tip)]
-    else:
-        pad, thick = float(fixel["pad_radius"]), float(fixel["pad_thickness"])
-        points = [V(0, 0, 0), V(pad, 0, 0), V(pad, 0, thick)]
-    r0, h = points[-1].x, points[-1].z
-    z_body = h + max(body - r0, 0.0)
-    if body > r0:
-        points.append(V(body, 0, z_body))
-    elif body < r0:
-        points.append(V(body, 0, h))
-    if fixel["kind"] == "clamp":
-        z_mid = max(z_body, length / 2)
-        points += [V(body, 0, z_mid), V(2 * body, 0, z_mid)]
-        body *= 2
-    points += [V(body, 0, length), V(0, 0, length)]
-    if edges:
-        points.append(V(0, 0, 0))
-    else:
-        points.append(points[0])
-    edges += [Part.makeLine(a, b) for a, b in itertools.pairwise(points) if (a - b).Length > 0]
-    face = Part.Face(Part.Wire(Part.__sortEdges__(edges)))
-    return face.revolve(V(0, 0, 0), V(0, 0, 1), 360)
-
-
-def _pose(point, inward):
-    """The placement standing a fixel on ``point`` along the outward normal ``-inward``."""
-    outward = App.Vector(-inward[0], -inward[1], -inward[2])
-    outward.normalize()
-    return App.Placement(App.Vector(*point), App.Rotation(App.Vector(0, 0, 1), outward))
-
-
 def _add_property(obj, kind: str, name: str, value, doc: str) -> None:
     if name not in obj.PropertiesList:
         obj.addProperty(kind, name, "Fixture", doc)
     setattr(obj, name, value)
 
 
-def _colour(obj, role: str) -> None:
+def _colour(obj, colour: tuple) -> None:
     view = getattr(obj, "ViewObject", None)
     if view is not None:
-        view.ShapeColor = CLAMP_COLOUR if role.strip().lower() == "clamp" else LOCATOR_COLOUR
+        view.ShapeColor = colour
 
 
 # -- the Fixture group ---------------------------------------------------------------------------
@@ -408,7 +321,9 @@ def study_object(obj, out_dir, *, keep_free=(), timeout=None, part_format=None, 
         "Fixture": one Part solid per fixel of the rank-1 layout (properties Role, FaceId, Face,
         NormalForce, Contact), and on the group p, SafetyFactor, Report, Rank, Ranked, Status.
         A study without an accessible force-closure layout gives a group without fixels whose
-        Status says so.
+        Status says so. When the study built its rank-1 fixture from catalogue elements (a
+        scheme study), the group's Hardware is the "Fixture hardware" group of
+        :func:`add_hardware`; else None.
 
     Raises
     ------
@@ -465,15 +380,75 @@ def finish_study(obj, plan: dict):
                   "the study's options (JSON)")
     _add_property(group, "App::PropertyString", "Report", str(out / REPORT), "the study's report")
     show_layout(group, 1)
+    _add_property(group, "App::PropertyLink", "Hardware", add_hardware(doc, out),
+                  "the rank-1 fixture in catalogue hardware (the Fixture hardware group), when it was built")
     doc.recompute()
     return group
 
 
 def _remove(group) -> None:
     doc = group.Document
-    for child in list(group.Group):
+    hardware = group.Hardware if "Hardware" in group.PropertiesList else None
+    for child in [*group.Group, *([*hardware.Group, hardware] if hardware is not None else [])]:
         doc.removeObject(child.Name)
     doc.removeObject(group.Name)
+
+
+def add_hardware(doc, folder):
+    """The study's built rank-1 fixture as group "Fixture hardware": the baseplate and its elements.
+
+    Reads ``fixture-solids.json``, which a study writes when its rank-1 layout was realised with
+    catalogue elements (a 3-2-1 or N-2-1 scheme). Every solid is built in plate coordinates (mm,
+    the plate's top face at z = 0) and placed in the part's frame, the document's, by the inverse
+    of summary.json's ``setup.transform``.
+
+    Parameters
+    ----------
+    doc : App.Document
+    folder : str or Path
+        The study's folder.
+
+    Returns
+    -------
+    App.DocumentObjectGroup or None
+        None when the study built no fixture. Otherwise one Part solid for the plate (Label its
+        catalogue id) and one per element, in contact order, Label'd with its catalogue id and
+        grid hole ("FK-RB-25-15 C4"), with properties CatalogId, Hole, Role, Contact, Height and
+        Reach (mm) and Angle (degrees).
+    """
+    path = Path(folder) / SOLIDS
+    if not path.is_file():
+        return None
+    data = json.loads(path.read_text(encoding="utf-8"))
+    if data.get("version") != SOLIDS_VERSION or data.get("units") != "mm":
+        raise FixturekitError(f"fixturekit: error: {path}: format {data.get('version')!r} is not this workbench's "
+                              f"({SOLIDS_VERSION}): install the workbench of the fixturekit that wrote it")
+    where = placement(data["to_part"])
+    group = doc.addObject("App::DocumentObjectGroup", "FixtureHardware")
+    group.Label = HARDWARE_LABEL
+    plate = doc.addObject("Part::Feature", "Baseplate")
+    plate.Label = data["plate"]["id"]
+    plate.Shape = plate_shape(data["plate"])
+    plate.Placement = where
+    _add_property(plate, "App::PropertyString", "CatalogId", data["plate"]["id"], "the catalogue id")
+    _colour(plate, PLATE_COLOUR)
+    group.addObject(plate)
+    for item in data["elements"]:
+        obj = doc.addObject("Part::Feature", "Element")
+        obj.Label = f"{item['element']} {item['hole']}"
+        obj.Shape = element_shape(item["pieces"])
+        obj.Placement = where
+        _add_property(obj, "App::PropertyString", "CatalogId", item["element"], "the catalogue id")
+        _add_property(obj, "App::PropertyString", "Hole", item["hole"], "the grid hole it stands in")
+        _add_property(obj, "App::PropertyString", "Role", item["role"], "locator or clamp")
+        _add_property(obj, "App::PropertyInteger", "Contact", int(item["contact"]), "contact index in the layout")
+        for name, doc_text in (("Height", "the contact's height above the plate (the setting), mm"),
+                               ("Reach", "the contact's distance from the hole's centre, mm"),
+                               ("Angle", "direction from the hole to the contact, degrees from the plate's +x")):
+            _add_property(obj, "App::PropertyFloat", name, float(item[name.lower()]), doc_text)
+        _colour(obj, ELEMENT_COLOURS.get(item["role"], ELEMENT_COLOURS["locator"]))
+        group.addObject(obj)
+    return group
 
 
 def show_layout(group, rank: int = 1):
@@ -517,40 +492,20 @@ def show_layout(group, rank: int = 1):
         inward = tuple(float(c[k]) for k in ("nx", "ny", "nz"))
         role = c.get("role", "") or "locator"
         fid = int(c["face_id"])
-        index = fid if group.BrepFaceIds and fid < len(shape.Faces) else _nearest_face(shape, point)
+        index = fid if group.BrepFaceIds and fid < len(shape.Faces) else nearest_face(shape, point)
         fixel = doc.addObject("Part::Feature", "Fixel")
         fixel.Label = f"Fixel{int(c['contact']) + 1} {role}"
         fixel.Shape = tip.copy()
-        fixel.Placement = _pose(_onto_face(shape.Faces[index], point, tolerance), inward)
+        fixel.Placement = fixel_pose(onto_face(shape.Faces[index], point, tolerance), inward)
         _add_property(fixel, "App::PropertyString", "Role", role, "locator or clamp")
         _add_property(fixel, "App::PropertyInteger", "FaceId", fid, "fixturekit's face id of the contact")
         _add_property(fixel, "App::PropertyString", "Face", face_name(index), "FreeCAD's name of the contact face")
         _add_property(fixel, "App::PropertyFloat", "NormalForce", _float(c.get("normal_force")),
                       "normal force at the contact (per unit of total force, from the LP's dual)")
         _add_property(fixel, "App::PropertyInteger", "Contact", int(c["contact"]), "contact index in the layout")
-        _colour(fixel, role)
+        _colour(fixel, CLAMP_COLOUR if role.strip().lower() == "clamp" else LOCATOR_COLOUR)
         group.addObject(fixel)
     return group
-
-
-def _nearest_face(shape, point) -> int:
-    """The index of the B-rep face nearest ``point``."""
-    vertex = Part.Vertex(App.Vector(*point))
-    distances = [face.distToShape(vertex)[0] for face in shape.Faces]
-    return distances.index(min(distances))
-
-
-def _onto_face(face, point, tolerance: float) -> tuple:
-    """``point`` (on the mesh fixturekit studied) moved onto the B-rep face itself.
-
-    The mesh's chords lie up to the tessellation's deflection inside a convex face and outside a
-    concave one; on the B-rep, a fixel touches the CAD part instead of entering it or floating.
-    """
-    distance, pairs, _ = face.distToShape(Part.Vertex(App.Vector(*point)))
-    if distance > tolerance:
-        return point  # not this face's point after all: leave it where fixturekit put it
-    p = pairs[0][0]
-    return (p.x, p.y, p.z)
 
 
 def check_fixels(group, *, timeout=None) -> dict:
