@@ -353,3 +353,56 @@ def test_the_setup_sheet_prints_on_one_a4_page(block_fixture, block_plate, tmp_p
     assert pdf.startswith(b"%PDF")
     assert re.findall(rb"/Count (\d+)", pdf) == [b"1"]
     assert len(re.findall(rb"/Type\s*/Page\b", pdf)) == 1
+
+
+# -- the fixture as CAD solids -------------------------------------------------------------------
+
+def _in_frame(piece, vertices: np.ndarray) -> np.ndarray:
+    """The vertices in the primitive's own frame (its pose inverted)."""
+    return trimesh.transform_points(vertices, np.linalg.inv(piece.pose))
+
+
+def test_each_checked_piece_is_its_primitive_faceted(block_fixture):
+    """The pieces the checks test are the primitives CAD builds: every vertex of a piece lies on or
+    in its exact primitive (tested in the primitive's own frame), and reaches its extent."""
+    from fixturekit.hardware.bodies import element_primitives
+
+    r = block_fixture
+    for i, element in enumerate(r.elements()):
+        primitives = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i])
+        pieces = r.pieces(i)
+        assert len(primitives) == len(pieces) >= 2 and primitives[0].kind in ("sphere", "cylinder")
+        for piece, mesh in zip(primitives, pieces, strict=True):
+            np.testing.assert_allclose(piece.pose[:3, :3] @ piece.pose[:3, :3].T, np.eye(3), atol=1e-12)
+            v = _in_frame(piece, np.asarray(mesh.vertices))
+            if piece.kind == "sphere":
+                assert np.linalg.norm(v, axis=1) == pytest.approx(piece.size[0], rel=1e-9)
+            elif piece.kind == "cylinder":
+                radius, height = piece.size
+                assert np.hypot(v[:, 0], v[:, 1]) == pytest.approx(radius, rel=1e-9)
+                assert v[:, 2].min() == pytest.approx(0, abs=1e-9) and v[:, 2].max() == pytest.approx(height)
+            else:
+                np.testing.assert_allclose(v.min(axis=0), 0, atol=1e-9)
+                np.testing.assert_allclose(v.max(axis=0), piece.size, rtol=1e-12)
+
+
+def test_fixture_solids_map_the_plate_to_the_parts_frame_in_mm(block_fixture):
+    from fixturekit.hardware.assembly import fixture_solids
+
+    data = fixture_solids(block_fixture, SETUP)
+    assert data["units"] == "mm" and [e["element"] for e in data["elements"]] == list(block_fixture.element)
+    assert [e["hole"] for e in data["elements"]] == list(block_fixture.labels)
+    np.testing.assert_allclose(np.array(data["to_part"]) @ SETUP, np.eye(4), atol=1e-12)
+    assert data["plate"]["upper"][2] == 0.0 and len(data["plate"]["holes"]) == 12 * 8
+    # a part in inches: the plate is mm, the part's frame scaled to mm stays rigid
+    inch = np.diag([25.4, 25.4, 25.4, 1.0])
+    inch[:3, 3] = SETUP[:3, 3]
+    to_part = np.array(fixture_solids(block_fixture, inch, mm_per_unit=25.4)["to_part"])
+    np.testing.assert_allclose(to_part[:3, :3], np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(to_part[:3, 3], -SETUP[:3, 3], atol=1e-12)
+    with pytest.raises(ValueError, match="not a rotation"):
+        fixture_solids(block_fixture, inch)
+    bad = realise_contacts(np.array([[100.0, 100.0, 212.0]]), np.array([[0.0, 0.0, 1.0]]), ["locator"], None,
+                           block_fixture.catalog)
+    with pytest.raises(ValueError, match="must be buildable: contact 0: no locator reaches"):
+        fixture_solids(bad, SETUP)

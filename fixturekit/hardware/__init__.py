@@ -5,5 +5,6 @@ elements; :func:`~fixturekit.hardware.realise.realise_contacts` turns a layout's
 plate coordinates (mm; a hole at the origin, z = 0 on the plate's top face, +z up), into one
 element in one grid hole each; :mod:`~fixturekit.hardware.bodies` builds the element solids and
 checks them against the part (access) and the part's loading path; :mod:`~fixturekit.hardware.shop`
-writes what the shop builds from (fixture table, bill of materials, setup sheet).
+writes what the shop builds from (fixture table, bill of materials, setup sheet), and
+:mod:`~fixturekit.hardware.assembly` describes the plate and elements for CAD (the FreeCAD workbench).
 """
