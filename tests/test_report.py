@@ -778,3 +778,24 @@ def test_the_history_chart_keeps_its_last_label_inside():
     svg = plots.best_p_history([(0, None), (5000, 0.5), (20000, 0.05)])
     last = re.findall(r'<text x="([0-9.]+)"[^>]*text-anchor="(\w+)"[^>]*class="tick">([^<]*)</text>', svg)[-1]
     assert last[2] == "20000" and last[1] == "end"
+
+
+def test_a_built_fixture_writes_its_cad_solids_and_a_rerun_without_one_removes_them(study, tmp_path):
+    """fixture-solids.json (what the FreeCAD workbench builds) is the shop's solids, and goes away
+    when a rerun in the same folder built no fixture (the workbench must not show an old one)."""
+    from test_hardware import NORMALS, PART_POINTS, PRELOAD, ROLES, SETUP
+
+    from fixturekit.hardware.assembly import fixture_solids
+    from fixturekit.hardware.catalog import load_catalog
+    from fixturekit.hardware.realise import realise_contacts
+    from fixturekit.hardware.shop import bom_table, fixture_table
+
+    points = PART_POINTS @ SETUP[:3, :3].T + SETUP[:3, 3]
+    r = realise_contacts(points, NORMALS, ROLES, PRELOAD, load_catalog())
+    solids = fixture_solids(r, SETUP)
+    shop = {"fixture": fixture_table(r), "bom": bom_table(r), "setup_html": "<html></html>", "solids": solids}
+    paths = write_report(dataclasses.replace(study, shop=shop), tmp_path)
+    assert paths["solids"] == tmp_path / "fixture-solids.json"
+    assert json.loads(paths["solids"].read_text()) == solids
+    assert paths["solids"].stat().st_mode & 0o777 == paths["layouts"].stat().st_mode & 0o777
+    assert "solids" not in write_report(study, tmp_path) and not (tmp_path / "fixture-solids.json").exists()
