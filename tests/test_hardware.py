@@ -140,12 +140,26 @@ def test_seat_lift_and_snap(catalog):
     # the bottom, SL-25-40 at 35 mm, the clamp at 55 mm)
     points = _to_plate(PART_POINTS, SETUP) - [0, 0, 25]
     assert seat_lift(points, NORMALS, ROLES, catalog) == 15.0
-    # moved off the grid by (3, 4): bottom contacts stay (offset supports reach them), side
-    # contacts slide along their face back onto a hole's axis, the clamp is within reach
+    # moved off the grid by (3, 4): bottom contacts stay (offset supports reach them), and so do
+    # the side contacts: their ball tips may push up to 10° off the normal, and the holes behind
+    # them are 34 and 42 mm away, 3 and 4 mm off their axes (atan(3/34) = 5.0°, atan(4/42) = 5.4°)
     snapped = snap_contacts(_to_plate(PART_POINTS, SETUP) + np.array([3.0, 4.0, 0.0]), NORMALS, ROLES, catalog)
-    np.testing.assert_allclose(snapped.moved, [0, 0, 0, 3, 3, 4, 0])
-    np.testing.assert_allclose(snapped.points[3], [100, 84, 45])
-    np.testing.assert_allclose(snapped.points[5], [83, 100, 45])
+    np.testing.assert_allclose(snapped.moved, 0.0, atol=1e-12)
+    # moved by (12, 4): the y = 0 face's contacts are 12 mm off the axes of the holes
+    # (100, 50) and (150, 50), 34 mm behind; each slides until its hole is 10° off its normal:
+    # 12 - 34 tan 10° = 6.005 mm, to x = 100 + 34 tan 10°; the x = 0 face's contact stays
+    # (4 mm off the axis of (50, 100), 42 mm behind: 5.4°)
+    shifted = _to_plate(PART_POINTS, SETUP) + np.array([12.0, 4.0, 0.0])
+    snapped = snap_contacts(shifted, NORMALS, ROLES, catalog)
+    slide = 12 - 34 * np.tan(np.radians(10))
+    np.testing.assert_allclose(snapped.moved, [0, 0, 0, slide, slide, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(snapped.points[3], [100 + 34 * np.tan(np.radians(10)), 84, 45])
+    np.testing.assert_allclose(snapped.points[4], [150 + 34 * np.tan(np.radians(10)), 84, 45])
+    # and every snapped contact is realised where it is, by the element the snap chose
+    r = realise_contacts(snapped.points, NORMALS, ROLES, PRELOAD, catalog)
+    assert r.buildable, r.reason
+    np.testing.assert_allclose(r.element_contacts(), snapped.points, atol=1e-9)
+    np.testing.assert_allclose(r.hole_xy[3:5], [[100, 50], [150, 50]])
 
 
 def test_the_loading_check_finds_the_element_under_an_overhang(catalog, block_fixture, block_plate):

@@ -81,7 +81,7 @@ def fixture_solids(realisation: Realisation, transform, *, mm_per_unit: float = 
     elements = []
     labels = r.labels
     for i, element in enumerate(r.elements()):
-        pieces = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i])
+        pieces = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i])
         elements.append({
             "contact": i, "element": str(r.element[i]), "hole": str(labels[i]), "role": str(r.roles[i]),
             "height": float(r.height[i]), "reach": float(r.reach[i]), "angle": float(r.angle[i]),

@@ -121,17 +121,19 @@ def _bar(start: np.ndarray, end: np.ndarray, width: float, z0: float, z1: float)
     return Primitive("box", (length, width, z1 - z0), pose)
 
 
-def _tip(element: Element, contact: np.ndarray, push: np.ndarray) -> Primitive:
-    """The tip whose extreme point along ``push`` is the contact."""
+def _tip(element: Element, contact: np.ndarray, push: np.ndarray, normal=None) -> Primitive:
+    """The tip whose extreme point along ``push`` is the contact (a sphere: along ``normal``, the
+    contact's inward normal, where given: a ball touches a face where the face's normal runs
+    through its centre, whichever way the element pushes)."""
     r = element.tip_radius
     if element.tip == "sphere":
-        return Primitive("sphere", (r,), _translation(contact - r * push))
+        return Primitive("sphere", (r,), _translation(contact - r * (push if normal is None else np.asarray(normal))))
     return Primitive("cylinder", (r, r), _frame(push, contact - r * push))  # a pad r high, r wide
 
 
 @functools.lru_cache(maxsize=4096)
 def _primitives_cached(element: Element, hx: float, hy: float, height: float, reach: float,
-                       angle_deg: float) -> tuple[Primitive, ...]:
+                       angle_deg: float, normal: tuple[float, float, float] | None = None) -> tuple[Primitive, ...]:
     hole = np.array([hx, hy])
     a = np.radians(angle_deg)
     u = np.array([np.cos(a), np.sin(a)])
@@ -140,7 +142,7 @@ def _primitives_cached(element: Element, hx: float, hy: float, height: float, re
     push = push_direction(element, angle_deg)
     D, r = element.diameter, element.tip_radius
     w, t = element.arm_width, element.arm_thickness
-    out: list[Primitive | None] = [_tip(element, contact, push)]
+    out: list[Primitive | None] = [_tip(element, contact, push, normal)]
     if element.direction == "up":
         base = height - r
         if reach > 0:
@@ -164,15 +166,23 @@ def _primitives_cached(element: Element, hx: float, hy: float, height: float, re
     return pieces
 
 
+def _key(normal) -> tuple[float, float, float] | None:
+    if normal is None:
+        return None
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    return (float(n[0]), float(n[1]), float(n[2]))
+
+
 def element_primitives(element: Element, hole_xy: np.ndarray, height: float, reach: float,
-                       angle_deg: float) -> tuple[Primitive, ...]:
+                       angle_deg: float, *, normal=None) -> tuple[Primitive, ...]:
     """The element's convex pieces as primitive solids placed in plate coordinates (the tip first).
 
     Arguments as :func:`element_pieces`, whose meshes are these primitives faceted: a CAD tool
     builds the exact solids from them (sphere, cylinder, box and a rigid pose each).
     """
     return _primitives_cached(element, float(hole_xy[0]), float(hole_xy[1]), float(height), float(reach),
-                              float(angle_deg))
+                              float(angle_deg), _key(normal))
 
 
 def _mesh(piece: Primitive) -> trimesh.Trimesh:
@@ -190,12 +200,12 @@ def _mesh(piece: Primitive) -> trimesh.Trimesh:
 
 @functools.lru_cache(maxsize=4096)
 def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach: float,
-                   angle_deg: float) -> tuple[trimesh.Trimesh, ...]:
-    return tuple(_mesh(p) for p in _primitives_cached(element, hx, hy, height, reach, angle_deg))
+                   angle_deg: float, normal=None) -> tuple[trimesh.Trimesh, ...]:
+    return tuple(_mesh(p) for p in _primitives_cached(element, hx, hy, height, reach, angle_deg, normal))
 
 
 def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: float, angle_deg: float,
-                   *, backoff: float = 0.0) -> tuple[trimesh.Trimesh, ...]:
+                   *, backoff: float = 0.0, normal=None) -> tuple[trimesh.Trimesh, ...]:
     """The element's convex pieces, placed in plate coordinates.
 
     Parameters
@@ -213,6 +223,10 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
     backoff : float
         Move the element this far against its push direction (mm): the collision checks' way of
         letting a tip touch its contact.
+    normal : (3,) float, optional
+        The contact's unit inward normal: a spherical tip is centred on it (a side element may
+        push up to ``hardware.angle_tol_deg`` off the normal; its ball still touches the face at
+        the contact, not beside it).
 
     Returns
     -------
@@ -220,7 +234,7 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
         Closed convex meshes (read-only; cached), the tip first.
     """
     pieces = _pieces_cached(element, float(hole_xy[0]), float(hole_xy[1]), float(height), float(reach),
-                            float(angle_deg))
+                            float(angle_deg), _key(normal))
     if backoff == 0:
         return pieces
     shift = -backoff * push_direction(element, angle_deg)

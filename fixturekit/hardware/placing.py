@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from .catalog import Catalog
 from .realise import _check_contacts, _config, _direction_ok, _fmt_n, _table
@@ -81,7 +82,7 @@ def _rz(yaw: float) -> np.ndarray:
 
 
 def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, catalog: Catalog, config=None, *,
-                limits: np.ndarray | None = None):
+                limits: np.ndarray | None = None, outside: np.ndarray | None = None):
     """Snap P copies of one layout (moved, not turned) to the grid, all at once.
 
     Parameters
@@ -98,6 +99,11 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         upper bounds of its two coordinates of movement (a side contact: along its face's
         horizontal tangent, ``(-n_y, n_x) / |n_xy|``, and z; an up or down contact: x and y),
         for example its face's extent less an inset. A position outside them is not taken.
+    outside : (P, H) float, optional
+        How far each hole's centre lies outside the part's outline in each position, mm
+        (negative inside): a side or down element's post, which rises past the part's underside,
+        must stand clear of the part by its radius and ``element_clearance`` (up elements stand
+        under the part).
 
     Returns
     -------
@@ -110,8 +116,9 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     hole : (P, m) int
         Index of its hole in ``catalog.plate.holes()`` (-1 where none).
 
-    A side contact slides along its face's horizontal tangent onto the axis of a hole behind it
-    (at a reach in the element's range, pushing along the normal) and up or down into the
+    A side contact slides along its face's horizontal tangent until a hole behind it is within
+    reach and its push direction (from the hole's centre to the contact) within
+    ``angle_tol_deg`` of the normal (onto the hole's axis for a flat tip), and up or down into the
     element's height range; an up or down contact moves horizontally onto the ring of the
     element's reach around a hole, its height in the element's range. Contacts are snapped side
     ones first, each to a hole no earlier contact took.
@@ -131,8 +138,11 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     hole = np.full((P, m), -1, dtype=np.int64)
     taken = np.zeros((P, len(hole_xy)), dtype=bool)
     rows = np.arange(P)
-    # two contacts closer than two tips (and the clearance) would need one element
-    apart = 2 * max(e.tip_radius for e in catalog.elements) + cfg.element_clearance
+    tan_tol = np.tan(np.radians(cfg.angle_tol_deg))
+    # the tips of two elements must not meet: each tip a ball of its radius on its contact's normal
+    tip = np.array([e.tip_radius for e in catalog.elements])
+    centres = np.zeros((P, m, 3))
+    radii = np.zeros((P, m))
     placed: list[int] = []
     kinds = [min((_ORDER[d] for d in table["direction"][usable[i]]), default=3) for i in range(m)]
     for i in sorted(range(m), key=lambda k: (kinds[k], k)):
@@ -144,35 +154,61 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
             if table["direction"][e] == "side":
                 u = normals[i, :2] / np.linalg.norm(normals[i, :2])
                 t = np.array([-u[1], u[0]])
-                d = rel @ u                                # (P, H) reach along the push
-                s = -(rel @ t)                             # (P, H) slide along the face onto the axis
-                z = np.clip(p[:, 2], hmin, hmax)
-                cost = np.where((d >= rmin - tol) & (d <= rmax + tol), np.hypot(s, (z - p[:, 2])[:, None]), np.inf)
+                d = rel @ u                                # (P, H) depth of the contact in front of the hole
+                lateral = rel @ t                          # (P, H) its offset from the hole's axis
+                # a ball may push off the normal (within the angle); a flat pad must face it squarely;
+                # the reach sqrt(d^2 + l^2) must be in range: the new offset l in [lo, hi] or [-hi, -lo],
+                # and within the face's extent along the tangent: l in [w0, w1]
+                slack = np.maximum(d, 0.0) * (tan_tol if table["sphere"][e] else 0.0)
+                with np.errstate(invalid="ignore"):
+                    hi = np.minimum(slack, np.sqrt((rmax + tol) ** 2 - d**2))
+                hi = np.where(np.isnan(hi), -np.inf, hi)
+                lo = np.sqrt(np.maximum((rmin - tol) ** 2 - d**2, 0.0))
+                zlo, zhi = np.full(P, hmin), np.full(P, hmax)
+                w0, w1 = np.full_like(d, -np.inf), np.full_like(d, np.inf)
+                if limits is not None:
+                    lim = limits[:, i]
+                    shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
+                    w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
+                    zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
+                best_l = np.full_like(d, np.nan)
+                for a_, b_ in ((lo, hi), (-hi, -lo)):
+                    a2, b2 = np.maximum(a_, w0), np.minimum(b_, w1)
+                    ok = (d > 0) & (a2 <= b2)
+                    cand = np.clip(lateral, a2, np.where(ok, b2, a2))
+                    take = ok & (np.isnan(best_l) | (np.abs(cand - lateral) < np.abs(best_l - lateral)))
+                    best_l = np.where(take, cand, best_l)
+                feasible = np.isfinite(best_l) & (zlo <= zhi)[:, None]
+                s = np.where(feasible, best_l - lateral, 0.0)
+                z = np.clip(p[:, 2], zlo, np.maximum(zlo, zhi))
+                cost = np.where(feasible, np.hypot(s, (z - p[:, 2])[:, None]), np.inf)
                 cost[taken] = np.inf
+                if outside is not None:
+                    cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
                 xyz = np.concatenate([p[:, None, :2] + s[..., None] * t, np.broadcast_to(z[:, None, None], (*s.shape, 1))],
                                      axis=2)                                  # (P, H, 3)
-                if limits is not None:
-                    along = (p[:, :2] @ t)[:, None] + s             # (P, H) the tangent coordinate
-                    lim = limits[:, i]
-                    cost[(along < lim[:, None, 0, 0]) | (along > lim[:, None, 1, 0])] = np.inf
-                    cost[(z < lim[:, 0, 1]) | (z > lim[:, 1, 1])] = np.inf
-                _keep_apart(cost, xyz, targets, placed, apart)
+                _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
                 k = np.argmin(cost, axis=1)
                 target = xyz[rows, k]
             else:
-                d = np.hypot(rel[..., 0], rel[..., 1])     # (P, H)
+                # into the face's extent first (a contact at its edge moves in), then onto the ring
+                start = p[:, :2] if limits is None else np.clip(p[:, :2], limits[:, i, 0], limits[:, i, 1])
+                rel_in = start[:, None, :] - hole_xy[None]
+                d = np.hypot(rel_in[..., 0], rel_in[..., 1])     # (P, H)
                 r_star = np.clip(d, rmin, rmax)
-                cost = np.abs(r_star - d)
+                safe = np.where(d > 0, d, 1.0)
+                direction = np.where((d > 0)[..., None], rel_in / safe[..., None], np.array([1.0, 0.0]))
+                xy = hole_xy[None] + r_star[..., None] * direction        # (P, H, 2)
+                cost = np.linalg.norm(xy - p[:, None, :2], axis=2)
                 cost[(p[:, 2] < hmin - tol) | (p[:, 2] > hmax + tol)] = np.inf
                 cost[taken] = np.inf
-                safe = np.where(d > 0, d, 1.0)
-                direction = np.where((d > 0)[..., None], rel / safe[..., None], np.array([1.0, 0.0]))
-                xy = hole_xy[None] + r_star[..., None] * direction        # (P, H, 2)
+                if outside is not None and table["direction"][e] == "down":
+                    cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
                 xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:2], 1))], axis=2)
                 if limits is not None:
                     lim = limits[:, i]
-                    cost[np.any((xy < lim[:, None, 0]) | (xy > lim[:, None, 1]), axis=2)] = np.inf
-                _keep_apart(cost, xyz, targets, placed, apart)
+                    cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=2)] = np.inf
+                _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
                 k = np.argmin(cost, axis=1)
                 target = xyz[rows, k]
             c = cost[rows, k]
@@ -181,6 +217,8 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
             targets[better, i] = target[better]
             element[better, i] = e
             best_hole[better] = k[better]
+            centres[better, i] = target[better] - tip[e] * normals[i]
+            radii[better, i] = tip[e]
         ok = best_hole >= 0
         taken[rows[ok], best_hole[ok]] = True
         hole[:, i] = best_hole
@@ -188,11 +226,13 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     return targets, moved, element, hole
 
 
-def _keep_apart(cost: np.ndarray, xyz: np.ndarray, targets: np.ndarray, placed: list[int], apart: float) -> None:
-    """Refuse (cost inf) positions (P, H, 3) within ``apart`` of a contact snapped before."""
+def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: float, centres: np.ndarray, radii: np.ndarray,
+                placed: list[int], clearance: float) -> None:
+    """Refuse (cost inf) positions whose tip, a ball of ``radius`` centred at ``centres_here``
+    (P, H, 3), would come within ``clearance`` of the tip of a contact snapped before."""
     for j in placed:
-        near = np.linalg.norm(xyz - targets[:, j][:, None, :], axis=2) < apart
-        cost[near] = np.inf
+        gap = np.linalg.norm(centres_here - centres[:, j][:, None, :], axis=2) - radius - radii[:, j][:, None]
+        cost[gap < clearance] = np.inf
 
 
 @dataclass(frozen=True)
@@ -288,6 +328,19 @@ def _seats(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, table, cf
     return lifts[good][:_SEATS]
 
 
+def _outside(outline: np.ndarray, offsets: np.ndarray, hole_xy: np.ndarray) -> np.ndarray | None:
+    """(P, H) how far each hole lies outside the part's convex outline (n, 2) moved by each offset
+    (P, 2), mm: the largest of its distances past the outline's edges (exact inside and beside an
+    edge, less than the distance near a corner: on the safe side)."""
+    try:
+        hull = ConvexHull(outline)
+    except QhullError:                   # a flat outline (a part seen edge on) covers no hole
+        return None
+    eq = hull.equations                                          # (E, 3): unit n . x + c <= 0 inside
+    rel = hole_xy[None, :, :] - offsets[:, None, :]              # (P, H, 2)
+    return np.max(rel @ eq[:, :2].T + eq[:, 2], axis=2)
+
+
 def _side(normals: np.ndarray, cfg) -> np.ndarray:
     return np.abs(normals[:, 2]) <= np.sin(np.radians(cfg.angle_tol_deg))
 
@@ -297,15 +350,15 @@ def _tangent(n: np.ndarray) -> np.ndarray:
     return np.array([-u[1], u[0]])
 
 
-def _limits(regions, R: np.ndarray, normals: np.ndarray, inset: float, cfg) -> np.ndarray:
-    """(m, 2, 2) each contact's face extent along its two coordinates of movement, less the inset
-    (turned by R, before any move)."""
+def _limits(regions, R: np.ndarray, normals: np.ndarray, insets: np.ndarray, cfg) -> np.ndarray:
+    """(m, 2, 2) each contact's face extent along its two coordinates of movement, less its inset
+    (m,) (turned by R, before any move)."""
     side = _side(normals, cfg)
     out = np.empty((len(normals), 2, 2))
     for i, verts in enumerate(regions):
         v = np.asarray(verts, dtype=float) @ R.T
         coords = np.column_stack([v[:, :2] @ _tangent(normals[i]), v[:, 2]]) if side[i] else v[:, :2]
-        out[i, 0], out[i, 1] = coords.min(axis=0) + inset, coords.max(axis=0) - inset
+        out[i, 0], out[i, 1] = coords.min(axis=0) + insets[i], coords.max(axis=0) - insets[i]
     return out
 
 
@@ -340,7 +393,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         within its face's extent along the directions it moves in, less ``inset``. (An extent,
         not the face: the caller projects the snapped contacts back onto their faces.)
     inset : float
-        mm.
+        mm; each contact keeps at least its elements' largest tip radius from the extent's edge.
     steps : int
         Offsets tried along each grid axis within one pitch.
     keep : int
@@ -364,6 +417,10 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         dirs = sorted(set(table["direction"][table["role"] == roles[i]]))
         return [], (f"contact {i}: no {roles[i]} pushes within {cfg.angle_tol_deg:g}° of its inward normal "
                     f"{_fmt_n(normals[i])} (the catalogue's {roles[i]}s push {', '.join(dirs) or 'nowhere'})")
+    # a tip stays its radius inside its face's extent (a pad must lie on the face; a ball beside
+    # a wall would touch the wall)
+    tips = np.array([e.tip_radius for e in catalog.elements])
+    insets = np.maximum(inset, [0.5 * float(tips[usable[i]].max()) for i in range(len(points))])
     seats = np.unique(np.round(_seats(points, normals, roles, table, cfg), 9))
     if len(seats) == 0:
         return [], "no seat height puts every up and down contact within an element's height range"
@@ -372,6 +429,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     grid = (np.arange(steps) / steps) * plate.pitch
     offsets = centre + np.stack(np.meshgrid(grid, grid, indexing="ij"), axis=-1).reshape(-1, 2)   # (P, 2)
     lower, upper = plate.bounds[:, :2]
+    _, hole_xy = plate.holes()
     found, fits = [], False
     for yaw in _yaws(normals):
         R = _rz(yaw)
@@ -383,12 +441,14 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         if not on_plate.any():
             continue
         fits = True
-        base = None if regions is None else _limits(regions, R, n_rot, inset, cfg)
+        outside = None if footprint is None or len(footprint) < 3 else _outside(f, offsets[on_plate], hole_xy)
+        base = None if regions is None else _limits(regions, R, n_rot, insets, cfg)
         for seat in seats:
             shift = np.column_stack([offsets[on_plate], np.full(on_plate.sum(), seat)])      # (P, 3)
             moved_pts = p_rot[None] + shift[:, None, :]
             limits = None if base is None else base[None] + _limit_shift(shift, n_rot, cfg)
-            targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits)
+            targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits,
+                                                     outside=outside)
             total = moved.sum(axis=1)
             for k in np.flatnonzero(np.isfinite(total)):
                 found.append((float(total[k]), float(seat), yaw, offsets[on_plate][k], targets[k], moved[k],

@@ -171,7 +171,7 @@ class Realisation:
         if not self.element[i]:
             return ()
         return element_pieces(self.catalog.element(self.element[i]), self.hole_xy[i], self.height[i],
-                              self.reach[i], self.angle[i], backoff=backoff)
+                              self.reach[i], self.angle[i], backoff=backoff, normal=self.normals[i])
 
 
 def _check_contacts(points, normals, roles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -225,6 +225,8 @@ def _table(catalog: Catalog) -> dict[str, np.ndarray]:
         "r": np.array([e.reach for e in els], dtype=np.float64).reshape(-1, 2),
         "force": np.array([np.inf if e.force_max is None else e.force_max for e in els]),
         "parts": np.array([e.parts for e in els], dtype=np.int64),
+        "sphere": np.array([e.tip == "sphere" for e in els], dtype=bool),
+        "radius": np.array([e.diameter / 2 for e in els], dtype=np.float64),
     }
 
 
@@ -294,7 +296,7 @@ def _pairs(point, normal, elements: np.ndarray, table, hole_xy, free, cfg):
         with np.errstate(invalid="ignore", divide="ignore"):
             u = delta / d[:, None]
         cos = np.where(d > 0, u @ normal[:2], -1.0)           # the normal's component along the push
-        ok[side] &= (cos >= cos_tol)[None, :]
+        ok[side] &= (cos >= cos_tol - 1e-9)[None, :]
     e_i, h_i = np.nonzero(ok)
     e_idx = elements[e_i]
     rating = np.where(np.isinf(table["force"][e_idx]), 0.0, table["force"][e_idx])
@@ -373,7 +375,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
                          f"hole is {nearest:.1f} mm away horizontally; those elements reach "
                          f"{r[:, 0].min():.1f} to {r[:, 1].max():.1f} mm)")
             continue
-        chosen = _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, points[i], part, placed, cfg) \
+        chosen = _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, points[i], normals[i], part, placed, cfg) \
             if part is not None else 0
         if chosen < 0:
             first = catalog.elements[e_idx[0]].id
@@ -387,7 +389,8 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
         out_reach[i], out_angle[i] = reach[chosen], angle[chosen]
         free[h] = False
         if part is not None:
-            body = element_pieces(catalog.elements[e], hole_xy[h], points[i, 2], reach[chosen], angle[chosen])
+            body = element_pieces(catalog.elements[e], hole_xy[h], points[i, 2], reach[chosen], angle[chosen],
+                                  normal=normals[i])
             placed.append(collision.bvh_model(trimesh.util.concatenate(list(body))))
     ok = out_h >= 0
     idx = np.where(ok[:, None], hole_index[np.maximum(out_h, 0)], -1)
@@ -413,7 +416,7 @@ def _post_tops(elements: list[Element], height: float) -> np.ndarray:
     return np.array(out)
 
 
-def _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, point, part, placed, cfg) -> int:
+def _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, point, normal, part, placed, cfg) -> int:
     """Index of the first preferred pair whose body clears the part and the placed elements, or -1."""
     # a screen over every pair at once: a post whose axis runs through the part below its top
     # (one inside test per hole and height sample) cannot be clear; FCL decides the rest
@@ -425,7 +428,8 @@ def _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, point, part, placed
     screened = np.any(inside[inverse] & (z[None, :] < tops[:, None]), axis=1)
     for k in np.flatnonzero(~screened):
         element = catalog.elements[e_idx[k]]
-        pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k], backoff=cfg.backoff)
+        pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k], backoff=cfg.backoff,
+                                normal=normal)
         if piece_hits_part(pieces, part):
             continue
         model = collision.bvh_model(trimesh.util.concatenate(list(pieces)))
