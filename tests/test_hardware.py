@@ -8,11 +8,13 @@ written fixture.csv and bom.csv alone.
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from independent import locator_rank
 
 from fixturekit.config import HardwareConfig, StudyConfig
 from fixturekit.errors import ConfigError
@@ -421,3 +423,67 @@ def test_fixture_solids_map_the_plate_to_the_parts_frame_in_mm(block_fixture):
                            block_fixture.catalog)
     with pytest.raises(ValueError, match="must be buildable: contact 0: no locator reaches"):
         fixture_solids(bad, SETUP)
+
+
+# -- the default study builds its rank-1 fixture from the default catalogue ----------------------
+
+EXAMPLE_BLOCK = Path(__file__).resolve().parents[1] / "parts" / "block_pocket_holes.step"
+
+
+@pytest.fixture(scope="module")
+def built_study(tmp_path_factory):
+    """The default study of the example block (80 x 60 x 30 mm, a pocket and holes), its report written."""
+    import fixturekit as fk
+    from fixturekit.report import write_report
+
+    out = tmp_path_factory.mktemp("built")
+    result = fk.run_study(EXAMPLE_BLOCK)
+    write_report(result, out)
+    return result, out
+
+
+@pytest.mark.slow
+def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_files(built_study, catalog):
+    """Rank 1 is buildable: every element from the catalogue, in a grid hole, within its ranges
+    and rating, and the contacts of contacts.csv, mapped by summary.json's setup.transform, are
+    where fixture.csv's holes, reaches, angles and heights put the elements' tips."""
+    import json
+
+    _, out = built_study
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["hardware"]["buildable"] >= 1 and summary["hardware"]["snapped"] >= 1
+    layouts = pd.read_csv(out / "layouts.csv")
+    first = layouts.sort_values("rank").iloc[0]
+    assert bool(first["buildable"]) and first["locating_rank"] == 6
+    fx = pd.read_csv(out / "fixture.csv")
+    spec = {e.id: e for e in catalog.elements}
+    pitch = catalog.plate.pitch
+    for value in np.concatenate([fx["hole_x"], fx["hole_y"]]) / pitch:
+        assert abs(value - round(value)) < 1e-9
+    assert len(set(zip(fx["hole_x"], fx["hole_y"], strict=True))) == len(fx)
+    tol = 0.01 + 1e-3                       # the realisation's tolerance and fixture.csv's 6 digits
+    for row in fx.itertuples():
+        e = spec[row.element]
+        assert e.role == row.role
+        assert e.height[0] - tol <= row.height <= e.height[1] + tol
+        assert e.reach[0] - tol <= row.reach <= e.reach[1] + tol
+        if row.role == "clamp":
+            assert row.force <= e.force_max
+    contacts = pd.read_csv(out / "contacts.csv")
+    mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
+    T = np.array(summary["setup"]["transform"])
+    plate = mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3]
+    a = np.radians(fx["angle"].to_numpy())
+    put = np.column_stack([fx["hole_x"] + fx["reach"] * np.cos(a), fx["hole_y"] + fx["reach"] * np.sin(a), fx["height"]])
+    np.testing.assert_allclose(put, plate, atol=0.02)
+    # the transform is rigid (a turn about +z at most: the part keeps its set-up pose) and in mm
+    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+    # the locators fix the part (an independent SVD), and each side element pushes within 10° of its normal
+    loc = mine["role"].to_numpy() == "locator"
+    normals = mine[["nx", "ny", "nz"]].to_numpy() @ T[:3, :3].T
+    assert locator_rank(plate[loc], normals[loc]) == 6
+    side = np.abs(normals[:, 2]) < 0.5
+    push = np.column_stack([np.cos(a), np.sin(a)])[side]
+    horizontal = normals[side, :2] / np.linalg.norm(normals[side, :2], axis=1, keepdims=True)
+    assert np.all(np.sum(push * horizontal, axis=1) >= np.cos(np.radians(10)) - 1e-9)
+    assert (out / "setup.html").exists() and (out / "bom.csv").exists()
