@@ -58,7 +58,7 @@ def _face_normal(result, face: int) -> np.ndarray:
 def test_a_321_study_of_a_box_ranks_first_six_deterministic_locators_on_three_faces(study_321):
     r = study_321
     best = r.best
-    assert best is not None and best["origin"] in ("scheme", "refined")
+    assert best is not None and best["origin"] in ("scheme", "refined", "snapped")
     c = r.layout_contacts(int(best["layout_id"]))
     loc = c[c["role"] == "locator"]
     clamps = c[c["role"] == "clamp"]
