@@ -46,6 +46,7 @@ Writes ``benchmarks/results/study.json``.
 from __future__ import annotations
 
 import argparse
+import csv
 import itertools
 import json
 import math
@@ -68,19 +69,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 REALPARTS = ROOT / "tests" / "data" / "realparts"
 #: the valid solids among the real parts and the units they were drawn in (realparts/README.md)
-REAL_UNITS = {
-    "20mm-xyz-cube.stl": "mm",
-    "7_8ths_cube.stl": "mm",
-    "angle_block.STL": "in",
-    "busted.STL": "in",
-    "featuretype.STL": "in",
-    "idler_riser.STL": "in",
-    "multibody.stl": "in",
-    "numpystl_rear_case.stl": "mm",
-    "octagonal_pocket.stl": "m",
-    "plate_holes.STL": "mm",
-    "round.stl": "mm",
-}
+with open(REALPARTS / "units.csv", newline="") as _f:
+    REAL_UNITS = {row["file"]: row["units"] for row in csv.DictReader(_f)}
 #: --quick: a representative subset (small and large, planar and curved, real and example)
 QUICK = ("7_8ths_cube.stl", "featuretype.STL", "plate_holes.STL", "round.stl", "parts/flange.stl",
          "parts/l_bracket.stl")

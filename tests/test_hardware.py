@@ -8,6 +8,7 @@ written fixture.csv and bom.csv alone.
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -171,46 +172,7 @@ def test_an_element_inside_the_part_is_a_collision(catalog, block_plate):
 
 # -- a held-out catalogue ----------------------------------------------------------------------
 
-HELD_OUT = """
-[plate]
-id = "HX-PLATE-40"
-pitch = 40.0
-hole_diameter = 12.0
-size = [480.0, 360.0]
-thickness = 20.0
-vendor = "nobody"
-
-[[element]]
-id = "HX-SUP-20-70"
-role = "locator"
-direction = "up"
-height = [20.0, 70.0]
-reach = [0.0, 30.0]
-diameter = 20.0
-tip_radius = 4.0
-parts = 2
-
-[[element]]
-id = "HX-STOP-15"
-role = "locator"
-direction = "side"
-height = [8.0, 60.0]
-reach = [12.0, 40.0]
-diameter = 20.0
-tip_radius = 3.0
-
-[[element]]
-id = "HX-CL-1200"
-role = "clamp"
-direction = "down"
-height = [10.0, 120.0]
-reach = [30.0, 70.0]
-diameter = 24.0
-tip_radius = 6.0
-tip = "flat"
-force_max = 1200.0
-price_eur = 130
-"""
+HELD_OUT = (Path(__file__).parent / "data" / "held_out_catalog.toml").read_text(encoding="utf-8")
 
 
 @pytest.fixture(scope="module")

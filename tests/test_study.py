@@ -7,28 +7,20 @@ and trimesh ray casts for the fixel axes.
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pytest
 from configs import GRASP
+from conftest import REALPARTS
 from independent import axis_clear, qhull_closure
 
 from fixturekit import PartError, StudyConfig, load_part, run_study
 from fixturekit.status import OK, STATUSES
 
-#: real parts and the units they were drawn in (see tests/data/realparts/README.md for the sizes)
-REAL = {
-    "20mm-xyz-cube.stl": "mm",
-    "7_8ths_cube.stl": "mm",
-    "angle_block.STL": "in",
-    "busted.STL": "in",
-    "featuretype.STL": "in",
-    "idler_riser.STL": "in",
-    "multibody.stl": "in",
-    "numpystl_rear_case.stl": "mm",
-    "octagonal_pocket.stl": "m",
-    "plate_holes.STL": "mm",
-    "round.stl": "mm",
-}
+#: real parts and the units they were drawn in (tests/data/realparts/units.csv; README.md there gives the sizes)
+with open(REALPARTS / "units.csv", newline="") as _f:
+    REAL = {row["file"]: row["units"] for row in csv.DictReader(_f)}
 EXAMPLES = ["block_pocket_holes.stl", "flange.stl", "ingot.stl", "jar.stl", "l_bracket.stl",
             "stepped_shaft.stl"]
 TOP = 5

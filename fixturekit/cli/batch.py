@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 import argparse
-import logging
 
 from .common import (
     add_engine_options,
+    add_out_option,
     add_study_options,
-    check_engine_args,
-    config_from_args,
     exit_status,
-    need_inputs,
     out_dir,
+    run_with_progress,
+    runs_config,
 )
-
-log = logging.getLogger("fixturekit")
 
 HELP = "study many parts; resumable"
 
@@ -25,7 +22,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                        "parallel: one report folder per part, batch.csv and index.html in --out. A rerun "
                        "skips finished parts; exit status 1 when some parts failed.")
     p.add_argument("parts", nargs="+", metavar="PART", help="part files")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder or fsspec URL, e.g. s3://bucket/run (required)")
+    add_out_option(p, url=True)
     add_engine_options(p)
     add_study_options(p)
     p.set_defaults(run=run)
@@ -34,22 +31,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     # a missing --config is refused at once; a missing part is that part's failed row
-    need_inputs(args, url_out=True)
-    check_engine_args(args)
-    config = config_from_args(args)
+    config = runs_config(args, url_out=True)
     # imported here: `fixturekit --help` and a bad option should not wait for pandas and the rest
     from ..runs.batch import check_paths, run_batch
-    from .progress import cli_progress, progress_logging
 
     out = out_dir(args.out, url=True)
     paths = check_paths(args.parts, "PART")
-    progress, close = cli_progress(len(paths))
-    try:
-        with progress_logging(progress):
-            table = run_batch(paths, out, config, workers=args.workers, engine=args.engine,
-                              scheduler=args.scheduler, progress=progress)
-    finally:
-        close()
-    for r in table[table["status"] != "ok"].itertuples(index=False):
-        log.warning("%s: %s", r.part, r.error)
+    table = run_with_progress(len(paths), lambda progress: run_batch(
+        paths, out, config, workers=args.workers, engine=args.engine, scheduler=args.scheduler,
+        progress=progress), "part")
     return exit_status(table)

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import logging
+from collections.abc import Callable
 from pathlib import Path
 
 from ..config import MATERIALS, RANK_BY, SCHEMES, StudyConfig, apply_sets, parse_sets
 from ..errors import ConfigError, PartError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_SOME_FAILED", "add_engine_options", "add_face_ids_option",
-           "add_study_options",
-           "check_engine_args", "config_from_args", "default", "exit_status", "need_file", "need_inputs", "need_part", "out_dir"]
+           "add_out_option", "add_study_options", "check_engine_args", "config_from_args", "default", "exit_status", "need_file",
+           "need_inputs", "need_part", "out_dir", "run_with_progress", "runs_config"]
+
+log = logging.getLogger("fixturekit")
 
 EXIT_OK = 0
 EXIT_SOME_FAILED = 1
@@ -87,6 +91,13 @@ def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_
                         + default("on for the schemes, off for free"))
 
 
+def add_out_option(p: argparse.ArgumentParser, *, url: bool = False) -> None:
+    """The required ``--out DIR`` of ``study``, ``batch`` and ``sweep`` (an fsspec URL where ``url``:
+    ``batch`` only, see :func:`out_dir`)."""
+    what = "output folder or fsspec URL, e.g. s3://bucket/run" if url else "output folder"
+    p.add_argument("--out", required=True, metavar="DIR", help=f"{what} (required)")
+
+
 def add_face_ids_option(p: argparse.ArgumentParser) -> None:
     """``--face-ids FILE``: the CAD faces of a mesh (``study``, ``check``, ``faces``)."""
     p.add_argument("--face-ids", metavar="FILE",
@@ -146,6 +157,34 @@ def check_engine_args(args: argparse.Namespace) -> None:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     if args.scheduler is not None and args.engine != "dask":
         raise ConfigError("--scheduler needs --engine dask")
+
+
+def runs_config(args: argparse.Namespace, parts=(), *, url_out: bool = False) -> StudyConfig:
+    """A batch's or sweep's configuration, after the checks made before any heavy import: the files
+    it names (:func:`need_inputs`), then the engine options (:func:`check_engine_args`)."""
+    need_inputs(args, parts, url_out=url_out)
+    check_engine_args(args)
+    return config_from_args(args)
+
+
+def run_with_progress(total: int, work: Callable, label: str):
+    """Run a batch or a sweep, ``work(progress)``, under a progress bar of ``total`` rows.
+
+    Returns its table (one row per part or variant) after logging every failed row as
+    ``<row[label]>: <error>``.
+    """
+    # imported here: tqdm is for the commands that draw a bar, not for `fixturekit --help`
+    from .progress import cli_progress, progress_logging
+
+    progress, close = cli_progress(total)
+    try:
+        with progress_logging(progress):
+            table = work(progress)
+    finally:
+        close()
+    for r in table[table["status"] != "ok"].itertuples(index=False):
+        log.warning("%s: %s", getattr(r, label), r.error)
+    return table
 
 
 def need_part(path) -> None:

@@ -11,6 +11,7 @@ from ..errors import ConfigError
 from .common import (
     EXIT_OK,
     add_face_ids_option,
+    add_out_option,
     add_study_options,
     config_from_args,
     default,
@@ -27,7 +28,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("study", help=HELP, description=HELP[0].upper() + HELP[1:] + ": report.html, "
                        "layouts.csv, contacts.csv, faces.csv and summary.json in --out.")
     p.add_argument("part", help="part file (STL, OBJ, PLY, OFF, 3MF, STEP, IGES)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (required)")
+    add_out_option(p)
     p.add_argument("--seed-layouts", metavar="FILE.csv",
                    help="warm starts: layouts (layout_id, x, y, z; e.g. another study's contacts.csv, "
                         "whose first 64 layouts are used) scored and searched from; the best reported "

@@ -13,13 +13,13 @@ from pathlib import Path
 from ..config import parse_sets
 from .common import (
     add_engine_options,
+    add_out_option,
     add_study_options,
-    check_engine_args,
-    config_from_args,
     default,
     exit_status,
-    need_inputs,
     out_dir,
+    run_with_progress,
+    runs_config,
 )
 
 log = logging.getLogger("fixturekit")
@@ -32,7 +32,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                        "--set values (and of the --config file's [sweep] table): one folder per variant, "
                        "sweep.csv and sweep.html in --out.")
     p.add_argument("part", help="part file")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (required)")
+    add_out_option(p)
     p.add_argument("--set", action="append", default=[], dest="sets", metavar="NAME=V1,V2,...",
                    help="a configuration field and its values (repeatable; ';' separates the items of a "
                         "list field)" + default("the [sweep] table of --config"))
@@ -43,27 +43,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    need_inputs(args, [args.part])  # mistyped paths are refused before the imports below
-    check_engine_args(args)
-    config = config_from_args(args)
+    config = runs_config(args, [args.part])  # mistyped paths are refused before the imports below
     # imported here: `fixturekit --help` and a bad option should not wait for pandas and the rest
     from ..runs.sweep import read_sweep_table, run_sweep, sweep_grid
-    from .progress import cli_progress, progress_logging
 
     grid: dict[str, list] = read_sweep_table(args.config) if getattr(args, "config", None) else {}
     grid.update(parse_sets(args.sets))
     variants = sweep_grid(config, grid)  # bad names and values fail here, before any work
     part = Path(args.part)
     out = out_dir(args.out)
-    progress, close = cli_progress(len(variants))
-    try:
-        with progress_logging(progress):
-            table = run_sweep(part, grid, config, out_dir=out, workers=args.workers, engine=args.engine,
-                              scheduler=args.scheduler, progress=progress)
-    finally:
-        close()
-    for r in table[table["status"] != "ok"].itertuples(index=False):
-        log.warning("%s: %s", r.variant, r.error)
+    table = run_with_progress(len(variants), lambda progress: run_sweep(
+        part, grid, config, out_dir=out, workers=args.workers, engine=args.engine,
+        scheduler=args.scheduler, progress=progress), "variant")
     log.info("sweep: %d variant(s), %d failed; %s", len(table), int((table["status"] != "ok").sum()),
              out / "sweep.html")
     return exit_status(table)
