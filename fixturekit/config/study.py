@@ -255,15 +255,16 @@ class StudyConfig:
         return getattr(self if section is None else getattr(self, section), key)
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """The tables of a TOML study file; a missing, unreadable or invalid file is a ConfigError."""
+def read_toml(path: str | Path, what: str = "configuration") -> dict[str, Any]:
+    """The tables of a TOML file (``what``: a study's "configuration", a "catalogue"); a missing,
+    unreadable or invalid file is a ConfigError naming the file."""
     path = Path(path)
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such configuration file") from None
+        raise ConfigError(f"{path}: no such {what} file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read configuration ({exc})") from None
+        raise ConfigError(f"{path}: cannot read the {what} ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
 

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config import read_toml
 from ..errors import ConfigError
 
 __all__ = ["DIRECTIONS", "ROLES", "Catalog", "Element", "Plate", "catalog_from_dict", "load_catalog"]
@@ -328,13 +329,4 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
     if path is None or str(path) == "":
         ref = resources.files(__package__).joinpath(DEFAULT_CATALOG)
         return catalog_from_dict(tomllib.loads(ref.read_text(encoding="utf-8")), source=DEFAULT_CATALOG)
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such catalogue file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read the catalogue ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-    return catalog_from_dict(data, source=str(path))
+    return catalog_from_dict(read_toml(path, "catalogue"), source=str(path))
