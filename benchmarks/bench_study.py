@@ -283,7 +283,7 @@ def main() -> int:
     load_before = os.getloadavg()
     t_start = time.perf_counter()
     # one-time costs (imports, the LP's compilation) are paid by a small study outside the timings
-    run_study(ROOT / "parts" / "ingot.stl", StudyConfig().replace(**{"search.max_layouts": 200}))
+    run_study(ROOT / "parts" / "ingot.stl", base.replace(**{"search.max_layouts": 200}))
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
         for label, path, units in selected:

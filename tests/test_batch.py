@@ -370,11 +370,12 @@ def test_bad_config_file_and_output_folder_exit_2(tmp_path, capsys):
 # -- real studies -------------------------------------------------------------------------------
 
 def _small_toml(folder: Path, per_face: int = 2) -> Path:
-    """A small, deterministic study: exhaustive search over few candidates, no refinement."""
+    """A small, deterministic study: exhaustive search over few candidates, no refinement, the
+    fixture analysis of the 3 best layouts (what the thumbnail and the verdict show)."""
     path = folder / "small.toml"
     path.write_text(f'contacts = 4\n[candidates]\nmax_per_face = {per_face}\n'
                     '[search]\nstrategy = "exhaustive"\nrefine_rounds = 0\nmax_seconds = 120.0\n'
-                    '[fixture]\nscheme = "free"\n')
+                    '[fixture]\nscheme = "free"\nanalysis_top = 3\n')
     return path
 
 
@@ -448,10 +449,12 @@ def test_malformed_part_fails_and_the_others_finish(realparts_dir, tmp_path):
 
 @pytest.mark.slow
 def test_kill_9_mid_batch_then_rerun_finishes_each_part_once(realparts_dir, tmp_path):
-    paths = _real_parts(realparts_dir, tmp_path / "in", 6)
+    # 4 parts on 2 workers: when the first is committed, at least one has not started
+    n = 4
+    paths = _real_parts(realparts_dir, tmp_path / "in", n)
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "fixturekit", "--quiet", "batch", *paths, "--out", str(out),
-            "--workers", "2", "--config", str(_small_toml(tmp_path, per_face=3))]  # a few seconds a part
+            "--workers", "2", "--config", str(_small_toml(tmp_path))]  # a second or two a part
     with (tmp_path / "killed.log").open("w") as log:
         proc = subprocess.Popen(argv, env=_env(), stdout=subprocess.DEVNULL, stderr=log, start_new_session=True)
     db = out / ".fixturekit" / "store.sqlite"
@@ -471,16 +474,16 @@ def test_kill_9_mid_batch_then_rerun_finishes_each_part_once(realparts_dir, tmp_
     os.killpg(proc.pid, signal.SIGKILL)  # the parent and its workers, as a crash would
     proc.wait()
     before = len(_store_rows(out))
-    assert 1 <= before < 6
+    assert 1 <= before < n
     assert not (out / "batch.csv").exists()
 
     rerun = subprocess.run(argv, env=_env(), capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     rows = _store_rows(out)
-    assert len(rows) == 6 and rows["status"].eq("ok").all() and rows["staging"].isna().all()
+    assert len(rows) == n and rows["status"].eq("ok").all() and rows["staging"].isna().all()
     assert set(rows["part_sha256"]) == {file_sha256(p) for p in paths}
     table = pd.read_csv(out / "batch.csv", keep_default_na=False)
-    assert len(table) == 6 and sorted(table["path"]) == sorted(paths)
+    assert len(table) == n and sorted(table["path"]) == sorted(paths)
     assert int(table["cached"].sum()) == before  # nothing finished before the kill was redone
     for folder in table["report"]:
         files = {p.name for p in (out / folder).parent.iterdir()}
@@ -488,7 +491,7 @@ def test_kill_9_mid_batch_then_rerun_finishes_each_part_once(realparts_dir, tmp_
         summary = json.loads((out / folder).parent.joinpath("summary.json").read_text())
         assert summary["counts"]["ranked"] > 0
     report_dirs = {p.name for p in out.iterdir() if p.is_dir() and p.name not in (".fixturekit", "assets")}
-    assert report_dirs == {r.split("/")[0] for r in table["report"]} and len(report_dirs) == 6
+    assert report_dirs == {r.split("/")[0] for r in table["report"]} and len(report_dirs) == n
     assert _leftovers(out) == []
 
 

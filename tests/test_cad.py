@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from configs import FIXTURE_QUICK, FIXTURE_QUICK_SETS
 
 import fixturekit as fk
 from fixturekit import cli
@@ -241,7 +242,7 @@ def test_face_ids_need_not_be_contiguous(block_step, tmp_path):
     assert (faces.n_triangles[::2] == 0).all() and (faces.area[::2] == 0).all()
     assert (faces.n_triangles[1::2] > 0).all()
     # the empty faces get no candidates and the study runs on the others
-    result = fk.run_study(fk.load_part(stl, face_ids=ids))
+    result = fk.run_study(fk.load_part(stl, face_ids=ids), FIXTURE_QUICK.replace(**{"fixture.analysis_top": 5}))
     assert (result.candidates.per_face()[::2] == 0).all() and result.best is not None
     assert set(np.unique(result.contacts["face_id"])) <= set(range(1, 30, 2))
 
@@ -272,8 +273,9 @@ def test_stl_and_step_of_one_part_give_comparable_best_p(parts_dir):
     faces). With 4 fixels the refined search centres both perfectly (p = 0), so 3 fixels, whose
     best p is not trivial, are compared too."""
     for contacts, p_max, rel in ((4, 0.05, None), (3, 0.5, 0.1)):
-        # the grasp problem: p compared; the fixture analysis does not touch p: off
-        config = fk.StudyConfig(contacts=contacts).replace(scheme="free", analysis_top=0)
+        # the grasp problem: p compared; the fixture analysis does not touch p: off; a quarter of
+        # the default layout budget finds the same best p on both
+        config = fk.StudyConfig(contacts=contacts).replace(scheme="free", analysis_top=0, max_layouts=5000)
         stl = fk.run_study(parts_dir / "block_pocket_holes.stl", config)
         step = fk.run_study(parts_dir / "block_pocket_holes.step", config)
         assert stl.best is not None and step.best is not None
@@ -287,7 +289,7 @@ def test_stl_and_step_of_one_part_give_comparable_best_p(parts_dir):
 def test_study_of_a_step_part_through_the_command_line(parts_dir, tmp_path):
     out = tmp_path / "out"
     code = cli.main(["study", str(parts_dir / "block_pocket_holes.step"), "--out", str(out), "-q",
-                     "--keep-free", "2"])
+                     "--keep-free", "2", *FIXTURE_QUICK_SETS])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["units"] == "mm" and summary["file_units"] == summary["part"]["file_units"] == "mm"
@@ -300,7 +302,7 @@ def test_study_of_a_step_part_through_the_command_line(parts_dir, tmp_path):
 
 
 def test_study_of_a_part_with_every_surface_kind():
-    result = fk.run_study(CAD / "kinds.step")
+    result = fk.run_study(CAD / "kinds.step", FIXTURE_QUICK.replace(**{"fixture.analysis_top": 5}))
     per_face = result.candidates.per_face()
     assert per_face[[0, 2, 5, 6]].min() > 0  # cylinder, torus, sphere and B-spline faces are contacted
     assert result.best is not None and float(result.best["p"]) < 1

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from configs import FIXTURE_QUICK
 from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection
 
@@ -349,11 +350,13 @@ def test_check_of_a_studys_own_contacts_reproduces_its_verdicts(parts_dir, tmp_p
     """contacts.csv of a study, rows shuffled (layout ids unsorted, a layout's rows apart), checked
     again: every layout gets the study's status and p, and the pair table holds only the pairs the
     layouts use (no (n, n) table over the file's contacts)."""
-    from fixturekit import StudyConfig, check_layouts_given, run_study
+    from fixturekit import check_layouts_given, run_study
     from fixturekit.report import write_report
     from fixturekit.study.check import read_contacts_csv
 
-    config = StudyConfig().replace(**{"search.max_layouts": 600})
+    # the default 3-2-1 study, made cheap (statuses and p do not depend on the pose search, the
+    # clamp refinement, the hardware or how many layouts get the fixture analysis)
+    config = FIXTURE_QUICK.replace(**{"search.max_layouts": 600, "fixture.analysis_top": 5})
     study = run_study(parts_dir / "l_bracket.stl", config)
     out = tmp_path / "study"
     write_report(study, out, all_layouts=True)

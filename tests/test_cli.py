@@ -26,8 +26,9 @@ from fixturekit.cli.common import config_from_args
 from fixturekit.report import FACE_COLUMNS, REPORT_FILES, read_contacts, read_faces, read_layouts
 from fixturekit.status import OK
 
-#: a small search budget keeps each study to a second or two; the pipeline is the same
-SMALL_TOML = "[search]\nmax_layouts = 1500\n\n[fixture]\nscheme = \"free\"\n"  # the grasp problem: a quick study
+#: a small search budget keeps each study to a second or two; the pipeline is the same (the grasp
+#: problem; the refinement still runs, on the 2 best layouts instead of 8)
+SMALL_TOML = "[search]\nmax_layouts = 1500\nrefine_top = 2\n\n[fixture]\nscheme = \"free\"\n"
 #: an example part (mm) with known faces: 8 planar, 2 cylindrical (parts/README.md)
 PART = "l_bracket.stl"
 

@@ -156,7 +156,7 @@ def test_real_studies_identical_through_dask_and_local_after_a_worker_is_killed(
     parts = ["in/7_8ths_cube.stl", "in/20mm-xyz-cube.stl", "in/block.stl"]
     config = StudyConfig().replace(**{"candidates.max_per_face": 2, "search.strategy": "exhaustive",
                                       "search.refine_rounds": 0, "search.max_seconds": 120.0,
-                                      "fixture.scheme": "free"})
+                                      "fixture.scheme": "free", "fixture.analysis_top": 3})
     local = run_batch(parts, "local", config, workers=2)
 
     killed = []

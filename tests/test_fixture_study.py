@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from configs import FIXTURE_QUICK_SETS
 
 from fixturekit import run_study
 from fixturekit.cli import EXIT_BAD_INPUT, EXIT_OK, main
@@ -126,7 +127,9 @@ def test_free_scheme_roles_are_locators_and_clamps(box):
 
 
 def test_rank_by_clamp_force_ranks_the_least_clamp_force_first(box):
-    r = run_study(box, _config(**{"fixture.scheme": "3-2-1", "ranking.rank_by": "clamp_force"}))
+    # the ranking is the point: one set-up pose, no clamp-force refinement rounds, no hardware build
+    r = run_study(box, _config(**{"fixture.scheme": "3-2-1", "ranking.rank_by": "clamp_force", "setup.poses": 1,
+                                  "search.refine_rounds": 0, "hardware.build_top": 0}))
     analysed = r.ranked.head(r.config.fixture.analysis_top)
     holding = analysed[analysed["clamp_holds"].fillna(False).astype(bool)]
     forces = holding["min_clamp_force"].to_numpy()
@@ -175,7 +178,7 @@ def test_command_line_scheme_flags_and_report_sections(box, tmp_path):
                    '[[loads]]\nname = "face milling"\nforce = [300.0, 150.0, -400.0]\npoint = [50.0, 30.0, 40.0]\n')
     out = tmp_path / "out"
     assert main(["study", str(box), "--out", str(out), "--config", str(cfg), "--scheme", "3-2-1",
-                 "--clamps", "2", "-q"]) == EXIT_OK
+                 "--clamps", "2", "-q", *FIXTURE_QUICK_SETS]) == EXIT_OK
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["fixture"]["scheme"] == "3-2-1" and summary["config"]["fixture"]["clamps"] == 2
     assert summary["fixture"]["load_cases"] == ["gravity", "face milling"]

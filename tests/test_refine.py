@@ -124,7 +124,7 @@ def test_refinement_keeps_contacts_on_their_faces(parts_dir):
 def test_a_seeded_study_never_reports_a_worse_best(parts_dir):
     """A study shown a good layout reports a best at least as good, however small its budget."""
     path = parts_dir / "l_bracket.stl"
-    good = run_study(path, GRASP.replace(contacts=4))
+    good = run_study(path, GRASP.replace(contacts=4, max_layouts=3000, analysis_top=5))
     best = good.layout_contacts(int(good.best["layout_id"]))
     poor = GRASP.replace(contacts=4, max_layouts=50, starts=1, refine_top=0)
     seeded = run_study(path, poor, seed_layouts=best)
@@ -134,7 +134,8 @@ def test_a_seeded_study_never_reports_a_worse_best(parts_dir):
 
 
 def test_the_search_is_deterministic_and_says_why_it_stopped(parts_dir):
-    config = GRASP.replace(contacts=4, seed=3)
+    # a smaller budget than the default: the same search, and less likely to stop on the clock
+    config = GRASP.replace(contacts=4, seed=3, max_layouts=5000, refine_top=2, analysis_top=5)
     a = run_study(parts_dir / "flange.stl", config)
     b = run_study(parts_dir / "flange.stl", config)
     pd.testing.assert_frame_equal(a.layouts, b.layouts)
@@ -151,7 +152,8 @@ def test_friction_never_makes_the_best_worse_when_seeded(parts_dir):
     bests = []
     seed = None
     for mu in (0.2, 0.4, 0.6):
-        result = run_study(path, GRASP.replace(mu=mu, max_layouts=3000), seed_layouts=seed)
+        result = run_study(path, GRASP.replace(mu=mu, max_layouts=3000, refine_top=2, analysis_top=5),
+                           seed_layouts=seed)
         bests.append(float(result.best["p"]))
         seed = result.layout_contacts(int(result.best["layout_id"]))
     assert bests[0] >= bests[1] >= bests[2]

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from configs import FIXTURE_QUICK
 
 from fixturekit import status
 from fixturekit._shared import files as shared_files
@@ -701,7 +702,8 @@ def test_lengths_are_in_the_report_unit_and_contacts_read_back_onto_the_part(tmp
     mesh.apply_scale(1e-3)
     path = tmp_path / "bracket_m.stl"
     mesh.export(path)
-    config = StudyConfig(units="m").replace(max_layouts=300, refine_top=0)
+    # the default 3-2-1 study, cheaper: one set-up pose, no refinement, no hardware build
+    config = FIXTURE_QUICK.replace(units="m", max_layouts=300, refine_top=0)
     result = run_study(path, config)
     paths = write_report(result, tmp_path / "out")
     summary = json.loads(paths["summary"].read_text())
