@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
-from configs import FIXTURE_QUICK_SETS
+from configs import FIXTURE_QUICK, FIXTURE_QUICK_SETS
 
 from fixturekit import run_study
 from fixturekit.cli import EXIT_BAD_INPUT, EXIT_OK, main
@@ -30,7 +30,9 @@ def box(tmp_path_factory):
 
 
 def _config(**changes) -> StudyConfig:
-    data = StudyConfig().replace(**{"search.max_seconds": 5.0, **changes}).to_dict()
+    # schemes, roles and the analysis columns are the point: one set-up pose, no clamp-force
+    # refinement rounds and no hardware build (configs.FIXTURE_QUICK) keep each study short
+    data = FIXTURE_QUICK.replace(**{"search.max_seconds": 5.0, **changes}).to_dict()
     return StudyConfig.from_dict({**data, "loads": LOADS})
 
 
@@ -127,9 +129,7 @@ def test_free_scheme_roles_are_locators_and_clamps(box):
 
 
 def test_rank_by_clamp_force_ranks_the_least_clamp_force_first(box):
-    # the ranking is the point: one set-up pose, no clamp-force refinement rounds, no hardware build
-    r = run_study(box, _config(**{"fixture.scheme": "3-2-1", "ranking.rank_by": "clamp_force", "setup.poses": 1,
-                                  "search.refine_rounds": 0, "hardware.build_top": 0}))
+    r = run_study(box, _config(**{"fixture.scheme": "3-2-1", "ranking.rank_by": "clamp_force"}))
     analysed = r.ranked.head(r.config.fixture.analysis_top)
     holding = analysed[analysed["clamp_holds"].fillna(False).astype(bool)]
     forces = holding["min_clamp_force"].to_numpy()

@@ -17,14 +17,18 @@ from fixturekit.report import write_report
 from fixturekit.study.pipeline import run_study
 
 # the grasp problem: its search scores hundreds of layouts through the LP adapter, quickly
-CONFIG = StudyConfig().replace(contacts=4, max_layouts=400, max_seconds=20.0, scheme="free")
+CONFIG = StudyConfig().replace(contacts=4, max_layouts=400, max_seconds=20.0, scheme="free", refine_top=2, analysis_top=5)
+
+
+def _block(folder):
+    path = folder / "block.stl"
+    trimesh.creation.box((40.0, 30.0, 20.0)).export(path)
+    return path
 
 
 @pytest.fixture
 def block(tmp_path):
-    path = tmp_path / "block.stl"
-    trimesh.creation.box((40.0, 30.0, 20.0)).export(path)
-    return path
+    return _block(tmp_path)
 
 
 @pytest.fixture
@@ -39,6 +43,14 @@ def flaky_solvers():
     """About one LP in four fails with every solver; the others are solved as usual."""
     with replaced(FlakySolver(lp.solver("DAQP")), FlakySolver(lp.solver("HIGHS"))):
         yield
+
+
+@pytest.fixture(scope="module")
+def flaky_study(tmp_path_factory):
+    """One study of the block with flaky solvers (the default max_failed_share, 0.5): a result."""
+    block = _block(tmp_path_factory.mktemp("flaky"))
+    with replaced(FlakySolver(lp.solver("DAQP")), FlakySolver(lp.solver("HIGHS"))):
+        return block, run_study(block, CONFIG)
 
 
 def test_a_broken_solver_raises_solver_failed_naming_it(block, broken_solvers):
@@ -69,8 +81,8 @@ def test_the_check_command_raises_too(block, broken_solvers):
         check_layouts_given(block, pd.DataFrame(rows), CONFIG)
 
 
-def test_a_few_failed_lps_are_counted_and_reported(block, flaky_solvers, tmp_path):
-    result = run_study(block, CONFIG)
+def test_a_few_failed_lps_are_counted_and_reported(flaky_study, tmp_path):
+    _, result = flaky_study
     t, counts, cats = result.layouts, result.summary["counts"], result.summary["categories"]
     failed_rows = t["closure_reason"].str.contains("failed with every solver")
     assert 0 < failed_rows.sum() < 0.5 * counts["layouts_scored"]
@@ -96,8 +108,10 @@ def test_a_batch_records_the_solver_failure_as_the_part_error(block, broken_solv
     assert row["status"] == "failed" and str(row["error"]).startswith("LP solver DAQP (fallback HIGHS) failed")
 
 
-def test_the_failure_share_that_means_a_broken_solver_is_configurable(block, flaky_solvers):
-    """A quarter of the LPs fail: data by default (share 0.5), SolverFailed at share 0.1."""
-    run_study(block, CONFIG)
+def test_the_failure_share_that_means_a_broken_solver_is_configurable(flaky_study, flaky_solvers):
+    """A quarter of the LPs fail: data by default (share 0.5: the module's study is a result, with
+    failed LPs), SolverFailed at share 0.1."""
+    block, result = flaky_study
+    assert result.config.closure.max_failed_share == 0.5 and result.summary["counts"]["layouts_solver_failed"] > 0
     with pytest.raises(SolverFailed):
         run_study(block, CONFIG.replace(**{"closure.max_failed_share": 0.1}))
