@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from configs import FIXTURE_QUICK
 from independent import clamp_lp, locator_rank, qhull_closure
 
 from fixturekit import StudyConfig, run_study
@@ -202,10 +203,11 @@ def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_
 @pytest.mark.slow
 def test_a_default_study_of_a_step_part_is_a_fixture_checked_from_its_files(tmp_path):
     """A STEP part (a block drawn in inches, its B-rep faces as datums): rank 1 re-checked from the
-    files as above."""
+    files as above. The default 3-2-1 study with one set-up pose, no clamp-refinement rounds and no
+    hardware build (configs.FIXTURE_QUICK): the full default is the real part's test above."""
     from conftest import ROOT
 
-    config = StudyConfig()
+    config = FIXTURE_QUICK
     result = run_study(ROOT / "tests" / "data" / "cad" / "block_inch.step", config)
     out = tmp_path / "step"
     write_report(result, out)
