@@ -67,7 +67,8 @@ def scheduler_file(tmp_path_factory):
             proc.terminate()
         for proc in reversed(procs):
             try:
-                proc.wait(timeout=30)
+                # a dask worker's graceful close can take several seconds; nothing here needs it
+                proc.wait(timeout=3)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
@@ -157,7 +158,7 @@ def test_real_studies_identical_through_dask_and_local_after_a_worker_is_killed(
     config = StudyConfig().replace(**{"candidates.max_per_face": 2, "search.strategy": "exhaustive",
                                       "search.refine_rounds": 0, "search.max_seconds": 120.0,
                                       "fixture.scheme": "free", "fixture.analysis_top": 3})
-    local = run_batch(parts, "local", config, workers=2)
+    local = run_batch(parts, "local", config, workers=1)  # the local engine in this process: no pool to start
 
     killed = []
     with distributed.Client(scheduler_file=scheduler_file, timeout=60) as control:

@@ -11,7 +11,7 @@ import csv
 
 import numpy as np
 import pytest
-from configs import GRASP
+from configs import FIXTURE_QUICK, GRASP
 from conftest import REALPARTS
 from independent import axis_clear, qhull_closure
 
@@ -214,7 +214,7 @@ def test_why_nothing_names_the_stage_and_settings_that_get_past_it(tmp_path, cap
 
     path = tmp_path / "bar.stl"
     trimesh.creation.box(extents=(3.2, 3.2, 500.0)).export(path)
-    config = StudyConfig().replace(**{"search.max_layouts": 300})
+    config = FIXTURE_QUICK.replace(**{"search.max_layouts": 300})
     empty = run_study(path, config)
     note = empty.summary["note"]
     assert empty.summary["counts"]["candidates"] == 0 and empty.best is None
