@@ -14,12 +14,14 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from independent import locator_rank
 
 from fixturekit.config import HardwareConfig, StudyConfig
 from fixturekit.errors import ConfigError
 from fixturekit.hardware.catalog import catalog_from_dict, load_catalog
 from fixturekit.hardware.checks import check_realised, loading_check
-from fixturekit.hardware.realise import grid_label, realise_contacts, seat_lift, snap_contacts
+from fixturekit.hardware.placing import snap_contacts
+from fixturekit.hardware.realise import grid_label, realise_contacts, seat_lift
 from fixturekit.hardware.shop import bom_table, datum_groups, fixture_table, setup_html
 
 # -- the block of the paper derivation ----------------------------------------------------------
@@ -140,12 +142,26 @@ def test_seat_lift_and_snap(catalog):
     # the bottom, SL-25-40 at 35 mm, the clamp at 55 mm)
     points = _to_plate(PART_POINTS, SETUP) - [0, 0, 25]
     assert seat_lift(points, NORMALS, ROLES, catalog) == 15.0
-    # moved off the grid by (3, 4): bottom contacts stay (offset supports reach them), side
-    # contacts slide along their face back onto a hole's axis, the clamp is within reach
+    # moved off the grid by (3, 4): bottom contacts stay (offset supports reach them), and so do
+    # the side contacts: their ball tips may push up to 10° off the normal, and the holes behind
+    # them are 34 and 42 mm away, 3 and 4 mm off their axes (atan(3/34) = 5.0°, atan(4/42) = 5.4°)
     snapped = snap_contacts(_to_plate(PART_POINTS, SETUP) + np.array([3.0, 4.0, 0.0]), NORMALS, ROLES, catalog)
-    np.testing.assert_allclose(snapped.moved, [0, 0, 0, 3, 3, 4, 0])
-    np.testing.assert_allclose(snapped.points[3], [100, 84, 45])
-    np.testing.assert_allclose(snapped.points[5], [83, 100, 45])
+    np.testing.assert_allclose(snapped.moved, 0.0, atol=1e-12)
+    # moved by (12, 4): the y = 0 face's contacts are 12 mm off the axes of the holes
+    # (100, 50) and (150, 50), 34 mm behind; each slides until its hole is 10° off its normal:
+    # 12 - 34 tan 10° = 6.005 mm, to x = 100 + 34 tan 10°; the x = 0 face's contact stays
+    # (4 mm off the axis of (50, 100), 42 mm behind: 5.4°)
+    shifted = _to_plate(PART_POINTS, SETUP) + np.array([12.0, 4.0, 0.0])
+    snapped = snap_contacts(shifted, NORMALS, ROLES, catalog)
+    slide = 12 - 34 * np.tan(np.radians(10))
+    np.testing.assert_allclose(snapped.moved, [0, 0, 0, slide, slide, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(snapped.points[3], [100 + 34 * np.tan(np.radians(10)), 84, 45])
+    np.testing.assert_allclose(snapped.points[4], [150 + 34 * np.tan(np.radians(10)), 84, 45])
+    # and every snapped contact is realised where it is, by the element the snap chose
+    r = realise_contacts(snapped.points, NORMALS, ROLES, PRELOAD, catalog)
+    assert r.buildable, r.reason
+    np.testing.assert_allclose(r.element_contacts(), snapped.points, atol=1e-9)
+    np.testing.assert_allclose(r.hole_xy[3:5], [[100, 50], [150, 50]])
 
 
 def test_the_loading_check_finds_the_element_under_an_overhang(catalog, block_fixture, block_plate):
@@ -368,3 +384,67 @@ def test_fixture_solids_map_the_plate_to_the_parts_frame_in_mm(block_fixture):
                            block_fixture.catalog)
     with pytest.raises(ValueError, match="must be buildable: contact 0: no locator reaches"):
         fixture_solids(bad, SETUP)
+
+
+# -- the default study builds its rank-1 fixture from the default catalogue ----------------------
+
+EXAMPLE_BLOCK = Path(__file__).resolve().parents[1] / "parts" / "block_pocket_holes.step"
+
+
+@pytest.fixture(scope="module")
+def built_study(tmp_path_factory):
+    """The default study of the example block (80 x 60 x 30 mm, a pocket and holes), its report written."""
+    import fixturekit as fk
+    from fixturekit.report import write_report
+
+    out = tmp_path_factory.mktemp("built")
+    result = fk.run_study(EXAMPLE_BLOCK)
+    write_report(result, out)
+    return result, out
+
+
+@pytest.mark.slow
+def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_files(built_study, catalog):
+    """Rank 1 is buildable: every element from the catalogue, in a grid hole, within its ranges
+    and rating, and the contacts of contacts.csv, mapped by summary.json's setup.transform, are
+    where fixture.csv's holes, reaches, angles and heights put the elements' tips."""
+    import json
+
+    _, out = built_study
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["hardware"]["buildable"] >= 1 and summary["hardware"]["snapped"] >= 1
+    layouts = pd.read_csv(out / "layouts.csv")
+    first = layouts.sort_values("rank").iloc[0]
+    assert bool(first["buildable"]) and first["locating_rank"] == 6
+    fx = pd.read_csv(out / "fixture.csv")
+    spec = {e.id: e for e in catalog.elements}
+    pitch = catalog.plate.pitch
+    for value in np.concatenate([fx["hole_x"], fx["hole_y"]]) / pitch:
+        assert abs(value - round(value)) < 1e-9
+    assert len(set(zip(fx["hole_x"], fx["hole_y"], strict=True))) == len(fx)
+    tol = 0.01 + 1e-3                       # the realisation's tolerance and fixture.csv's 6 digits
+    for row in fx.itertuples():
+        e = spec[row.element]
+        assert e.role == row.role
+        assert e.height[0] - tol <= row.height <= e.height[1] + tol
+        assert e.reach[0] - tol <= row.reach <= e.reach[1] + tol
+        if row.role == "clamp":
+            assert row.force <= e.force_max
+    contacts = pd.read_csv(out / "contacts.csv")
+    mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
+    T = np.array(summary["setup"]["transform"])
+    plate = mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3]
+    a = np.radians(fx["angle"].to_numpy())
+    put = np.column_stack([fx["hole_x"] + fx["reach"] * np.cos(a), fx["hole_y"] + fx["reach"] * np.sin(a), fx["height"]])
+    np.testing.assert_allclose(put, plate, atol=0.02)
+    # the transform is rigid (a turn about +z at most: the part keeps its set-up pose) and in mm
+    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+    # the locators fix the part (an independent SVD), and each side element pushes within 10° of its normal
+    loc = mine["role"].to_numpy() == "locator"
+    normals = mine[["nx", "ny", "nz"]].to_numpy() @ T[:3, :3].T
+    assert locator_rank(plate[loc], normals[loc]) == 6
+    side = np.abs(normals[:, 2]) < 0.5
+    push = np.column_stack([np.cos(a), np.sin(a)])[side]
+    horizontal = normals[side, :2] / np.linalg.norm(normals[side, :2], axis=1, keepdims=True)
+    assert np.all(np.sum(push * horizontal, axis=1) >= np.cos(np.radians(10)) - 1e-9)
+    assert (out / "setup.html").exists() and (out / "bom.csv").exists()
