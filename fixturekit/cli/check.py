@@ -40,7 +40,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                        "the report unit a study recorded in the summary.json beside it, else --units"))
     p.add_argument("--out", metavar="DIR", help="also write the report files here" + default("none: print only"))
     add_face_ids_option(p)
-    add_study_options(p, contacts=False)
+    add_study_options(p, contacts=False, catalog=False)
     p.set_defaults(run=run)
     return p
 

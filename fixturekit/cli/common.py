@@ -12,7 +12,7 @@ from ..errors import ConfigError, PartError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_SOME_FAILED", "add_engine_options", "add_face_ids_option",
            "add_out_option", "add_study_options", "check_engine_args", "config_from_args", "default", "exit_status", "need_file",
-           "need_inputs", "need_part", "out_dir", "run_with_progress", "runs_config"]
+           "need_inputs", "need_part", "out_dir", "run_with_progress", "runs_config", "with_catalog"]
 
 log = logging.getLogger("fixturekit")
 
@@ -28,11 +28,13 @@ def default(value) -> str:
     return f" (default: {value})"
 
 
-def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_option: bool = True) -> None:
+def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_option: bool = True,
+                      catalog: bool = True) -> None:
     """The options of a study's configuration (``study``, ``check``, ``batch``, ``sweep``).
 
     ``contacts``: also ``--contacts M`` and ``--min-contacts M`` (not for ``check``, whose layouts
     fix their size). ``set_option``: also ``--set NAME=VALUE`` (``sweep`` has its own ``--set``).
+    ``catalog``: also ``--catalog FILE`` (not for ``check``, which builds no hardware).
     """
     d = _DEFAULTS
     p.add_argument("--config", metavar="FILE.toml",
@@ -86,6 +88,11 @@ def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_
                         "such as +z (repeatable)" + default("none"))
     p.add_argument("--solver", metavar="NAME",
                    help="LP solver (CVXPY name), e.g. DAQP, HIGHS" + default(d.closure.lp_solver))
+    if catalog:
+        p.add_argument("--catalog", metavar="FILE.toml",
+                       help="the hardware catalogue (TOML: [plate] and [[element]] tables) a 3-2-1 / N-2-1 "
+                            "study builds its fixture from, instead of the shipped one; the same as --set "
+                            "hardware.catalog=FILE" + default("fixturekit/hardware/default_catalog.toml"))
     p.add_argument("--baseplate", action=argparse.BooleanOptionalAction, default=None,
                    help="a baseplate under the part (below the set-up pose) that fixels must not cross"
                         + default("on for the schemes, off for free"))
@@ -121,7 +128,8 @@ _FLAGS = {"contacts": "contacts", "mu": "mu", "cone_sides": "cone_sides", "units
           "solver": "closure.lp_solver", "min_contacts": "search.min_contacts", "rank_by": "ranking.rank_by",
           "baseplate": "access.baseplate", "scheme": "fixture.scheme", "clamps": "fixture.clamps",
           "locators": "fixture.locators", "up": "setup.up", "material": "setup.material",
-          "density": "fixture.density", "report_units": "report.units", "all_layouts": "report.all_layouts"}
+          "density": "fixture.density", "report_units": "report.units", "all_layouts": "report.all_layouts",
+          "catalog": "hardware.catalog"}
 
 
 def config_from_args(args: argparse.Namespace) -> StudyConfig:
@@ -148,6 +156,29 @@ def config_from_args(args: argparse.Namespace) -> StudyConfig:
             config = config.replace(**{name: value})
         except ConfigError as exc:
             raise ConfigError(f"--{flag.replace('_', '-')}: {exc}") from None
+    return with_catalog(config)
+
+
+def with_catalog(config: StudyConfig) -> StudyConfig:
+    """The configuration, its catalogue file (``hardware.catalog``, from ``--catalog``, ``--set`` or
+    the TOML file) read and checked now.
+
+    A study reads its catalogue after the search; checked here, a missing or malformed file is one
+    line at once, before any part is studied (in a batch, before any worker starts).
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, not TOML, or a field is bad: one line naming the file.
+    """
+    path = config.hardware.catalog
+    if not path:
+        return config
+    need_file(path, "catalogue")
+    # imported here: numpy is for the commands that get this far, not for `fixturekit --help`
+    from ..hardware.catalog import load_catalog
+
+    load_catalog(path)
     return config
 
 

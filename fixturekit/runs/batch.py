@@ -141,7 +141,8 @@ def make_job(path: str | os.PathLike, config_dict: dict, *, stem: str | None = N
     """A :class:`Job` with its key (the part's content hash), or its read error.
 
     ``seeds`` (warm-start layouts, as contacts rows) are part of the key: a seeded study is
-    another task than the same study without them.
+    another task than the same study without them; so is the content of a catalogue file the
+    configuration names (``hardware.catalog``).
     """
     path = str(path)
     job = Job(path, config_dict, stem or Path(path).stem, dict(extra or {}), seeds=seeds or None)
@@ -158,8 +159,23 @@ def make_job(path: str | os.PathLike, config_dict: dict, *, stem: str | None = N
         job.error = f"{path}: cannot read ({exc.strerror or exc})"
     else:
         identity = config_dict if not job.seeds else {"config": config_dict, "seed_layouts": job.seeds}
+        catalog = _catalog_sha256(config_dict)
+        if catalog:  # an edited catalogue is another task, though its path is the same
+            identity = {"study": identity, "catalog_sha256": catalog}
         job.key = TaskKey(part_sha, config_sha256(identity), __version__)
     return job
+
+
+def _catalog_sha256(config_dict: dict) -> str:
+    """sha256 of the catalogue file a configuration names ("" for the shipped one or an unreadable
+    file, whose task then fails with the catalogue's own error)."""
+    path = (config_dict.get("hardware") or {}).get("catalog")
+    if not path:
+        return ""
+    try:
+        return file_sha256(path)
+    except OSError:
+        return ""
 
 
 def _safe_name(stem: str) -> str:

@@ -113,6 +113,10 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
                face_ids) -> StudyResult:
     timer = Timer()
     t0 = time.perf_counter()
+    # read before the part and the search, so that a bad catalogue file fails at once
+    catalog = None
+    if config.fixture.scheme != "free" and config.hardware.build_top:
+        catalog = load_catalog(config.hardware.catalog or None)
     part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer, face_ids=face_ids)
     log.debug("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
               len(faces.area), len(candidates.face_id))
@@ -149,9 +153,7 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     _, pose, config, cand_access, usable, run, ctx = best
     # only the chosen pose is refined (the poses are compared by their scheme layouts' best)
     run = _refined_run(ctx, config, run)
-    catalog = None
-    if config.fixture.scheme != "free" and config.hardware.build_top:
-        catalog = load_catalog(config.hardware.catalog or None)
+    if catalog is not None:
         with timer("snap"):
             run = _snapped_run(ctx, config, run, pose, catalog)
     timer.timings["search"] = time.perf_counter() - t_search
