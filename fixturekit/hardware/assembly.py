@@ -9,6 +9,10 @@ in plate coordinates, mm), so that CAD builds them exactly; the plate is its box
 holes. ``to_part`` is the rigid 4x4 map from plate coordinates to the part's own
 frame in mm (the inverse of summary.json's ``setup.transform``, scaled to mm): a CAD document in
 the part's frame places every solid with it.
+
+:func:`hardware_scene` is the same fixture as meshes beside the part, for the report's
+``fixture-best.glb`` and ``.stl``: the plate with its bores and each element's solid, placed in the
+part's frame.
 """
 
 from __future__ import annotations
@@ -16,11 +20,17 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import trimesh
 
-from .bodies import element_primitives
+from .bodies import element_primitives, element_solid, plate_solid
 from .realise import Realisation
 
-__all__ = ["SOLIDS_VERSION", "fixture_solids"]
+__all__ = ["SOLIDS_VERSION", "fixture_solids", "hardware_scene"]
+
+#: RGBA colours of the assembly: the part, the plate, locators and clamps
+_PART_COLOR = (170, 178, 189, 255)
+_PLATE_COLOR = (96, 104, 114, 255)
+_ROLE_COLORS = {"locator": (41, 128, 185, 255), "clamp": (230, 126, 34, 255)}
 
 #: the format of :func:`fixture_solids`'s result (a reader checks it)
 SOLIDS_VERSION = 1
@@ -95,3 +105,55 @@ def fixture_solids(realisation: Realisation, transform, *, mm_per_unit: float = 
                   "hole_diameter": plate.hole_diameter, "holes": holes.tolist()},
         "elements": elements,
     }
+
+
+def hardware_scene(part_mesh: trimesh.Trimesh, realisation: Realisation, to_part) -> trimesh.Scene:
+    """The part, the baseplate and the realised elements as one scene, in the part's frame.
+
+    Parameters
+    ----------
+    part_mesh : trimesh.Trimesh
+        The part in its own frame (not modified; a copy goes into the scene).
+    realisation : Realisation
+        A buildable layout (plate coordinates, mm).
+    to_part : (4, 4) float
+        Plate coordinates (mm) -> the frame and unit of ``part_mesh``: ``fixture_solids(...)["to_part"]``
+        (the inverse of ``setup.transform``, mm) scaled to the mesh's unit.
+
+    Returns
+    -------
+    trimesh.Scene
+        Geometry ``part``, ``plate`` (:func:`~fixturekit.hardware.bodies.plate_solid`: its top
+        face z = 0 in plate coordinates) and one ``element_{i}_{id}_{hole}`` per contact
+        (:func:`~fixturekit.hardware.bodies.element_solid`), in contact order, each already placed
+        (identity node transforms), as :func:`fixturekit.access.fixels.export_assembly` writes them.
+
+    Raises
+    ------
+    ValueError
+        ``realisation`` is not buildable or ``to_part`` is not 4x4.
+    """
+    if not isinstance(realisation, Realisation):
+        raise TypeError(f"realisation must be a Realisation, got {type(realisation).__name__}")
+    if not realisation.buildable:
+        raise ValueError(f"realisation must be buildable: {realisation.reason}")
+    to_part = np.asarray(to_part, dtype=np.float64)
+    if to_part.shape != (4, 4):
+        raise ValueError(f"to_part must have shape (4, 4), got {to_part.shape}")
+    r = realisation
+    scene = trimesh.Scene()
+    part = part_mesh.copy()
+    part.visual.face_colors = _PART_COLOR
+    scene.add_geometry(part, geom_name="part", node_name="part")
+    plate = plate_solid(r.catalog.plate).copy()
+    plate.apply_transform(to_part)
+    plate.visual.face_colors = _PLATE_COLOR
+    scene.add_geometry(plate, geom_name="plate", node_name="plate")
+    labels = r.labels
+    for i, element in enumerate(r.elements()):
+        body = element_solid(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i])
+        body.apply_transform(to_part)
+        body.visual.face_colors = _ROLE_COLORS[str(r.roles[i])]
+        name = f"element_{i}_{r.element[i]}_{labels[i]}"
+        scene.add_geometry(body, geom_name=name, node_name=name)
+    return scene

@@ -242,20 +242,37 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
 
 
 def element_solid(element: Element, hole_xy: np.ndarray, height: float, reach: float,
-                  angle_deg: float) -> trimesh.Trimesh:
-    """The element as one closed solid (the union of its pieces), plate coordinates, mm."""
-    pieces = [solids.from_trimesh(p) for p in element_pieces(element, hole_xy, height, reach, angle_deg)]
+                  angle_deg: float, *, normal=None) -> trimesh.Trimesh:
+    """The element as one closed solid (the union of its pieces), plate coordinates, mm.
+
+    Arguments as :func:`element_pieces` (``normal``: the contact's inward normal, on which a
+    spherical tip is centred).
+    """
+    pieces = [solids.from_trimesh(p) for p in element_pieces(element, hole_xy, height, reach, angle_deg,
+                                                             normal=normal)]
     return solids.to_trimesh(solids.union(*pieces))
 
 
 def plate_solid(plate: Plate, *, segments: int = 24) -> trimesh.Trimesh:
-    """The baseplate with its through holes, plate coordinates (top face z = 0), mm."""
+    """The baseplate with its through holes, plate coordinates (top face z = 0), mm.
+
+    Read-only and cached: a plate's ~100 bores are one boolean, made once per plate (copy the
+    mesh to move it).
+    """
+    return _plate_cached(plate, int(segments))
+
+
+@functools.lru_cache(maxsize=8)
+def _plate_cached(plate: Plate, segments: int) -> trimesh.Trimesh:
     lower, upper = plate.bounds
     block = solids.translate(solids.box(upper - lower), tuple(lower))
     _, xy = plate.holes()
     bores = [solids.translate(solids.cylinder(plate.thickness + 2.0, plate.hole_diameter / 2, segments=segments),
                               (x, y, -plate.thickness - 1.0)) for x, y in xy]
-    return solids.to_trimesh(solids.difference(block, solids.union(*bores)))
+    mesh = solids.to_trimesh(solids.difference(block, solids.union(*bores)))
+    mesh.vertices.flags.writeable = False
+    mesh.faces.flags.writeable = False
+    return mesh
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,8 +16,12 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
+
 from .._shared.files import atomic_write_bytes, atomic_write_text
 from ..access.fixels import export_assembly, fixture_assembly
+from ..config import UNITS
+from ..hardware.assembly import hardware_scene
 from .html import VIEWER_FILE, asset_relative, render_report, viewer_asset_bytes
 from .thumbnail import thumbnail_png
 from .units import report_view
@@ -69,15 +73,22 @@ _NEEDED = ("part", "faces", "config", "layouts", "contacts", "faces_table", "sum
 
 
 def _write_best_fixture(result, out: Path) -> dict[str, Path]:
-    """The part and the rank-1 layout's fixels as one assembly, GLB and STL (nothing if no rank 1)."""
+    """The rank-1 fixture as one assembly, GLB and STL (nothing if no rank 1): the part with the
+    plate and the catalogue elements where the study built it, else the part and its fixels."""
     ranked = result.layouts[result.layouts["rank"] == 1]
     if ranked.empty:
         for name in FIXTURE_FILES.values():  # a rerun must not leave an old layout's assembly
             (out / name).unlink(missing_ok=True)
         return {}
-    contacts = result.contacts[result.contacts["layout_id"] == int(ranked["layout_id"].iloc[0])]
-    scene = fixture_assembly(result.part.mesh, contacts[["x", "y", "z"]].to_numpy(float),
-                             contacts[["nx", "ny", "nz"]].to_numpy(float), result.config)
+    shop = getattr(result, "shop", None) or {}
+    if shop.get("realisation") is not None and shop.get("solids") is not None:
+        # plate mm -> the part's frame in mm -> the unit of the (report-unit) mesh
+        to_part = np.diag([1 / UNITS[result.part.units]] * 3 + [1.0]) @ np.array(shop["solids"]["to_part"])
+        scene = hardware_scene(result.part.mesh, shop["realisation"], to_part)
+    else:
+        contacts = result.contacts[result.contacts["layout_id"] == int(ranked["layout_id"].iloc[0])]
+        scene = fixture_assembly(result.part.mesh, contacts[["x", "y", "z"]].to_numpy(float),
+                                 contacts[["nx", "ny", "nz"]].to_numpy(float), result.config)
     return {key: export_assembly(scene, out / name) for key, name in FIXTURE_FILES.items()}
 
 
@@ -107,8 +118,9 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline",
     dict of str to Path
         ``{"layouts", "contacts", "faces", "summary", "report", "thumbnail"}`` to the files written
         (thumbnail.png: a small picture of the rank-1 fixture, or of the part alone), plus
-        ``"fixture_glb"`` and ``"fixture_stl"`` (the part with the rank-1 layout's fixels, for CAD)
-        when an accessible force-closure layout exists, and ``"fixture"``, ``"bom"``, ``"setup"``
+        ``"fixture_glb"`` and ``"fixture_stl"`` (for CAD: the part with the rank-1 layout's fixels,
+        or, where the study built it, with the baseplate and the catalogue elements, in the part's
+        frame) when an accessible force-closure layout exists, and ``"fixture"``, ``"bom"``, ``"setup"``
         (fixture.csv, bom.csv, setup.html: the rank-1 fixture in catalogue hardware) and ``"solids"``
         (fixture-solids.json: its plate and elements for CAD, :mod:`fixturekit.hardware.assembly`)
         when it was built.

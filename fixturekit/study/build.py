@@ -54,8 +54,9 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
         summary.json's "hardware": the catalogue, how many layouts were built and why the others
         were not, by reason, and the rank-1 layout's plate transform.
     shop : dict or None
-        The rank-1 fixture's ``fixture`` and ``bom`` tables and ``setup_html``; None when no
-        ranked layout could be built.
+        The rank-1 fixture's ``fixture`` and ``bom`` tables, ``setup_html``, ``solids`` and its
+        ``realisation`` (the report's assembly holds its element bodies); None when no ranked
+        layout could be built.
     """
     hw = config.hardware
     table = table.copy()
@@ -95,7 +96,7 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
         info["transform"] = T.tolist()
         faces = c["face_id"].to_numpy()
         names = datum_names or [f"face {f}" for f in dict.fromkeys(faces[c["role"].to_numpy(str) == "locator"])]
-        shop = {"fixture": fixture_table(r), "bom": bom_table(r),
+        shop = {"fixture": fixture_table(r), "bom": bom_table(r), "realisation": r,
                 "solids": fixture_solids(r, T, mm_per_unit=UNITS[part.units]),
                 "setup_html": setup_html(mesh, r, part_name=part.name, datums=list(names)[:3], build=check,
                                          loading=load, setup_note=f"up = ({', '.join(f'{x:.3g}' for x in up)}) "

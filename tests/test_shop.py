@@ -1,0 +1,295 @@
+"""The shop's side of issue 19 end to end: ``--catalog FILE`` on the command line, a held-out
+catalogue obeyed on a held-out part (checked from fixture.csv, bom.csv and summary.json alone),
+and the rank-1 assembly (fixture-best.glb / .stl) holding the plate and the catalogue elements.
+
+The held-out part is ``tests/data/cad/block_inch.step`` (an 80 x 60 x 30 mm block drawn in
+inches), used for hardware nowhere else; the held-out catalogue is
+``tests/data/held_out_catalog.toml`` (a 40 mm grid of 12 mm bores, other ids, down clamps only:
+hence ``--clamps 1``, the one clamp on the face opposite the primary datum; the default three
+clamps put two on side faces, which no element of that catalogue pushes on).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import trimesh
+
+from fixturekit.cli import EXIT_BAD_INPUT, build_parser, main
+from fixturekit.cli.common import config_from_args
+from fixturekit.hardware.bodies import element_solid
+from fixturekit.hardware.catalog import load_catalog
+
+DATA = Path(__file__).parent / "data"
+HELD_OUT = DATA / "held_out_catalog.toml"
+INCH_BLOCK = DATA / "cad" / "block_inch.step"
+
+
+def call(capsys, *args) -> tuple[int, str, str]:
+    """``fixturekit ARGS`` in-process: (exit status, stdout, stderr)."""
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _config(*argv):
+    return config_from_args(build_parser().parse_args([str(a) for a in argv]))
+
+
+def _one_line_error(code, out: str, err: str, needle: str) -> str:
+    assert code == EXIT_BAD_INPUT, err
+    assert "Traceback" not in out + err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("fixturekit: error: ") and needle in lines[0], lines[0]
+    return lines[0]
+
+
+# -- --catalog FILE ------------------------------------------------------------------------------
+
+COMMANDS = {"study": ["study", "p.stl", "--out", "o"], "batch": ["batch", "p.stl", "q.stl", "--out", "o"],
+            "sweep": ["sweep", "p.stl", "--out", "o"]}
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_catalog_is_the_same_as_setting_hardware_catalog(command, tmp_path):
+    toml = tmp_path / "study.toml"
+    toml.write_text(f"[hardware]\ncatalog = {json.dumps(str(HELD_OUT))}\n")
+    by_option = _config(*COMMANDS[command], "--catalog", HELD_OUT)
+    assert by_option.hardware.catalog == str(HELD_OUT)
+    assert by_option == _config(*COMMANDS[command], "--config", toml)
+    if command != "sweep":  # sweep's --set is its grid
+        assert by_option == _config(*COMMANDS[command], "--set", f"hardware.catalog={HELD_OUT}")
+    assert _config(*COMMANDS[command]).hardware.catalog == ""          # the shipped catalogue
+
+
+def test_check_builds_no_hardware_and_has_no_catalog_option(capsys):
+    code, _, err = call(capsys, "check", "p.stl", "--layouts", "l.csv", "--catalog", HELD_OUT)
+    assert code == 2 and "unrecognized arguments: --catalog" in err
+
+
+def _bad_catalogues(tmp: Path) -> dict[str, tuple[Path, str]]:
+    """name -> (a catalogue path, what the one error line must say after the path)."""
+    text = HELD_OUT.read_text(encoding="utf-8")
+    (tmp / "not_toml.toml").write_text(text.replace("thickness = 20.0", "thickness = 20.0 ="))
+    (tmp / "bad_field.toml").write_text(text.replace("height = [20.0, 70.0]", "height = [70.0, 20.0]"))
+    (tmp / "no_elements.toml").write_text(text.split("[[element]]")[0])
+    (tmp / "a_folder.toml").mkdir()
+    return {
+        "missing": (tmp / "nowhere.toml", "no such catalogue file"),
+        "a folder": (tmp / "a_folder.toml", "is a folder, not a catalogue file"),
+        "not TOML": (tmp / "not_toml.toml", "not valid TOML"),
+        "bad field": (tmp / "bad_field.toml", "element 'HX-SUP-20-70': 'height' must be [min, max]"),
+        "no elements": (tmp / "no_elements.toml", "no [[element]] tables"),
+    }
+
+
+@pytest.mark.parametrize("how", ["--catalog", "--set", "--config"])
+@pytest.mark.parametrize("case", ["missing", "a folder", "not TOML", "bad field", "no elements"])
+def test_a_bad_catalogue_is_one_line_naming_the_file_and_exit_2(case, how, parts_dir, tmp_path, capsys):
+    path, problem = _bad_catalogues(tmp_path)[case]
+    given = {"--catalog": ["--catalog", path], "--set": ["--set", f"hardware.catalog={path}"]}.get(how)
+    if given is None:
+        toml = tmp_path / "study.toml"
+        toml.write_text(f"[hardware]\ncatalog = {json.dumps(str(path))}\n")
+        given = ["--config", toml]
+    part = parts_dir / "block_pocket_holes.stl"
+    for command in (["study", part], ["batch", part, parts_dir / "ingot.stl"], ["sweep", part, "--set", "mu=0.2,0.3"]):
+        out = tmp_path / "out"
+        code, stdout, err = call(capsys, *command, "--out", out, *given)
+        if command[0] == "sweep" and how == "--set":
+            # a sweep's --set is its grid: each variant names its catalogue, and fails on its own
+            assert code == 1 and err.count(f"{path}: {problem}") >= 2 and "Traceback" not in err, err
+            continue
+        line = _one_line_error(code, stdout, err, f"{path}: {problem}")
+        assert line.startswith(f"fixturekit: error: {path}: {problem}")   # the file first, then the problem
+        assert not out.exists(), f"{command[0]}: bad input left {out} behind"
+
+
+def test_a_missing_catalogue_fails_before_the_heavy_imports(parts_dir, tmp_path):
+    probe = ("import json, sys\nfrom fixturekit.cli import main\ncode = main(sys.argv[1:])\n"
+             "print(json.dumps({'code': code, 'heavy': sorted(m for m in ('numpy', 'pandas', 'trimesh', "
+             "'cvxpy', 'fcl') if m in sys.modules)}))\n")
+    proc = subprocess.run([sys.executable, "-c", probe, "study", str(parts_dir / "ingot.stl"), "--out",
+                           str(tmp_path / "out"), "--catalog", str(tmp_path / "nowhere.toml")],
+                          capture_output=True, text=True, timeout=120, check=False)
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    _one_line_error(result["code"], "", proc.stderr, "nowhere.toml: no such catalogue file")
+    assert result["heavy"] == []
+
+
+def test_the_library_refuses_a_bad_catalogue_before_the_search(parts_dir, tmp_path):
+    """run_study reads the catalogue first (a bad one costs no search); a batch's task makes it
+    that part's failed row with the one line, and the batch's other rows are written."""
+    from fixturekit import run_study
+    from fixturekit.config import StudyConfig
+    from fixturekit.errors import ConfigError
+    from fixturekit.runs.tasks import study_task
+
+    bad = _bad_catalogues(tmp_path)["bad field"][0]
+    config = StudyConfig().replace(**{"hardware.catalog": str(bad)})
+    with pytest.raises(ConfigError, match=r"bad_field\.toml: element 'HX-SUP-20-70': 'height'"):
+        run_study(parts_dir / "ingot.stl", config)
+    (tmp_path / "task").mkdir()
+    record = study_task(str(parts_dir / "ingot.stl"), config.to_dict(), str(tmp_path / "task"))
+    assert record["status"] == "failed" and record["error_kind"] == "config"
+    assert record["error"].startswith(f"{bad}: element 'HX-SUP-20-70'") and "\n" not in record["error"]
+
+
+def test_a_batch_reruns_a_part_whose_catalogue_file_changed(parts_dir, tmp_path):
+    """The results store keys a task by its catalogue's content, not only its path."""
+    from fixturekit.config import StudyConfig
+    from fixturekit.runs.batch import make_job
+
+    catalog = tmp_path / "mine.toml"
+    catalog.write_text(HELD_OUT.read_text(encoding="utf-8"))
+    config = StudyConfig().replace(**{"hardware.catalog": str(catalog)}).to_dict()
+    part = parts_dir / "ingot.stl"
+    before = make_job(part, config).key
+    assert make_job(part, config).key == before
+    catalog.write_text(HELD_OUT.read_text(encoding="utf-8").replace("force_max = 1200.0", "force_max = 1500.0"))
+    assert make_job(part, config).key != before
+    # no catalogue file named: the key is the configuration's alone, as before
+    plain = StudyConfig().to_dict()
+    assert make_job(part, plain).key.config_sha256 == make_job(part, {**plain}).key.config_sha256
+
+
+# -- the held-out catalogue on a held-out part, end to end -----------------------------------------
+
+@pytest.fixture(scope="module")
+def held_out_study(tmp_path_factory):
+    """``fixturekit study block_inch.step --catalog held_out_catalog.toml --clamps 1 --out DIR``."""
+    out = tmp_path_factory.mktemp("held_out")
+    code = main(["study", str(INCH_BLOCK), "--out", str(out), "--catalog", str(HELD_OUT), "--clamps", "1", "-q"])
+    assert code == 0
+    return out
+
+
+@pytest.mark.slow
+def test_the_held_out_catalogue_is_obeyed_on_a_held_out_part_checked_from_its_files(held_out_study):
+    """From fixture.csv, bom.csv and summary.json alone, with the catalogue's own figures: every
+    hole on its 40 mm grid and inside the plate, every id from it, every height and reach within
+    its element's range, every clamp within its rating, and rank 1's contacts (contacts.csv),
+    mapped by setup.transform, where fixture.csv puts the elements' tips."""
+    out = held_out_study
+    catalog = load_catalog(HELD_OUT)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["file_units"] == "in" and summary["units"] == "mm"
+    assert summary["hardware"]["catalog"] == str(HELD_OUT) and summary["hardware"]["buildable"] >= 1
+    assert summary["setup"]["frame"] == "plate (mm)"
+    fx = pd.read_csv(out / "fixture.csv")
+    bom = pd.read_csv(out / "bom.csv")
+    layouts = pd.read_csv(out / "layouts.csv")
+    first = layouts[layouts["rank"] == 1].iloc[0]
+    assert bool(first["buildable"])
+    contacts = pd.read_csv(out / "contacts.csv")
+    mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
+    assert list(fx["contact"]) == list(mine["contact"]) and list(fx["role"]) == list(mine["role"])
+
+    plate = catalog.plate
+    assert (plate.pitch, plate.id) == (40.0, "HX-PLATE-40")
+    nx, ny = plate.grid_shape
+    ix, iy = fx["hole_x"].to_numpy() / plate.pitch, fx["hole_y"].to_numpy() / plate.pitch
+    np.testing.assert_allclose(ix, np.round(ix), atol=1e-9)
+    np.testing.assert_allclose(iy, np.round(iy), atol=1e-9)
+    assert ((0 <= np.round(ix)) & (np.round(ix) <= nx - 1)).all() and ((0 <= np.round(iy)) & (np.round(iy) <= ny - 1)).all()
+    lower, upper = plate.bounds
+    assert (fx["hole_x"].between(lower[0], upper[0]) & fx["hole_y"].between(lower[1], upper[1])).all()
+    assert len(set(zip(np.round(ix), np.round(iy), strict=True))) == len(fx), "two elements in one hole"
+    spec = {e.id: e for e in catalog.elements}
+    assert set(fx["element"]) <= set(spec)
+    assert set(bom["element"]) == {plate.id} | set(fx["element"])
+    counts = fx["element"].value_counts()
+    for row in bom.itertuples():
+        assert row.quantity == (1 if row.element == plate.id else counts[row.element])
+    tol = 0.01 + 1e-3                       # hardware.position_tol and fixture.csv's 6 digits
+    for row in fx.itertuples():
+        e = spec[row.element]
+        assert e.role == row.role
+        assert e.height[0] - tol <= row.height <= e.height[1] + tol
+        assert e.reach[0] - tol <= row.reach <= e.reach[1] + tol
+        if row.role == "clamp":
+            assert 0 < row.force <= e.force_max
+    assert (fx["role"] == "clamp").sum() == 1
+    T = np.array(summary["setup"]["transform"])
+    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+    on_plate = mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3]
+    a = np.radians(fx["angle"].to_numpy())
+    tips = np.column_stack([fx["hole_x"] + fx["reach"] * np.cos(a), fx["hole_y"] + fx["reach"] * np.sin(a),
+                            fx["height"]])
+    np.testing.assert_allclose(tips, on_plate, atol=0.02)
+
+
+# -- the assembly holds the hardware --------------------------------------------------------------
+
+def _placed(scene: trimesh.Scene) -> dict[str, trimesh.Trimesh]:
+    """Each geometry of a loaded scene, moved by its node's transform."""
+    out = {}
+    for node in scene.graph.nodes_geometry:
+        transform, name = scene.graph[node]
+        mesh = scene.geometry[name].copy()
+        mesh.apply_transform(transform)
+        out[name] = mesh
+    return out
+
+
+def _to_plate(vertices: np.ndarray, T: np.ndarray) -> np.ndarray:
+    return vertices @ T[:3, :3].T + T[:3, 3]
+
+
+@pytest.mark.slow
+def test_the_assembly_holds_the_plate_and_the_elements_in_the_parts_frame(held_out_study):
+    """fixture-best.glb loaded back: the part where the part file has it, the plate whose top face
+    is z = 0 of plate coordinates (setup.transform maps it there), one body per row of
+    fixture.csv with the bounds of that element's solid; fixture-best.stl is the same triangles."""
+    from fixturekit import load_part
+
+    out = held_out_study
+    catalog = load_catalog(HELD_OUT)
+    summary = json.loads((out / "summary.json").read_text())
+    T = np.array(summary["setup"]["transform"])
+    fx = pd.read_csv(out / "fixture.csv")
+    layouts = pd.read_csv(out / "layouts.csv")
+    contacts = pd.read_csv(out / "contacts.csv")
+    mine = contacts[contacts["layout_id"] == layouts.loc[layouts["rank"] == 1, "layout_id"].iloc[0]]
+    mine = mine.sort_values("contact")
+    meshes = _placed(trimesh.load(out / "fixture-best.glb", force="scene"))
+    elements = sorted((n for n in meshes if n.startswith("element_")), key=lambda n: int(n.split("_")[1]))
+    assert set(meshes) == {"part", "plate", *elements}
+    assert len(elements) == len(fx)
+    # the part, in the part file's frame (mm)
+    part = load_part(INCH_BLOCK).mesh
+    np.testing.assert_allclose(meshes["part"].bounds, part.bounds, atol=1e-4)
+    # the plate: mapped by setup.transform, its box is the catalogue plate's and its top is z = 0
+    plate = _to_plate(meshes["plate"].vertices, T)
+    np.testing.assert_allclose([plate.min(axis=0), plate.max(axis=0)], catalog.plate.bounds, atol=1e-6)
+    top = meshes["plate"].face_normals @ T[:3, :3].T
+    up = np.isclose(top[:, 2], 1.0, atol=1e-9)
+    np.testing.assert_allclose(_to_plate(meshes["plate"].triangles_center[up], T)[:, 2], 0.0, atol=1e-6)
+    # ... and that top face is the plate less its bores (regular 24-gons inscribed in the 12 mm circles)
+    size, holes = catalog.plate.size, len(catalog.plate.holes()[1])
+    bores = holes * 12 * np.sin(2 * np.pi / 24) * (catalog.plate.hole_diameter / 2) ** 2
+    assert meshes["plate"].area_faces[up].sum() == pytest.approx(size[0] * size[1] - bores, rel=1e-6)  # GLB: float32
+    seat = _to_plate(meshes["part"].vertices, T)[:, 2].min()
+    assert seat > 0, "the part rests on its elements, above the plate"
+    # each element: the solid of its fixture.csv row, where that row puts it
+    normals = mine[["nx", "ny", "nz"]].to_numpy() @ T[:3, :3].T
+    for i, (name, row) in enumerate(zip(elements, fx.itertuples(), strict=True)):
+        assert name.split("_", 2)[2].startswith(row.element + "_")
+        solid = element_solid(catalog.element(row.element), np.array([row.hole_x, row.hole_y]), row.height,
+                              row.reach, row.angle, normal=normals[i])
+        got = _to_plate(meshes[name].vertices, T)
+        np.testing.assert_allclose([got.min(axis=0), got.max(axis=0)], solid.bounds, atol=0.01)
+    # the STL: one mesh of the same triangles (the part, the plate, the elements)
+    stl = trimesh.load(out / "fixture-best.stl", force="mesh")
+    assert len(stl.faces) == sum(len(m.faces) for m in meshes.values())
+    np.testing.assert_allclose(stl.bounds, trimesh.util.concatenate(list(meshes.values())).bounds, atol=1e-4)
