@@ -293,3 +293,48 @@ def test_the_assembly_holds_the_plate_and_the_elements_in_the_parts_frame(held_o
     stl = trimesh.load(out / "fixture-best.stl", force="mesh")
     assert len(stl.faces) == sum(len(m.faces) for m in meshes.values())
     np.testing.assert_allclose(stl.bounds, trimesh.util.concatenate(list(meshes.values())).bounds, atol=1e-4)
+
+
+# -- the setup sheet of the held-out fixture --------------------------------------------------------
+
+@pytest.mark.slow
+def test_the_setup_sheet_says_what_each_step_does(held_out_study):
+    page = (held_out_study / "setup.html").read_text(encoding="utf-8")
+    fx = pd.read_csv(held_out_study / "fixture.csv")
+    assert "datum face face" not in page
+    assert "3-2-1 + 1 clamp · 7 elements" in page
+    assert "facing down); keep it against them." in page            # the primary datum rests on the rests
+    (clamp,) = fx.index[fx["role"] == "clamp"]
+    assert (f"Close clamp {clamp} ({fx.loc[clamp, 'hole']}, HX-CL-1200) to at least <b>{fx.loc[clamp, 'force']:.0f} N"
+            f"</b> (rated 1200 N), pressing it onto the primary locators.") in page
+    assert "the part lowers onto its locators from" in page
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_the_plan_labels_overlap_nothing_but_the_plate(held_out_study):
+    """In the browser: no element's tag or label covers another's, nor any element's post."""
+    from browser import open_page
+
+    with open_page((held_out_study / "setup.html").as_uri(), viewport=(794, 1123)) as (page, log):
+        boxes = page.evaluate("""() => {
+            const svg = document.querySelector('svg.view');
+            const box = e => { const r = e.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; };
+            return {labels: [...svg.querySelectorAll('text.label')].map(box),
+                    tags: [...svg.querySelectorAll('circle.tag')].map(box),
+                    posts: [...svg.querySelectorAll('circle.post')].map(box)};
+        }""")
+        assert not log.console_errors and not log.page_errors
+    fx = pd.read_csv(held_out_study / "fixture.csv")
+    assert len(boxes["labels"]) == len(boxes["tags"]) == len(boxes["posts"]) == len(fx)
+
+    def overlap(a, b) -> bool:
+        return min(a[2], b[2]) - max(a[0], b[0]) > 0.5 and min(a[3], b[3]) - max(a[1], b[1]) > 0.5
+
+    marks = [*boxes["labels"], *boxes["tags"]]
+    for i, a in enumerate(marks):
+        for j, b in enumerate(marks):
+            if i < j and j - i != len(fx):              # a label and its own tag touch
+                assert not overlap(a, b), (i, j)
+        for b in boxes["posts"]:
+            assert not overlap(a, b), i

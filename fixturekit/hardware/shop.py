@@ -174,6 +174,29 @@ def _window(part: trimesh.Trimesh, r: Realisation) -> tuple[np.ndarray, np.ndarr
 
 
 _COLOURS = {"locator": "#1f5fa8", "clamp": "#c0392b"}
+#: the plan's tag and label: width of one character of the label, and the height of a row (SVG units)
+_CHAR, _ROW = 6.8, 18.0
+
+
+def _free_row(placed: list, tx: float, ty: float, shift: float, chars: int, anchor: str) -> float:
+    """A label's baseline row near ``ty`` whose box (the tag and the text) overlaps none placed so
+    far; the box is added to ``placed``."""
+    width = 10 + abs(shift) + chars * _CHAR
+
+    def box(y: float) -> tuple[float, float, float, float]:
+        x0, x1 = (tx - 9, tx - 9 + width) if anchor == "start" else (tx + 9 - width, tx + 9)
+        return x0, y - _ROW / 2, x1, y + _ROW / 2
+
+    def clear(b) -> bool:
+        return all(b[2] <= q[0] or q[2] <= b[0] or b[3] <= q[1] or q[3] <= b[1] for q in placed)
+
+    for k in range(12):  # ty, then a row below, a row above, two below, ...
+        y = ty + _ROW * ((k + 1) // 2) * (1 if k % 2 else -1)
+        if clear(box(y)):
+            ty = y
+            break
+    placed.append(box(ty))
+    return ty
 
 
 def _plan_svg(part: trimesh.Trimesh, r: Realisation, groups: np.ndarray) -> str:
@@ -204,6 +227,14 @@ def _plan_svg(part: trimesh.Trimesh, r: Realisation, groups: np.ndarray) -> str:
     outline = _hull(part.vertices[:, :2])
     out.append(f'<polygon class="part" points="{v.poly(outline)}"/>')
     centre = v(*outline.mean(axis=0))
+    # labels avoid the posts and each other, and are drawn last, over every element
+    placed: list[tuple[float, float, float, float]] = []   # boxes taken so far (x0, y0, x1, y1)
+    for i, e in enumerate(r.elements()):
+        if e is not None:
+            hx, hy = v(*r.hole_xy[i])
+            rad = e.diameter / 2 * v.scale
+            placed.append((hx - rad, hy - rad, hx + rad, hy + rad))
+    labels = []
     for i, e in enumerate(r.elements()):
         if e is None:
             continue
@@ -224,10 +255,13 @@ def _plan_svg(part: trimesh.Trimesh, r: Realisation, groups: np.ndarray) -> str:
         tx, ty = hx + away[0] * off, hy + away[1] * off
         anchor = "start" if away[0] >= -0.3 else "end"
         shift = 11 if anchor == "start" else -11
-        out.append(f'<circle class="tag" cx="{tx:.1f}" cy="{ty:.1f}" r="8" fill="{colour}"/>'
-                   f'<text class="tagtext" x="{tx:.1f}" y="{ty + 3.6:.1f}">{i}</text>')
-        out.append(f'<text class="label" text-anchor="{anchor}" x="{tx + shift:.1f}" y="{ty + 4:.1f}">'
-                   f'{_esc(r.labels[i])} · {_mm(r.height[i])} mm</text>')
+        text = f"{r.labels[i]} · {_mm(r.height[i])} mm"
+        ty = _free_row(placed, tx, ty, shift, len(text), anchor)
+        labels.append(f'<circle class="tag" cx="{tx:.1f}" cy="{ty:.1f}" r="8" fill="{colour}"/>'
+                      f'<text class="tagtext" x="{tx:.1f}" y="{ty + 3.6:.1f}">{i}</text>'
+                      f'<text class="label" text-anchor="{anchor}" x="{tx + shift:.1f}" y="{ty + 4:.1f}">'
+                      f'{_esc(text)}</text>')
+    out += labels
     ax, ay = v(lo[0], lo[1])
     out.append(f'<g class="axes"><line x1="{ax + 30:.1f}" y1="{ay - 12:.1f}" x2="{ax + 62:.1f}" y2="{ay - 12:.1f}"/>'
                f'<line x1="{ax + 30:.1f}" y1="{ay - 12:.1f}" x2="{ax + 30:.1f}" y2="{ay - 44:.1f}"/>'
@@ -271,7 +305,7 @@ def _loading_steps(r: Realisation, groups: np.ndarray, datums: Sequence[str] | N
 
     def face(k: int) -> str:
         if datums and k < len(datums) and str(datums[k]).strip():
-            return f" on datum face <b>{_esc(datums[k])}</b>"
+            return f" (datum <b>{_esc(datums[k])}</b>, {_facing(r, groups, k)})"
         return ""
 
     steps = []
@@ -285,15 +319,49 @@ def _loading_steps(r: Realisation, groups: np.ndarray, datums: Sequence[str] | N
     clamps = _clamp_order(r)
     for i in clamps:
         e = r.catalog.element(r.element[i])
-        steps.append(f"Close clamp {i} ({_esc(r.labels[i])}, {_esc(e.id)}) to <b>{r.preload[i]:.0f} N</b> "
-                     f"(rated {e.force_max:.0f} N).")
+        steps.append(f"Close clamp {i} ({_esc(r.labels[i])}, {_esc(e.id)}) to at least <b>{r.preload[i]:.0f} N</b> "
+                     f"(rated {e.force_max:.0f} N){_presses(r, groups, i)}.")
     return steps
+
+
+def _facing(r: Realisation, groups: np.ndarray, k: int) -> str:
+    """Where datum ``k``'s face looks in the set-up, in words: "facing down", "facing −y", "facing 120°"."""
+    outward = -r.normals[groups == k].mean(axis=0)
+    outward = outward / np.linalg.norm(outward)
+    if abs(outward[2]) > np.cos(np.radians(20)):
+        return "facing down" if outward[2] < 0 else "facing up"
+    a = np.degrees(np.arctan2(outward[1], outward[0]))
+    for name, axis in (("+x", 0.0), ("+y", 90.0), ("−x", 180.0), ("−y", -90.0)):
+        if abs((a - axis + 180) % 360 - 180) <= 10:
+            return f"facing {name}"
+    return f"facing {a:.0f}° from +x"
+
+
+def _presses(r: Realisation, groups: np.ndarray, i: int) -> str:
+    """", pressing it onto the primary locators": the datum a clamp pushes the part against ("" if none)."""
+    best, word = np.cos(np.radians(30)), ""
+    for k, name in enumerate(_DATUM_NAMES):
+        if not (groups == k).any():
+            continue
+        # a clamp pushing along the inward normal opposite to the datum's locators presses onto them
+        against = -r.normals[groups == k].mean(axis=0)
+        cos = float(r.normals[i] @ against / np.linalg.norm(against))
+        if cos >= best:
+            best, word = cos, f", pressing it {'onto' if k == 0 else 'against'} the {name} locators"
+    return word
 
 
 def _clamp_order(r: Realisation) -> list[int]:
     """Clamps pressing towards the primary (down) first, then side clamps; each in contact order."""
     clamps = [i for i in range(len(r)) if r.roles[i] == "clamp" and r.element[i]]
     return sorted(clamps, key=lambda i: (r.catalog.element(r.element[i]).direction != "down", i))
+
+
+def _scheme(groups: np.ndarray) -> str:
+    """"3-2-1 + 3 clamps": locators per datum, then the clamps."""
+    counts = [int((groups == k).sum()) for k in range(3)]
+    clamps = int((groups == -1).sum())
+    return "-".join(str(c) for c in counts if c) + (f" + {clamps} clamp{'s' if clamps != 1 else ''}" if clamps else "")
 
 
 def _css() -> str:
@@ -354,8 +422,9 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
         checks.append("elements clear the part, the plate and each other" if build.status == "OK"
                       else f"<span class='warn'>{_esc(build.reason)}</span>")
     if loading is not None:
-        checks.append(f"loads from {loading.lift:.0f} mm above its seat along −z, clamps open, without touching an "
-                      "element" if loading.status == "OK" else f"<span class='warn'>{_esc(loading.reason)}</span>")
+        checks.append(f"with the clamps open, the part lowers onto its locators from {loading.lift:.0f} mm above "
+                      "its seat without touching an element" if loading.status == "OK"
+                      else f"<span class='warn'>{_esc(loading.reason)}</span>")
     status = ("Buildable" if r.buildable else f"<span class='warn'>Not buildable: {_esc(r.reason)}</span>")
     total = np.nansum(r.preload[r.roles == "clamp"]) if (r.roles == "clamp").any() else 0.0
     return f"""<!DOCTYPE html>
@@ -366,7 +435,7 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
 <body><main class="sheet">
 <header><div><h1>Setup sheet <span>{_esc(part_name)}</span></h1>
 <p class="sub">{_esc(plate.id)} · {plate.size[0]:g} × {plate.size[1]:g} × {plate.thickness:g} mm plate, Ø{plate.hole_diameter:g} mm holes on a {plate.pitch:g} mm grid · catalogue {_esc(r.catalog.source)}</p></div>
-<div class="status">{status}<br><small>{len(r)} contacts · clamps {total:.0f} N in total</small></div></header>
+<div class="status">{status}<br><small>{_scheme(groups)} · {len(r)} elements<br>clamps {total:.0f} N in total</small></div></header>
 <section class="views"><figure><figcaption>Plan (from above) · hole A1 at x = 0, y = 0 · labels: hole · height setting</figcaption>{_plan_svg(part_mesh, r, groups)}</figure>
 <figure><figcaption>Elevation (from −y) · z = 0 on the plate's top face</figcaption>{_elevation_svg(part_mesh, r)}</figure></section>
 <section class="cols"><div>
