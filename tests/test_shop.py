@@ -168,8 +168,17 @@ def test_a_batch_reruns_a_part_whose_catalogue_file_changed(parts_dir, tmp_path)
 @pytest.fixture(scope="module")
 def held_out_study(tmp_path_factory):
     """``fixturekit study block_inch.step --catalog held_out_catalog.toml --clamps 1 --out DIR``."""
+    import logging
+
     out = tmp_path_factory.mktemp("held_out")
-    code = main(["study", str(INCH_BLOCK), "--out", str(out), "--catalog", str(HELD_OUT), "--clamps", "1", "-q"])
+    # main() configures the 'fixturekit' logger; a module fixture runs outside conftest's per-test
+    # restore, so it puts the logger back itself (or later tests' caplog would see nothing)
+    logger = logging.getLogger("fixturekit")
+    saved = (list(logger.handlers), logger.level, logger.propagate)
+    try:
+        code = main(["study", str(INCH_BLOCK), "--out", str(out), "--catalog", str(HELD_OUT), "--clamps", "1", "-q"])
+    finally:
+        logger.handlers[:], logger.level, logger.propagate = saved
     assert code == 0
     return out
 
