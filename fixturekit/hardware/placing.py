@@ -130,7 +130,14 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     table = _table(catalog)
     cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
     usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cos_tol, sin_tol)
-    _, hole_xy = catalog.plate.holes()
+    _, all_xy = catalog.plate.holes()
+    # only the holes some element could reach from some contact in some position
+    reach_max = float(table["r"][:, 1].max()) if len(table["r"]) else 0.0
+    lo, hi = points[..., :2].reshape(-1, 2).min(axis=0), points[..., :2].reshape(-1, 2).max(axis=0)
+    near = np.flatnonzero(np.all((all_xy >= lo - reach_max - 1.0) & (all_xy <= hi + reach_max + 1.0), axis=1))
+    hole_xy = all_xy[near]
+    if outside is not None:
+        outside = outside[:, near]
     tol = cfg.position_tol
     targets = points.copy()
     moved = np.full((P, m), np.inf)
@@ -221,7 +228,7 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
             radii[better, i] = tip[e]
         ok = best_hole >= 0
         taken[rows[ok], best_hole[ok]] = True
-        hole[:, i] = best_hole
+        hole[:, i] = np.where(best_hole >= 0, near[np.maximum(best_hole, 0)], -1)
         placed.append(i)
     return targets, moved, element, hole
 
@@ -230,9 +237,15 @@ def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: float, centr
                 placed: list[int], clearance: float) -> None:
     """Refuse (cost inf) positions whose tip, a ball of ``radius`` centred at ``centres_here``
     (P, H, 3), would come within ``clearance`` of the tip of a contact snapped before."""
+    rows, cols = np.nonzero(np.isfinite(cost))
+    if not len(rows) or not placed:
+        return
+    here = centres_here[rows, cols]                                   # (k, 3)
     for j in placed:
-        gap = np.linalg.norm(centres_here - centres[:, j][:, None, :], axis=2) - radius - radii[:, j][:, None]
-        cost[gap < clearance] = np.inf
+        gap = radius + radii[rows, j] + clearance
+        delta = here - centres[rows, j]
+        near = np.einsum("ij,ij->i", delta, delta) < gap * gap
+        cost[rows[near], cols[near]] = np.inf
 
 
 @dataclass(frozen=True)

@@ -114,12 +114,22 @@ def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
     points = _apply(M, c[["x", "y", "z"]].to_numpy(float))
     normals = c[["nx", "ny", "nz"]].to_numpy(float) @ M[:3, :3].T
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    placements, why = place_on_grid(points, normals, roles, catalog, hw, footprint=outline, keep=_PLACEMENTS)
-    transforms = [(p.transform, p.cost) for p in placements]
-    if given is not None:
-        transforms.insert(0, (given, 0.0))
-    first_reason = why if given is None else ""
-    for transform, cost in transforms:
+
+    def transforms():
+        # a snapped layout's own placement first; the search only when it does not build
+        if given is not None:
+            yield given, 0.0, ""
+        placements, why = place_on_grid(points, normals, roles, catalog, hw, footprint=outline, keep=_PLACEMENTS)
+        if not placements:
+            yield None, np.inf, why
+        for p in placements:
+            yield p.transform, p.cost, ""
+
+    first_reason = ""
+    for transform, cost, why in transforms():
+        if transform is None:
+            first_reason = first_reason or why
+            break
         T = transform @ M
         on_grid = cost <= hw.position_tol * len(points)
         if not on_grid and first_reason:

@@ -7,8 +7,10 @@ contacts move least (:func:`fixturekit.hardware.placing.place_on_grid`: the part
 the vertical, its offset over the grid, its seat height). Each contact moves within its face's
 tangent plane and is projected back onto its face (:meth:`FaceSurface.project`, which refuses a
 point within the inset of the face's edge); a placement whose contacts all stay on their faces
-gives a new layout, origin "snapped", scored with every check a searched layout had (closure,
-access, locating rank, the clamping LP). The build (:mod:`fixturekit.study.build`) then realises
+is refined towards a lighter clamping within the elements' ranges (the clamp-force refinement of
+:mod:`fixturekit.planning.clamp_refine` on a surface that keeps every contact where an element
+holds it at that placement) and gives a new layout, origin "snapped", scored with every check a
+searched layout had (closure, access, locating rank, the clamping LP). The build (:mod:`fixturekit.study.build`) then realises
 it with elements, and buildable layouts rank first.
 """
 
@@ -19,6 +21,7 @@ import numpy as np
 from ..config import UNITS, StudyConfig
 from ..hardware.catalog import Catalog
 from ..hardware.placing import place_on_grid, snap_points
+from ..planning.clamp_refine import refine_fixtures
 from .evaluate import UNFIT, evaluate_contacts, fixture_keys, score_fixture
 from .refining import RefineContext
 from .setup import setup_transform
@@ -29,6 +32,8 @@ __all__ = ["face_points", "footprint", "layout_key", "setup_mm", "snap_fixtures"
 _PLACEMENTS = 12
 #: snapped layouts kept per fixture (different placements)
 _KEEP = 2
+#: a snapped fixture is refined with this share of search.refine_rounds (it starts near an optimum)
+_ROUNDS_SHARE = 2
 #: snap -> project rounds (a curved face moves a snapped contact; planar ones need one round)
 _ROUNDS = 3
 
@@ -72,26 +77,69 @@ def _best_fixtures(records: list, top: int):
     return [(c.points[lay], c.normals[lay], c.face_id[lay], np.asarray(roles)) for _, c, lay, roles in rows[:top]]
 
 
-def _snapped(surface, M: np.ndarray, placement, points_part, face_id, roles, catalog: Catalog, hw):
-    """The placement's snapped contacts projected onto their faces (part coordinates), or None."""
-    T = placement.transform @ M
-    inverse = np.linalg.inv(T)
-    target = placement.points
+def _onto_grid(surface, T: np.ndarray, inverse: np.ndarray, target: np.ndarray, face_id, roles, catalog: Catalog, hw):
+    """Snapped contacts ``target`` (plate coordinates) projected onto their faces until they are on
+    the grid and the faces at once: (points, normals) in part coordinates, or None."""
     for _ in range(_ROUNDS):
-        back = _apply(inverse, target)
-        projected, normals, ok = surface.project(back, face_id)
+        projected, normals, ok = surface.project(_apply(inverse, target), face_id)
         if not ok.all():
             return None
-        plate_p = _apply(T, projected)
         plate_n = normals @ T[:3, :3].T
         plate_n /= np.linalg.norm(plate_n, axis=1, keepdims=True)
-        target, moved, _, _ = snap_points(plate_p[None], plate_n, roles, catalog, hw)
-        target, moved = target[0], moved[0]
+        snapped, moved, _, _ = snap_points(_apply(T, projected)[None], plate_n, roles, catalog, hw)
+        target, moved = snapped[0], moved[0]
         if not np.isfinite(moved).all():
             return None
         if float(moved.max()) <= hw.position_tol:
             return projected, normals
     return None
+
+
+class _GridSurface:
+    """Where a snapped fixture's contacts may go while it is refined: on their faces (``surface``)
+    and where the catalogue's elements reach at one placement on the grid (part -> plate ``T``).
+    The ``project`` of :class:`~fixturekit.planning.refine.FaceSurface` for
+    :func:`~fixturekit.planning.clamp_refine.refine_fixtures`: a step is taken only when every
+    contact lands where an element holds it (an adjustable height or reach, a ball's tilt, an
+    offset support's ring), so the refinement works within the elements' ranges."""
+
+    def __init__(self, surface, T: np.ndarray, roles, catalog: Catalog, hw) -> None:
+        self.surface, self.T, self.inverse = surface, T, np.linalg.inv(T)
+        self.roles, self.catalog, self.hw = roles, catalog, hw
+
+    def project(self, points, face):
+        p, n, ok = self.surface.project(points, face)
+        refused = np.zeros(len(p), dtype=bool)
+        if not ok.all():
+            return p, n, refused
+        plate_n = n @ self.T[:3, :3].T
+        plate_n /= np.linalg.norm(plate_n, axis=1, keepdims=True)
+        target, moved, _, _ = snap_points(_apply(self.T, p)[None], plate_n, self.roles, self.catalog, self.hw)
+        if not np.isfinite(moved).all():
+            return p, n, refused
+        out = _onto_grid(self.surface, self.T, self.inverse, target[0], face, self.roles, self.catalog, self.hw)
+        if out is None:
+            return p, n, refused
+        return out[0], out[1], ~refused
+
+
+def _snapped(surface, M: np.ndarray, placement, face_id, roles, catalog: Catalog, hw):
+    """The placement's snapped contacts projected onto their faces (part coordinates), or None."""
+    T = placement.transform @ M
+    return _onto_grid(surface, T, np.linalg.inv(T), placement.points, face_id, roles, catalog, hw)
+
+
+def _refined(ctx: RefineContext, config: StudyConfig, T: np.ndarray, points, normals, face_id, roles, loads,
+             catalog: Catalog):
+    """A snapped fixture refined towards a lighter clamping within the elements' ranges: (points, normals)."""
+    sc = config.search
+    surface = _GridSurface(ctx.surface, T, roles, catalog, config.hardware)
+    with ctx.timer("refine"):
+        out = refine_fixtures(surface, points[None], normals[None], face_id[None], roles[None], loads,
+                              mu=config.mu, cone_sides=config.cone_sides, step=float(ctx.candidates.spacing),
+                              min_step=sc.refine_min_step * ctx.part.diagonal,
+                              iterations=max(1, sc.refine_rounds // _ROUNDS_SHARE))
+    return out.points[0], out.normals[0]
 
 
 def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads: np.ndarray, up,
@@ -126,9 +174,11 @@ def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads:
         for placement in placements:
             if placement.cost <= hw.position_tol:
                 break                       # on the grid already: the build realises it as it is
-            snapped = _snapped(ctx.surface, M, placement, points, face_id, roles, catalog, hw)
+            snapped = _snapped(ctx.surface, M, placement, face_id, roles, catalog, hw)
             if snapped is None:
                 continue
+            if config.search.refine_rounds:
+                snapped = _refined(ctx, config, placement.transform @ M, *snapped, face_id, roles, loads, catalog)
             # placements that differ only in the seat height give the same contacts on the part
             key = layout_key(snapped[0], ctx.part)
             if key in seen:
