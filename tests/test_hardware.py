@@ -413,6 +413,9 @@ def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_fil
     _, out = built_study
     summary = json.loads((out / "summary.json").read_text())
     assert summary["hardware"]["buildable"] >= 1 and summary["hardware"]["snapped"] >= 1
+    # the first line says so, with the number of elements the shop mounts
+    assert summary["verdict"].endswith(f"Built from default_catalog.toml: {summary['hardware']['elements']} elements on "
+                                       "the baseplate grid (setup.html, fixture.csv, bom.csv).")
     layouts = pd.read_csv(out / "layouts.csv")
     first = layouts.sort_values("rank").iloc[0]
     assert bool(first["buildable"]) and first["locating_rank"] == 6

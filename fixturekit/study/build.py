@@ -93,6 +93,7 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
     if len(first) and int(first["layout_id"].iloc[0]) in built:
         T, mesh, r, check, load, c = built[int(first["layout_id"].iloc[0])]
         info["transform"] = T.tolist()
+        info["elements"] = len(r)
         faces = c["face_id"].to_numpy()
         names = datum_names or [f"face {f}" for f in dict.fromkeys(faces[c["role"].to_numpy(str) == "locator"])]
         shop = {"fixture": fixture_table(r), "bom": bom_table(r),

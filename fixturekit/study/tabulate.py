@@ -452,4 +452,21 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
     p = float(row["p"])
     parts.append(f"force closure p <= {_num(p)}" if bool(row.get("p_is_bound", False)) else
                  f"force closure p = {_num(p)}")
-    return "; ".join(parts) + "."
+    return "; ".join(parts) + "." + _hardware_sentence(row, summary.get("hardware"))
+
+
+def _hardware_sentence(row, hardware: dict | None) -> str:
+    """" Built from <catalogue>: ..." or " Not buildable from <catalogue>: <reason>." ("" without a build)."""
+    if not hardware:
+        return ""
+    catalogue = str(hardware.get("catalog") or "the catalogue")
+    if hardware.get("transform") is not None and bool(row.get("buildable", False)):
+        n = hardware.get("elements")
+        what = f"{int(n)} elements" if n else "catalogue elements"
+        return f" Built from {catalogue}: {what} on the baseplate grid (setup.html, fixture.csv, bom.csv)."
+    reason = str(row.get("build_reason") or "")
+    if not reason:
+        rejected = hardware.get("rejected") or {}
+        reason = next(iter(rejected), "") if rejected else ""
+    reason = reason.split("; ")[0]
+    return f" Not buildable from {catalogue}" + (f": {reason}." if reason else ".")
