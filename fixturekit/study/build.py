@@ -141,7 +141,7 @@ def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
         r = realise_contacts(_apply(transform, points), normals @ transform[:3, :3].T, roles, preload, catalog, hw,
                              part_mesh=mesh if on_grid else None)
         if not on_grid:
-            first_reason = r.reason or f"its contacts are {cost:.1f} mm in all off the grid"
+            first_reason = r.reason or f"its contacts are off the grid ({cost:.1f} mm in all from where elements reach)"
             continue
         why = r.reason
         if r.buildable:
