@@ -93,6 +93,7 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
     if len(first) and int(first["layout_id"].iloc[0]) in built:
         T, mesh, r, check, load, c = built[int(first["layout_id"].iloc[0])]
         info["transform"] = T.tolist()
+        info["elements"] = len(r)
         faces = c["face_id"].to_numpy()
         names = datum_names or [f"face {f}" for f in dict.fromkeys(faces[c["role"].to_numpy(str) == "locator"])]
         shop = {"fixture": fixture_table(r), "bom": bom_table(r),
@@ -114,12 +115,22 @@ def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
     points = _apply(M, c[["x", "y", "z"]].to_numpy(float))
     normals = c[["nx", "ny", "nz"]].to_numpy(float) @ M[:3, :3].T
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    placements, why = place_on_grid(points, normals, roles, catalog, hw, footprint=outline, keep=_PLACEMENTS)
-    transforms = [(p.transform, p.cost) for p in placements]
-    if given is not None:
-        transforms.insert(0, (given, 0.0))
-    first_reason = why if given is None else ""
-    for transform, cost in transforms:
+
+    def transforms():
+        # a snapped layout's own placement first; the search only when it does not build
+        if given is not None:
+            yield given, 0.0, ""
+        placements, why = place_on_grid(points, normals, roles, catalog, hw, footprint=outline, keep=_PLACEMENTS)
+        if not placements:
+            yield None, np.inf, why
+        for p in placements:
+            yield p.transform, p.cost, ""
+
+    first_reason = ""
+    for transform, cost, why in transforms():
+        if transform is None:
+            first_reason = first_reason or why
+            break
         T = transform @ M
         on_grid = cost <= hw.position_tol * len(points)
         if not on_grid and first_reason:
@@ -130,7 +141,7 @@ def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
         r = realise_contacts(_apply(transform, points), normals @ transform[:3, :3].T, roles, preload, catalog, hw,
                              part_mesh=mesh if on_grid else None)
         if not on_grid:
-            first_reason = r.reason or f"its contacts are {cost:.1f} mm in all off the grid"
+            first_reason = r.reason or f"its contacts are off the grid ({cost:.1f} mm in all from where elements reach)"
             continue
         why = r.reason
         if r.buildable:
