@@ -83,10 +83,10 @@ from .queries import (
     _vertices_inside,
     tool_corridor,
 )
-from .verdicts import CandidateAccess, LayoutAccess
+from .verdicts import CandidateAccess, CandidateVerdicts, LayoutAccess
 
-__all__ = ["CandidateAccess", "FixelModels", "LayoutAccess", "check_candidates", "check_layouts", "fixel_models",
-           "layout_pairs", "tool_corridor", "with_baseplate"]
+__all__ = ["CandidateAccess", "CandidateVerdicts", "FixelModels", "LayoutAccess", "candidate_verdicts",
+           "check_candidates", "check_layouts", "fixel_models", "layout_pairs", "tool_corridor", "with_baseplate"]
 
 logger = logging.getLogger(__name__)
 
@@ -188,12 +188,12 @@ def with_baseplate(access: CandidateAccess, mesh: trimesh.Trimesh, config: Study
 
 def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, config: StudyConfig,
                      *, keep_free_triangles: np.ndarray | None = None,
-                     pairs: np.ndarray | None = None) -> CandidateAccess:
+                     pairs: np.ndarray | None = None,
+                     verdicts: CandidateVerdicts | None = None) -> CandidateAccess:
     """Check a fixel on every candidate contact, once, and tabulate what layouts need.
 
-    Why one long function: its six numbered checks run in order on shared per-candidate arrays
-    (poses, axes, the status and reason being decided, the clearance that step 4 computes and the
-    pair table reuses); a candidate keeps the first failure, so the order is the logic.
+    The per-candidate checks are :func:`candidate_verdicts`; this adds the tables that need every
+    candidate at once: the fixel-fixel distances of pairs and the samples a tool can reach.
 
     Parameters
     ----------
@@ -212,20 +212,69 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
         Only these candidate pairs get a fixel-fixel distance (:func:`layout_pairs` of the layouts
         to check): memory in proportion to P instead of n^2, for many given layouts. Default:
         every pair (the search combines any candidates).
+    verdicts : CandidateVerdicts, optional
+        :func:`candidate_verdicts` of these candidates, computed elsewhere (for example in pieces
+        on other processes, :meth:`CandidateVerdicts.concat`): the per-candidate checks are not
+        run again.
 
     Returns
     -------
     CandidateAccess
         Statuses, reasons, clearances, and the pair and sample tables for :func:`check_layouts`.
     """
-    if not isinstance(mesh, trimesh.Trimesh):
-        raise TypeError(f"mesh must be a trimesh.Trimesh, got {type(mesh).__name__}")
-    if len(mesh.faces) == 0:
-        raise ValueError("mesh must have at least one triangle")
+    _check_mesh(mesh)
     _check_config(config)
     # copies: the result keeps them read-only, and the caller's arrays must stay as they were
     points, normals, _ = check_contacts(points, normals, unit=True, allow_empty=True)
     points, normals = points.copy(), normals.copy()
+    if verdicts is None:
+        verdicts = candidate_verdicts(mesh, points, normals, config, keep_free_triangles=keep_free_triangles)
+    elif len(verdicts) != len(points):
+        raise ValueError(f"verdicts must hold {len(points)} candidates, got {len(verdicts)}")
+    models = fixel_models(config.fixel)
+    poses = fixel_transforms(points, normals) if len(points) else np.zeros((0, 4, 4))
+    clearance = np.array(verdicts.clearance, dtype=float)
+    pair, exact_below, pair_keys, pair_values = _pair_table(models, poses, clearance,
+                                                            float(config.access.fixel_clearance), pairs)
+    s_pts, s_nrm, origins = _surface_samples(mesh, config)
+    reachable = _pack(~np.asarray(mesh.ray.intersects_any(origins, s_nrm), dtype=bool))
+    covered, blocked = np.array(verdicts.covered), np.array(verdicts.blocked)
+    status_arr = np.array(list(verdicts.status), dtype=_STATUS_DTYPE)
+    reason = np.array(verdicts.reason, dtype=object)
+    for arr in (status_arr, reason, clearance, points, normals, poses, pair, reachable, covered, blocked,
+                pair_keys, pair_values):
+        if arr is not None:
+            arr.flags.writeable = False
+    counts = {code: int(np.sum(status_arr == code)) for code in STATUSES if np.any(status_arr == code)}
+    logger.debug("checked %d candidates: %s", len(points), counts)
+    return CandidateAccess(status=status_arr, reason=reason, clearance=clearance, points=points,
+                           normals=normals, transforms=poses, pair_clearance=pair,
+                           pair_exact_below=exact_below, reachable=reachable, covered=covered,
+                           blocked=blocked, sample_points=s_pts, sample_normals=s_nrm, units=config.units,
+                           pair_keys=pair_keys, pair_values=pair_values)
+
+
+def candidate_verdicts(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, config: StudyConfig,
+                       *, keep_free_triangles: np.ndarray | None = None) -> CandidateVerdicts:
+    """The per-candidate checks: each candidate's status, reason, clearance and sample bit sets.
+
+    Why one long function: its six numbered checks run in order on shared per-candidate arrays
+    (poses, axes, the status and reason being decided, the clearance that step 4 computes); a
+    candidate keeps the first failure, so the order is the logic. Every candidate is checked
+    alone, so the verdicts of a set are those of its pieces, concatenated.
+
+    Parameters
+    ----------
+    mesh, points, normals, config, keep_free_triangles
+        As :func:`check_candidates`.
+
+    Returns
+    -------
+    CandidateVerdicts
+    """
+    _check_mesh(mesh)
+    _check_config(config)
+    points, normals, _ = check_contacts(points, normals, unit=True, allow_empty=True)
     keep = np.zeros(0, dtype=np.int64)
     if keep_free_triangles is not None:
         keep = np.unique(np.asarray(keep_free_triangles).ravel())
@@ -326,22 +375,17 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
                lambda i: "fixel stands in the tool corridor of a face kept free for machining "
                          f"(tool length {_fmt(ac.tool_length, units)})")
 
-    pair, exact_below, pair_keys, pair_values = _pair_table(models, poses, clearance, float(ac.fixel_clearance),
-                                                            pairs)
-    reachable, covered, blocked, s_pts, s_nrm = _sample_tables(mesh, points, poses, sol, config)
+    s_pts, s_nrm, origins = _surface_samples(mesh, config)
+    covered = _covered_bits(s_pts, points, sol.max_radius)
+    blocked = _rays_meet_cylinders(origins, s_nrm, poses, sol.max_radius, sol.length)
+    return CandidateVerdicts(status=status, reason=reason, clearance=clearance, covered=covered, blocked=blocked)
 
-    status_arr = np.array(list(status), dtype=_STATUS_DTYPE)
-    for arr in (status_arr, reason, clearance, points, normals, poses, pair, reachable, covered, blocked,
-                pair_keys, pair_values):
-        if arr is not None:
-            arr.flags.writeable = False
-    counts = {code: int(np.sum(status_arr == code)) for code in STATUSES if np.any(status_arr == code)}
-    logger.debug("checked %d candidates: %s", n, counts)
-    return CandidateAccess(status=status_arr, reason=reason, clearance=clearance, points=points,
-                           normals=normals, transforms=poses, pair_clearance=pair,
-                           pair_exact_below=exact_below, reachable=reachable, covered=covered,
-                           blocked=blocked, sample_points=s_pts, sample_normals=s_nrm, units=units,
-                           pair_keys=pair_keys, pair_values=pair_values)
+
+def _check_mesh(mesh) -> None:
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise TypeError(f"mesh must be a trimesh.Trimesh, got {type(mesh).__name__}")
+    if len(mesh.faces) == 0:
+        raise ValueError("mesh must have at least one triangle")
 
 
 def _first_inside(mesh: trimesh.Trimesh, points: np.ndarray, axis: np.ndarray, inside: np.ndarray,
@@ -399,19 +443,16 @@ def _pair_distances(models: FixelModels, poses: np.ndarray, i: np.ndarray, j: np
     return d
 
 
-def _sample_tables(mesh: trimesh.Trimesh, points: np.ndarray, poses: np.ndarray, sol: FixelSolids,
-                   config: StudyConfig) -> tuple[np.ndarray, ...]:
-    count = config.access.accessibility_samples
-    s_pts, face = trimesh.sample.sample_surface(mesh, count, seed=config.seed)
+def _surface_samples(mesh: trimesh.Trimesh, config: StudyConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The accessibility samples: points (S, 3), outward normals (S, 3), and their rays' origins
+    (``contact_allowance`` off the surface); seeded, so every process draws the same ones."""
+    s_pts, face = trimesh.sample.sample_surface(mesh, config.access.accessibility_samples, seed=config.seed)
     s_pts = np.asarray(s_pts, dtype=np.float64)
     s_nrm = np.asarray(mesh.face_normals, dtype=np.float64)[face]
     origins = s_pts + config.access.contact_allowance * s_nrm
-    reachable = ~np.asarray(mesh.ray.intersects_any(origins, s_nrm), dtype=bool)
-    covered = _covered_bits(s_pts, points, sol.max_radius)
-    blocked = _rays_meet_cylinders(origins, s_nrm, poses, sol.max_radius, sol.length)
     for arr in (s_pts, s_nrm):
         arr.flags.writeable = False
-    return _pack(reachable), covered, blocked, s_pts, s_nrm
+    return s_pts, s_nrm, origins
 
 
 def check_layouts(access: CandidateAccess, layouts: np.ndarray, config: StudyConfig) -> LayoutAccess:

@@ -6,7 +6,40 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CandidateAccess", "LayoutAccess"]
+__all__ = ["CandidateAccess", "CandidateVerdicts", "LayoutAccess"]
+
+
+@dataclass(frozen=True)
+class CandidateVerdicts:
+    """Each candidate's own checks (:func:`~fixturekit.access.checks.candidate_verdicts`), before the
+    tables that need every candidate at once.
+
+    Attributes
+    ----------
+    status : (n,) object
+        As :attr:`CandidateAccess.status`.
+    reason : (n,) object
+        As :attr:`CandidateAccess.reason`.
+    clearance : (n,) float
+        As :attr:`CandidateAccess.clearance`.
+    covered, blocked : (n, w) uint64
+        As :attr:`CandidateAccess.covered` and :attr:`CandidateAccess.blocked`.
+    """
+
+    status: np.ndarray
+    reason: np.ndarray
+    clearance: np.ndarray
+    covered: np.ndarray
+    blocked: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    @classmethod
+    def concat(cls, pieces: list[CandidateVerdicts]) -> CandidateVerdicts:
+        """The verdicts of candidates checked in pieces, in the pieces' order."""
+        return cls(**{name: np.concatenate([getattr(p, name) for p in pieces])
+                      for name in ("status", "reason", "clearance", "covered", "blocked")})
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,6 @@ from .. import status
 from ..access.checks import check_candidates, check_layouts
 from ..closure.ray_shooting import lp_attempts
 from ..config import StudyConfig
-from ..fixture.clamping import total_clamp_forces
 from ..fixture.locating import locator_rank
 from ..geometry.candidates import CandidateSet
 from ..planning.search import prune_layouts
@@ -161,7 +160,7 @@ def evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stud
 
 
 def score_fixture(rec: LayoutRecords, points: np.ndarray, normals: np.ndarray, loads: np.ndarray,
-                  config: StudyConfig) -> LayoutRecords:
+                  config: StudyConfig, *, workers: StudyWorkers | None = None) -> LayoutRecords:
     """The records with each accessible force-closure layout's fixture scores.
 
     Parameters
@@ -173,6 +172,8 @@ def score_fixture(rec: LayoutRecords, points: np.ndarray, normals: np.ndarray, l
     loads : (L, 6) float
         The load cases (N; N x length about the origin).
     config : StudyConfig
+    workers : StudyWorkers, optional
+        Where the clamping LPs run (this process by default).
 
     Returns
     -------
@@ -195,8 +196,9 @@ def score_fixture(rec: LayoutRecords, points: np.ndarray, normals: np.ndarray, l
         lrank[ok] = [int(locator_rank(points[k][m], normals[k][m])) for k, m in zip(ok, loc, strict=True)]
     located = ok[lrank[ok] == 6]
     if len(located) and len(loads):
-        total[located] = total_clamp_forces(points[located], normals[located], roles[located], loads,
-                                            mu=config.mu, cone_sides=config.cone_sides)
+        workers = StudyWorkers(1) if workers is None else workers
+        total[located] = workers.clamp_totals(points[located], normals[located], roles[located], loads,
+                                              mu=config.mu, cone_sides=config.cone_sides)
     return rec.with_fixture(lrank, total)
 
 

@@ -18,12 +18,11 @@ import numpy as np
 import pandas as pd
 
 from .. import status
-from ..access.checks import check_candidates, with_baseplate
+from ..access.checks import with_baseplate
 from ..closure.ray_shooting import check_solver_health
 from ..config import StudyConfig
 from ..errors import ConfigError
 from ..fixture.columns import fixture_columns, fixture_details, load_wrenches
-from ..planning.clamp_refine import refine_fixtures
 from ..planning.refine import FaceSurface
 from ..planning.schemes import scheme_layouts
 from ..planning.search import search_layouts
@@ -123,8 +122,8 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     # the free scheme (a grasp) takes the first pose for its weight; a scheme tries each pose
     # every check but the baseplate's is the same in each pose: the candidates are checked once
     with timer("access"):
-        unplated = check_candidates(part.mesh, candidates.points, candidates.normals,
-                                    config.replace(**{"access.baseplate": False}), keep_free_triangles=keep_tris)
+        unplated = pool.access(part.mesh, candidates.points, candidates.normals,
+                               config.replace(**{"access.baseplate": False}), keep_free_triangles=keep_tris)
     for pose in poses[:1] if config.fixture.scheme == "free" else poses:
         pose_config = with_pose(config, pose)
         with timer("access"):
@@ -154,7 +153,7 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     with timer("rank"):
         table, contacts = layout_tables(run.records, config, reference)
     with timer("fixture"):
-        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, faces)
+        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, faces, starmap=pool.starmap)
         table, contacts = rerank_analysed(table, contacts, config)
     shop, hardware = None, None
     if config.fixture.scheme != "free" and config.hardware.build_top:
@@ -309,7 +308,8 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
         return _Run(out, lp, scheme=info)
     _, loads = load_wrenches(config, ctx.part)
     with ctx.timer("clamping"):
-        rec = score_fixture(rec, candidates.points[built.layouts], candidates.normals[built.layouts], loads, config)
+        rec = score_fixture(rec, candidates.points[built.layouts], candidates.normals[built.layouts], loads, config,
+                            workers=ctx.workers)
     info["clamp_lps"] += int(np.isfinite(rec.clamp_total).sum() + np.isinf(rec.clamp_total).sum())
     out = [(rec, candidates, "scheme")]
     keys = fixture_keys(rec)
@@ -341,10 +341,11 @@ def _refine_fixtures(ctx: RefineContext, config: StudyConfig, layouts: np.ndarra
     surface = ctx.surface.guarded(cand.points, cand.face_id, usable)
     sc = config.search
     with ctx.timer("refine"):
-        result = refine_fixtures(surface, cand.points[layouts], cand.normals[layouts], cand.face_id[layouts], roles,
-                                 loads, mu=config.mu, cone_sides=config.cone_sides, step=float(cand.spacing),
-                                 min_step=sc.refine_min_step * ctx.part.diagonal,
-                                 iterations=sc.refine_rounds)
+        result = ctx.workers.refine_fixtures(surface, cand.points[layouts], cand.normals[layouts],
+                                             cand.face_id[layouts], roles, loads, mu=config.mu,
+                                             cone_sides=config.cone_sides, step=float(cand.spacing),
+                                             min_step=sc.refine_min_step * ctx.part.diagonal,
+                                             iterations=sc.refine_rounds)
     better = result.total < result.total_start * (1 - 1e-6)
     if not better.any():
         return None, result.evaluated
@@ -353,7 +354,7 @@ def _refine_fixtures(ctx: RefineContext, config: StudyConfig, layouts: np.ndarra
                                               ctx.keep_free_triangles, "refined", ctx.workers)
     rec = rec.with_roles(roles[better])
     with ctx.timer("clamping"):
-        rec = score_fixture(rec, result.points[better], result.normals[better], loads, config)
+        rec = score_fixture(rec, result.points[better], result.normals[better], loads, config, workers=ctx.workers)
     return (rec, contacts, origin), result.evaluated
 
 
