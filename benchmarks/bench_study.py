@@ -18,11 +18,15 @@ sections, each against a baseline measured in the same run:
    evaluated, scored by the study's own evaluation (exact pruning, ray-shooting LP, per-layout
    access, ranking with the p_tie rule). Compared with the default study's best before the
    continuous refinement (its ``origin == "search"`` rows: the same discrete candidates) and after.
-5. **Workers**: total time of ``run_study(..., workers=2)`` against ``workers=1`` on the
-   ``--workers-parts`` (4) slowest parts of section 1, same run (the 2-worker time includes
-   starting its processes), and whether the two studies' layouts and contacts tables are the same:
-   every non-float column identical, and the largest relative difference of the float columns
-   (the LP batches are split over the processes, which may change the last bits).
+5. **Workers**: ``run_study(..., workers=2)`` against ``workers=1``, same run, on the
+   ``--workers-parts`` (4) slowest parts of section 1 (or, with ``--workers-only``, on every part
+   selected, skipping sections 1-4), for the default study (the 3-2-1 fixture that ``fixturekit
+   study`` runs; ``--workers-scheme free`` for the grasp search). It prints the speed-up per stage
+   (the keys of summary.json's ``timings``) and in total, with the reason where a stage cannot
+   gain (serial by nature, too small to hand off, or not on the workers), the workers' start-up
+   (spawn, imports, warm-up) measured alone, and whether the two studies' layouts and contacts
+   tables are the same: every non-float column identical, and the largest relative difference of
+   the float columns (pieces run in other processes may change the last bits).
 
 In every comparison of p, differences below 1e-3 (``ranking.p_tie``) count as equal: p saturates
 at 0 and the ranking ties p <= p_tie, breaking ties by the Ferrari-Canny ``margin`` (larger
@@ -38,7 +42,8 @@ Usage::
 
     python benchmarks/bench_study.py [--part NAME ...] [--quick] [--no-convergence]
         [--no-invariance] [--no-random] [--no-workers] [--seeds 0,1,2] [--scale 8]
-        [--workers-parts 4] [--max-layouts N] [--out FILE.json]
+        [--workers-parts 4] [--workers-only] [--workers-scheme 3-2-1|free] [--max-layouts N]
+        [--out FILE.json]
 
 Writes ``benchmarks/results/study.json``.
 """
@@ -275,6 +280,10 @@ def main() -> int:
     parser.add_argument("--seeds", default="0,1,2", help="seeds of the scaled-budget studies")
     parser.add_argument("--scale", type=int, default=8, help="budget multiplier of section 2")
     parser.add_argument("--workers-parts", type=int, default=4, help="slowest parts timed in section 5")
+    parser.add_argument("--workers-only", action="store_true",
+                        help="only section 5, on every part selected (--part, --quick)")
+    parser.add_argument("--workers-scheme", default=StudyConfig().fixture.scheme,
+                        help="fixture.scheme of section 5 (default: the default study's)")
     parser.add_argument("--max-layouts", type=int, help="override search.max_layouts (smoke tests)")
     parser.add_argument("--out", default=str(HERE / "results" / "study.json"))
     args = parser.parse_args()
@@ -296,7 +305,7 @@ def main() -> int:
     run_study(ROOT / "parts" / "ingot.stl", StudyConfig().replace(**{"search.max_layouts": 200}))
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
-        for label, path, units in selected:
+        for label, path, units in ([] if args.workers_only else selected):
             config = base.replace(units=units)
             row: dict = {"part": label, "units": units}
             row["default"], result = study(path, config, keep=True)
@@ -344,8 +353,13 @@ def main() -> int:
 
     ok_runs = [r for r in runs if "error" not in r["default"]]
     workers = None
-    if not args.no_workers and ok_runs:
-        workers = bench_workers(ok_runs, {p[0]: p for p in selected}, base, args.workers_parts)
+    if not args.no_workers and (ok_runs or args.workers_only):
+        slowest = sorted(ok_runs, key=lambda r: -r["default"]["timings"]["total"])[: args.workers_parts]
+        chosen = selected if args.workers_only else [p for r in slowest for p in selected if p[0] == r["part"]]
+        workers_base = StudyConfig().replace(**{"fixture.scheme": args.workers_scheme})
+        if args.max_layouts:
+            workers_base = workers_base.replace(**{"search.max_layouts": args.max_layouts})
+        workers = bench_workers(chosen, workers_base)
 
     summary = report(runs, ok_runs, args, workers, seeds)
     out = Path(args.out)
@@ -376,43 +390,87 @@ def main() -> int:
     return 0
 
 
-def bench_workers(ok_runs: list[dict], by_label: dict, base: StudyConfig, count: int) -> dict:
-    """workers=2 against workers=1 on the slowest parts (no time limit: the same work on both)."""
-    slowest = sorted(ok_runs, key=lambda r: -r["default"]["timings"]["total"])[:count]
+#: why a stage of the study gains little or nothing from a second worker (the others are split)
+STAGE_NOTES = {
+    "load": "serial: reading the part (the workers start up meanwhile)",
+    "segment": "serial: face segmentation, before any split",
+    "candidates": "serial: sampling the faces, milliseconds",
+    "access": "split over candidates; the pair and sample tables are made in the study's process",
+    "prune": "serial: numpy over each batch, too small to hand off",
+    "closure": "split over layouts in batches of >= 512 (a scheme's batch is smaller: run here)",
+    "layout_access": "serial: table look-ups, milliseconds",
+    "clamping": "split over layouts (pieces of >= 2 LPs)",
+    "scheme": "holds clamping; building the scheme's layouts is serial",
+    "refine": "split over layouts, one per piece: the slowest of the best 8 bounds it",
+    "search": "holds access, scheme, clamping, refine (per pose; poses run one after another)",
+    "rank": "serial: table building, small",
+    "fixture": "split over the analysed layouts (fixture.analysis_top)",
+    "build": "serial: the catalogue build is not on the workers",
+    "total": "the study (without the workers' start-up before it and their exit after it)",
+}
+
+
+def startup_seconds(workers: int = 2) -> float:
+    """Seconds from opening a study's pool of ``workers`` until every worker is warm (spawn,
+    imports, the first LPs), nothing else running: the most a study can lose to it."""
+    import concurrent.futures as cf
+
+    from fixturekit.study.workers import StudyWorkers
+
+    t0 = time.perf_counter()
+    with StudyWorkers(workers) as pool:
+        cf.wait(pool._busy)
+        return time.perf_counter() - t0
+
+
+def same_tables(res1, res2) -> tuple[bool, float | None]:
+    """(every non-float column identical, the largest relative difference of the float columns)."""
+    if res1 is None or res2 is None:
+        return False, None
+    identical, float_diff = True, 0.0
+    for a, b in ((res1.layouts, res2.layouts), (res1.contacts, res2.contacts)):
+        if a.shape != b.shape or list(a.columns) != list(b.columns):
+            return False, None
+        floats = [c for c in a.columns if a[c].dtype.kind == "f"]
+        identical &= bool(a.drop(columns=floats).equals(b.drop(columns=floats)))
+        x, y = a[floats].to_numpy(), b[floats].to_numpy()
+        identical &= bool(np.array_equal(np.isnan(x), np.isnan(y)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.abs(x - y) / np.maximum(np.maximum(np.abs(x), np.abs(y)), 1e-300)
+        float_diff = max(float_diff, float(np.nanmax(np.where(x == y, 0.0, rel), initial=0.0)))
+    return identical, float_diff
+
+
+def bench_workers(chosen: list[tuple[str, Path, str]], base: StudyConfig) -> dict:
+    """workers=2 against workers=1 per part and per stage (no time limit: the same work on both)."""
+    startup = startup_seconds(2)
+    print(f"workers: 2 workers start up (spawn, imports, warm-up) in {startup:.2f} s alone", file=sys.stderr)
     rows = []
-    for r in slowest:
-        _, path, units = by_label[r["part"]]
+    for label, path, units in chosen:
         config = no_time_limit(base.replace(units=units))
         one, res1 = study(path, config, workers=1, keep=True)
         two, res2 = study(path, config, workers=2, keep=True)
-        # the LP batches are split over the processes, so floats may differ in the last bits: the
-        # other columns (ranks, ids, statuses, faces, candidates) must be identical, floats are compared
-        identical, float_diff = False, None
-        if res1 is not None and res2 is not None:
-            identical, float_diff = True, 0.0
-            for a, b in ((res1.layouts, res2.layouts), (res1.contacts, res2.contacts)):
-                if a.shape != b.shape or list(a.columns) != list(b.columns):
-                    identical = False
-                    break
-                floats = [c for c in a.columns if a[c].dtype.kind == "f"]
-                identical &= bool(a.drop(columns=floats).equals(b.drop(columns=floats)))
-                x, y = a[floats].to_numpy(), b[floats].to_numpy()
-                identical &= bool(np.array_equal(np.isnan(x), np.isnan(y)))
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    rel = np.abs(x - y) / np.maximum(np.maximum(np.abs(x), np.abs(y)), 1e-300)
-                float_diff = max(float_diff, float(np.nanmax(rel, initial=0.0)))
-        contacts_diff = float_diff
-        rows.append({"part": r["part"], "workers_1_s": one["wall_s"], "workers_2_s": two["wall_s"],
-                     "search_1_s": one.get("timings", {}).get("search"),
-                     "search_2_s": two.get("timings", {}).get("search"),
+        identical, float_diff = same_tables(res1, res2)
+        t1, t2 = one.get("timings", {}), two.get("timings", {})
+        rows.append({"part": label, "workers_1_s": one["wall_s"], "workers_2_s": two["wall_s"],
+                     "search_1_s": t1.get("search"), "search_2_s": t2.get("search"),
+                     "timings_1": t1, "timings_2": t2, "error": one.get("error") or two.get("error"),
                      "speedup": one["wall_s"] / two["wall_s"], "identical_tables": bool(identical),
-                     "max_rel_float_diff": contacts_diff})
-        print(f"workers {r['part']}: {one['wall_s']:.2f} s / {two['wall_s']:.2f} s, identical tables {identical}, "
-              f"floats to {fmt(contacts_diff, '.2g')} relative",
-              file=sys.stderr, flush=True)
+                     "max_rel_float_diff": float_diff})
+        print(f"workers {label}: {one['wall_s']:.2f} s / {two['wall_s']:.2f} s, identical tables {identical}, "
+              f"floats to {fmt(float_diff, '.2g')} relative", file=sys.stderr, flush=True)
     t1 = sum(x["workers_1_s"] for x in rows)
     t2 = sum(x["workers_2_s"] for x in rows)
-    return {"rows": rows, "total_1_s": t1, "total_2_s": t2, "speedup": t1 / t2 if t2 else None,
+    stages = [k for k in STAGE_NOTES if any(k in x["timings_1"] for x in rows)]
+    stages += sorted({k for x in rows for k in x["timings_1"]} - set(stages))
+    per_stage = {}
+    for k in stages:
+        a = sum(x["timings_1"].get(k, 0.0) for x in rows)
+        b = sum(x["timings_2"].get(k, 0.0) for x in rows)
+        per_stage[k] = {"workers_1_s": a, "workers_2_s": b, "speedup": a / b if b > 0 else None,
+                        "note": STAGE_NOTES.get(k, "")}
+    return {"scheme": base.fixture.scheme, "startup_s": startup, "rows": rows, "stages": per_stage,
+            "total_1_s": t1, "total_2_s": t2, "speedup": t1 / t2 if t2 else None,
             "all_identical": all(x["identical_tables"] for x in rows)}
 
 
@@ -436,17 +494,8 @@ def yes(v) -> str:
 
 def report(runs, ok_runs, args, workers, seeds) -> dict:
     summary: dict = {}
-    print_times(runs)
-    totals = [r["default"]["timings"]["total"] for r in ok_runs]
-    median = statistics.median(totals) if totals else None
-    slowest = max(ok_runs, key=lambda r: r["default"]["timings"]["total"]) if ok_runs else None
-    over = [r["part"] for r in ok_runs if r["default"]["timings"]["total"] > TARGET_SECONDS]
-    print(f"\n1. time: median total {fmt(median, '.2f')} s over {len(ok_runs)} parts, slowest "
-          + (f"{slowest['default']['timings']['total']:.2f} s ({slowest['part']})" if slowest else "-")
-          + f"; target <= {TARGET_SECONDS:g} s: " + ("all within" if not over else f"over on {', '.join(over)}"))
-    summary["time"] = {"median_total_s": median, "slowest_s": slowest and slowest["default"]["timings"]["total"],
-                       "slowest_part": slowest and slowest["part"], "over_target": over,
-                       "median_within_target": median is not None and median <= TARGET_SECONDS}
+    if runs:
+        summary["time"] = print_time_section(runs, ok_runs)
 
     conv = [r for r in ok_runs if "convergence" in r]
     if conv:
@@ -532,19 +581,44 @@ def report(runs, ok_runs, args, workers, seeds) -> dict:
         summary["random"]["refinement_lowered_p"] = refined_better
 
     if workers:
-        print("\n5. workers: run_study total seconds, workers=2 vs 1 (no time limit: the same work):")
+        print(f"\n5. workers: run_study (fixture.scheme = {workers['scheme']}), workers=2 vs 1, no time limit "
+              "(the same work on both):")
         _print(["part", "1 worker s", "2 workers s", "speed-up", "search 1", "search 2", "identical tables",
                 "max rel float diff"],
                [[x["part"], fmt(x["workers_1_s"], ".2f"), fmt(x["workers_2_s"], ".2f"), fmt(x["speedup"], ".2f"),
                  fmt(x["search_1_s"], ".2f"), fmt(x["search_2_s"], ".2f"), yes(x["identical_tables"]),
                  fmt(x["max_rel_float_diff"], ".2g")] for x in workers["rows"]])
-        print("(2 workers: the time includes starting the 2 spawned processes; layouts and contacts tables: "
-              "every non-float column identical, float columns within the relative difference shown)")
-        print(f"total {workers['total_1_s']:.2f} s / {workers['total_2_s']:.2f} s: {fmt(workers['speedup'], '.2f')}x; "
-              f"tables identical on {'all' if workers['all_identical'] else 'NOT all'} parts")
-        summary["workers"] = {"speedup": workers["speedup"], "all_identical": workers["all_identical"]}
+        print("per stage over these parts (summary.json timings, seconds; stages nest: search holds access, "
+              "scheme, refine; scheme holds clamping):")
+        _print(["stage", "1 worker s", "2 workers s", "speed-up", "on the workers / why not"],
+               [[k, fmt(v["workers_1_s"], ".2f"), fmt(v["workers_2_s"], ".2f"), fmt(v["speedup"], ".2f"), v["note"]]
+                for k, v in workers["stages"].items()])
+        print(f"(2 workers: the wall time includes starting the 2 spawned processes, {workers['startup_s']:.2f} s "
+              "alone, which overlaps the first stages: until a worker is warm the study's own process runs the "
+              "pieces; layouts and contacts tables: every non-float column identical, float columns within the "
+              "relative difference shown)")
+        print(f"total {workers['total_1_s']:.2f} s / {workers['total_2_s']:.2f} s: {fmt(workers['speedup'], '.2f')}x "
+              f"(target 1.5x); tables identical on {'all' if workers['all_identical'] else 'NOT all'} parts")
+        summary["workers"] = {"speedup": workers["speedup"], "all_identical": workers["all_identical"],
+                              "startup_s": workers["startup_s"],
+                              "stages": {k: v["speedup"] for k, v in workers["stages"].items()}}
     print(f"\nload average {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return summary
+
+
+def print_time_section(runs: list[dict], ok_runs: list[dict]) -> dict:
+    """Section 1: the table of times per part and stage, the median and the slowest."""
+    print_times(runs)
+    totals = [r["default"]["timings"]["total"] for r in ok_runs]
+    median = statistics.median(totals) if totals else None
+    slowest = max(ok_runs, key=lambda r: r["default"]["timings"]["total"]) if ok_runs else None
+    over = [r["part"] for r in ok_runs if r["default"]["timings"]["total"] > TARGET_SECONDS]
+    print(f"\n1. time: median total {fmt(median, '.2f')} s over {len(ok_runs)} parts, slowest "
+          + (f"{slowest['default']['timings']['total']:.2f} s ({slowest['part']})" if slowest else "-")
+          + f"; target <= {TARGET_SECONDS:g} s: " + ("all within" if not over else f"over on {', '.join(over)}"))
+    return {"median_total_s": median, "slowest_s": slowest and slowest["default"]["timings"]["total"],
+            "slowest_part": slowest and slowest["part"], "over_target": over,
+            "median_within_target": median is not None and median <= TARGET_SECONDS}
 
 
 def print_times(runs: list[dict]) -> None:

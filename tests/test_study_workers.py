@@ -103,11 +103,13 @@ def test_split_access_checks_equal_one_piece(tmp_path):
     keep = np.flatnonzero(np.isin(faces.triangle_face, kept))
     assert len(candidates.points) >= 128            # enough for several pieces
     whole = check_candidates(part.mesh, candidates.points, candidates.normals, config, keep_free_triangles=keep)
+    with StudyWorkers(2) as cold:
+        # the workers are still starting up (seconds): this process runs every piece meanwhile
+        assert set(cold.starmap(os.getpid, [()] * 16)) == {os.getpid()}
     with _Warm(2) as workers:
         split = workers.access(part.mesh, candidates.points, candidates.normals, config, keep_free_triangles=keep)
-        # a worker and this process both ran pieces: the pids of a split map say so
-        pids = set(workers.starmap(os.getpid, [()] * 16))
-    assert os.getpid() in pids and len(pids) >= 2
+        # warm workers get the pieces
+        assert set(workers.starmap(os.getpid, [()] * 16)) - {os.getpid()}
     for name in whole.__dataclass_fields__:
         a, b = getattr(whole, name), getattr(split, name)
         if isinstance(a, np.ndarray):

@@ -53,8 +53,12 @@ def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfig, up,
-                   datum_names=None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
+                   datum_names=None, *, starmap=None
+                   ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
     """Realise the best ranked layouts with catalogue elements; buildable ones rank first.
+
+    Each layout is realised alone, in ``starmap(fn, arguments)`` when given (the study's workers,
+    :meth:`fixturekit.study.workers.StudyWorkers.starmap`), so the result does not depend on it.
 
     Returns
     -------
@@ -77,6 +81,7 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
     by_layout = contacts.groupby("layout_id", sort=False).indices
     built: dict[int, tuple] = {}
     reasons: Counter = Counter()
+    jobs = []
     for lid in ranked["layout_id"]:
         c = contacts.iloc[by_layout[lid]].sort_values("contact")
         pts = _apply(base, c[["x", "y", "z"]].to_numpy(float))
@@ -84,8 +89,10 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
         nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
         roles = c["role"].to_numpy(str)
         preload = np.nan_to_num(c["clamp_force"].to_numpy(float)) if "clamp_force" in c else None
+        jobs.append((part, base, c, pts, nrm, roles, preload, catalog, hw))
+    outcomes = starmap(_realise, jobs) if starmap else [_realise(*job) for job in jobs]
+    for lid, (_, _, c, *_), outcome in zip(ranked["layout_id"], jobs, outcomes, strict=True):
         row = table.index[table["layout_id"] == lid][0]
-        outcome = _realise(part, base, c, pts, nrm, roles, preload, catalog, hw)
         if outcome[0] is None:
             why = outcome[1]
             table.loc[row, ["buildable", "build_reason"]] = [False, why]

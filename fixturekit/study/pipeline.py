@@ -158,7 +158,8 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     shop, hardware = None, None
     if config.fixture.scheme != "free" and config.hardware.build_top:
         with timer("build"):
-            table, contacts, hardware, shop = build_fixtures(part, table, contacts, config, pose.up)
+            table, contacts, hardware, shop = build_fixtures(part, table, contacts, config, pose.up,
+                                                             starmap=pool.starmap)
     with timer("fixture"):
         fixture_info = fixture_details(table, fixture_info)
     face_rows = faces_table(faces, candidates, kept)

@@ -30,6 +30,7 @@ import concurrent.futures as cf
 import dataclasses
 import itertools
 import logging
+import os
 import pickle
 from collections.abc import Callable, Sequence
 
@@ -125,6 +126,10 @@ class StudyWorkers:
         if workers > 1:
             self._pool = WorkerPool(workers, what=f"run_study(..., workers={workers})")
             self._busy = [self._pool.submit(_warm_up) for _ in range(workers)]
+        self._warming = list(self._busy)
+        #: whether this process may compute beside warm workers without taking a worker's core
+        self._spare_core = len(os.sched_getaffinity(0)) > workers if hasattr(os, "sched_getaffinity") \
+            else (os.cpu_count() or 1) > workers
 
     def __enter__(self) -> StudyWorkers:
         return self
@@ -152,9 +157,10 @@ class StudyWorkers:
         """``fn(*args, **kwargs)`` of every call, the results in order.
 
         A worker gets a call only when it has nothing else to do (its warm-up included), first
-        calls first; this process, which would only wait, runs the last calls itself meanwhile.
-        So workers still starting up hold up nothing, a long piece on one worker does not stop
-        the others, and each call runs exactly once, somewhere.
+        calls first. While a worker is still starting up, or when the machine has a core to spare
+        beyond the workers, this process (which would only wait) runs the last calls itself. So
+        workers still starting up hold up nothing, a long piece on one worker does not stop the
+        others, and each call runs exactly once, somewhere.
         """
         todo = collections.deque(range(len(calls)))
         running: dict[cf.Future, int] = {}
@@ -169,12 +175,12 @@ class StudyWorkers:
                 future = self._pool.submit(fn, *args, **kwargs)
                 running[future] = i
                 self._busy.append(future)
-            if todo:
+            if todo and (self._spare_core or any(not f.done() for f in self._warming)):
                 i = todo.pop()
                 args, kwargs = calls[i]
                 results[i] = fn(*(a.obj if isinstance(a, _Shipped) else a for a in args), **kwargs)
             elif running:
-                cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                cf.wait([*running, *(f for f in self._warming if not f.done())], return_when=cf.FIRST_COMPLETED)
         return [results[i] for i in range(len(calls))]
 
     def ship(self, obj):
