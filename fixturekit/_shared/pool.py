@@ -4,10 +4,15 @@ Both the study's workers (:class:`fixturekit.study.workers.StudyWorkers`) and th
 local engine (:class:`fixturekit.runs.engines.LocalEngine`) run on :class:`WorkerPool`:
 
 - processes start with ``spawn`` (or ``forkserver``), never ``fork``: forking a parent that has
-  imported cvxpy, FCL or a BLAS thread pool is not safe;
+  imported cvxpy, FCL or a BLAS thread pool is not safe. A ``forkserver`` pool may name
+  ``preload`` modules: the server process (started with one BLAS thread, and forking nothing but
+  itself, single-threaded) imports them once, and every worker forked from it starts with them
+  imported, instead of each worker importing them again (seconds of CPU each, on the same cores
+  the work needs);
 - each worker limits BLAS to one thread before any numerical import (W workers use W cores, not
-  W times the BLAS pool) and, on Linux, gets SIGKILL when its parent dies, so a killed run leaves
-  no worker writing behind it;
+  W times the BLAS pool) and ends itself when the process that started it dies (a thread waiting
+  on the parent's sentinel; on Linux also SIGKILL from the kernel for a spawned worker), so a
+  killed run leaves no worker writing behind it;
 - before the first process starts, :func:`check_spawn_safe` makes sure the workers will not
   re-run the caller's script: a spawned worker imports the main module again, so a script that
   starts workers from its top level without an ``if __name__ == "__main__":`` guard, or one read
@@ -26,7 +31,8 @@ import multiprocessing
 import os
 import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ..errors import ConfigError, SpawnUnsafe
@@ -46,9 +52,14 @@ _PR_SET_PDEATHSIG = 1
 
 
 def init_worker() -> None:
-    """Runs first in every worker: one BLAS thread, and die with the parent (Linux)."""
+    """Runs first in every worker: one BLAS thread, and die with the parent."""
     for name in THREAD_LIMITS:
         os.environ.setdefault(name, "1")
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        # a forked worker's parent process is the forkserver, which outlives a killed client (the
+        # workers hold it open): watch the process that started the pool instead
+        threading.Thread(target=_die_with, args=(parent,), name="die-with-parent", daemon=True).start()
     if sys.platform.startswith("linux"):
         # a parent killed with SIGKILL cannot stop its workers; without this they would finish
         # their task and write into a staging folder that the next run has already cleared
@@ -59,6 +70,32 @@ def init_worker() -> None:
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
         except (OSError, AttributeError):  # pragma: no cover - no prctl: only the clean-up differs
             pass
+
+
+def _start_forkserver(preload: tuple[str, ...]) -> None:
+    """Start this process's forkserver (once) with one BLAS thread and ``preload`` imported."""
+    from multiprocessing import forkserver
+
+    if preload:
+        forkserver.set_forkserver_preload(list(preload))
+    # the server inherits this process's environment when it starts: one BLAS thread from its
+    # first import on (the workers it forks keep it); this process's own setting is put back
+    saved = {name: os.environ.get(name) for name in THREAD_LIMITS}
+    for name in THREAD_LIMITS:
+        os.environ.setdefault(name, "1")
+    try:
+        forkserver.ensure_running()
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _die_with(parent) -> None:
+    parent.join()                   # returns when the parent has exited, however it ended
+    os.kill(os.getpid(), signal.SIGKILL)
 
 
 def _is_main_guard(node: ast.AST) -> bool:
@@ -146,6 +183,10 @@ class WorkerPool:
         ``"spawn"`` (default) or ``"forkserver"``.
     what : str
         What starts the workers, for :func:`check_spawn_safe`'s message.
+    preload : sequence of str
+        With ``"forkserver"``: modules the server imports once, before it forks any worker (they
+        take effect when this process starts its server, with the first such pool). Where the
+        platform has no forkserver, the pool spawns its workers instead.
 
     Raises
     ------
@@ -160,18 +201,25 @@ class WorkerPool:
     broke it). Use as a context manager; :meth:`close` ends the processes.
     """
 
-    def __init__(self, workers: int, *, start_method: str = "spawn", what: str | None = None) -> None:
+    def __init__(self, workers: int, *, start_method: str = "spawn", what: str | None = None,
+                 preload: Sequence[str] = ()) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
         if start_method not in START_METHODS:
             raise ConfigError(f"start_method must be 'spawn' or 'forkserver', got {start_method!r}")
         check_spawn_safe(what or f"workers={workers}")
+        if start_method == "forkserver" and "forkserver" not in multiprocessing.get_all_start_methods():
+            start_method = "spawn"
         self.workers = workers
+        self.start_method = start_method
+        self._preload = tuple(preload)
         self._context = multiprocessing.get_context(start_method)
         self._executor: cf.ProcessPoolExecutor | None = None
 
     def _pool(self) -> cf.ProcessPoolExecutor:
         if self._executor is None:
+            if self.start_method == "forkserver":
+                _start_forkserver(self._preload)
             self._executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context,
                                                     initializer=init_worker)
         return self._executor

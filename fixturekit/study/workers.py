@@ -16,10 +16,11 @@ into pieces and run in other processes gives the values it gives in one piece. W
 or work too small to pay for the hand-off, everything runs in this process, so the result never
 depends on the number of workers.
 
-The processes are one :class:`fixturekit._shared.pool.WorkerPool` per study (spawned, one BLAS
-thread each, dying with their parent; a script that would be re-run in each worker is refused at
-once), warmed up as soon as the pool opens, so their imports overlap the study's first stages and
-start-up is paid once per study. A large object that many pieces need (the part's mesh, its face
+The processes are one :class:`fixturekit._shared.pool.WorkerPool` per study (one BLAS thread
+each, dying with their parent; a script that would be re-run in each worker is refused at once),
+forked from this process's forkserver, which imports this module (numpy, cvxpy, FCL, trimesh)
+once for every worker of every study, and warmed up as soon as the pool opens, so start-up is
+paid once and overlaps the study's first stages. A large object that many pieces need (the part's mesh, its face
 surface) is pickled once here and unpickled once per worker (:meth:`StudyWorkers.ship`).
 """
 
@@ -124,7 +125,9 @@ class StudyWorkers:
         #: the workers' calls not yet done (a worker is given a call only when one of them ends)
         self._busy: list[cf.Future] = []
         if workers > 1:
-            self._pool = WorkerPool(workers, what=f"run_study(..., workers={workers})")
+            # forked from one server that imported this module once (spawned where there is none)
+            self._pool = WorkerPool(workers, start_method="forkserver", preload=(__name__,),
+                                    what=f"run_study(..., workers={workers})")
             self._busy = [self._pool.submit(_warm_up) for _ in range(workers)]
         self._warming = list(self._busy)
         #: whether this process may compute beside warm workers without taking a worker's core
