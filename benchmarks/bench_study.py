@@ -406,29 +406,75 @@ STAGE_NOTES = {
     "rank": "serial: table building, small",
     "fixture": "split over the analysed layouts (fixture.analysis_top)",
     "build": "serial: the catalogue build is not on the workers",
-    "total": "the study (without the workers' start-up before it and their exit after it)",
+    "total": "the study, the workers' start-up included (their exit after it is not)",
 }
 
 
-def startup_seconds(workers: int = 2) -> float:
-    """Seconds from opening a study's pool of ``workers`` until every worker is warm (spawn,
-    imports, the first LPs), nothing else running: the most a study can lose to it."""
-    import concurrent.futures as cf
+def spin(n: int) -> int:
+    """Pure-Python busy work (no I/O, no shared state): what the machine's ceiling is measured on."""
+    x = 0
+    for i in range(n):
+        x = (x + i * i) % 1_000_003
+    return x
 
+
+def machine_ceiling(n: int = 4_000_000) -> float:
+    """The speed-up two of a study's workers get on work with no hand-off to speak of: two busy
+    loops one after the other (here) and side by side (on the workers). A shared machine, or one
+    whose scheduler gives each session a fixed share (autogroup), gives less than 2x to anyone."""
     from fixturekit.study.workers import StudyWorkers
 
-    t0 = time.perf_counter()
-    with StudyWorkers(workers) as pool:
-        cf.wait(pool._busy)
-        return time.perf_counter() - t0
+    with StudyWorkers(2) as pool:
+        pool.wait_ready()
+        t0 = time.perf_counter()
+        spin(n)
+        spin(n)
+        serial = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pool.starmap(spin, [(n,), (n,)])
+        parallel = time.perf_counter() - t0
+    return serial / parallel
 
 
-def same_tables(res1, res2) -> tuple[bool, float | None]:
-    """(every non-float column identical, the largest relative difference of the float columns)."""
-    if res1 is None or res2 is None:
+#: one study in a fresh interpreter, as ``fixturekit study`` runs it: its figures and tables
+_FRESH = """
+import json, pickle, sys, time
+sys.path.insert(0, {here!r})
+from bench_study import figures
+from fixturekit import StudyConfig, run_study
+config = StudyConfig.from_dict(json.loads({config!r}))
+t0 = time.perf_counter()
+result = run_study({path!r}, config, workers={workers})
+out = figures(result, time.perf_counter() - t0)
+with open({out!r}, "wb") as f:
+    pickle.dump((out, result.layouts, result.contacts), f)
+"""
+
+
+def fresh_study(path, config: StudyConfig, workers: int, tmp: Path):
+    """(figures, layouts, contacts) of a study run in a new process (its imports before the clock
+    starts; a 2-worker study's start-up, forkserver included, inside it), or ({"error"}, None, None)."""
+    import pickle
+    import subprocess
+
+    out = tmp / f"study-{workers}.pkl"
+    code = _FRESH.format(here=str(HERE), config=json.dumps(config.to_dict()), path=str(path), workers=workers,
+                         out=str(out))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        return {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "failed", "wall_s": 0.0}, \
+            None, None
+    with open(out, "rb") as f:
+        return pickle.load(f)
+
+
+def same_tables(tables1, tables2) -> tuple[bool, float | None]:
+    """(every non-float column identical, the largest relative difference of the float columns)
+    of two studies' (layouts, contacts)."""
+    if tables1 is None or tables2 is None:
         return False, None
     identical, float_diff = True, 0.0
-    for a, b in ((res1.layouts, res2.layouts), (res1.contacts, res2.contacts)):
+    for a, b in zip(tables1, tables2, strict=True):
         if a.shape != b.shape or list(a.columns) != list(b.columns):
             return False, None
         floats = [c for c in a.columns if a[c].dtype.kind == "f"]
@@ -443,19 +489,22 @@ def same_tables(res1, res2) -> tuple[bool, float | None]:
 
 def bench_workers(chosen: list[tuple[str, Path, str]], base: StudyConfig) -> dict:
     """workers=2 against workers=1 per part and per stage (no time limit: the same work on both)."""
-    startup = startup_seconds(2)
-    print(f"workers: 2 workers start up (spawn, imports, warm-up) in {startup:.2f} s alone", file=sys.stderr)
+    ceiling = machine_ceiling()
+    print(f"workers: the machine gives two busy loops {ceiling:.2f}x side by side (the ceiling)", file=sys.stderr)
     rows = []
     for label, path, units in chosen:
         config = no_time_limit(base.replace(units=units))
-        one, res1 = study(path, config, workers=1, keep=True)
-        two, res2 = study(path, config, workers=2, keep=True)
-        identical, float_diff = same_tables(res1, res2)
+        with tempfile.TemporaryDirectory() as tmp:
+            one, *tables1 = fresh_study(path, config, 1, Path(tmp))
+            two, *tables2 = fresh_study(path, config, 2, Path(tmp))
+        identical, float_diff = same_tables(None if tables1[0] is None else tables1,
+                                            None if tables2[0] is None else tables2)
         t1, t2 = one.get("timings", {}), two.get("timings", {})
+        ok = "error" not in one and "error" not in two
         rows.append({"part": label, "workers_1_s": one["wall_s"], "workers_2_s": two["wall_s"],
                      "search_1_s": t1.get("search"), "search_2_s": t2.get("search"),
                      "timings_1": t1, "timings_2": t2, "error": one.get("error") or two.get("error"),
-                     "speedup": one["wall_s"] / two["wall_s"], "identical_tables": bool(identical),
+                     "speedup": one["wall_s"] / two["wall_s"] if ok else None, "identical_tables": bool(identical),
                      "max_rel_float_diff": float_diff})
         print(f"workers {label}: {one['wall_s']:.2f} s / {two['wall_s']:.2f} s, identical tables {identical}, "
               f"floats to {fmt(float_diff, '.2g')} relative", file=sys.stderr, flush=True)
@@ -469,7 +518,9 @@ def bench_workers(chosen: list[tuple[str, Path, str]], base: StudyConfig) -> dic
         b = sum(x["timings_2"].get(k, 0.0) for x in rows)
         per_stage[k] = {"workers_1_s": a, "workers_2_s": b, "speedup": a / b if b > 0 else None,
                         "note": STAGE_NOTES.get(k, "")}
-    return {"scheme": base.fixture.scheme, "startup_s": startup, "rows": rows, "stages": per_stage,
+    ceiling_after = machine_ceiling()   # a shared machine's load changes: before and after
+    return {"scheme": base.fixture.scheme, "machine_ceiling": (ceiling + ceiling_after) / 2,
+            "machine_ceiling_before_after": [ceiling, ceiling_after], "rows": rows, "stages": per_stage,
             "total_1_s": t1, "total_2_s": t2, "speedup": t1 / t2 if t2 else None,
             "all_identical": all(x["identical_tables"] for x in rows)}
 
@@ -593,14 +644,18 @@ def report(runs, ok_runs, args, workers, seeds) -> dict:
         _print(["stage", "1 worker s", "2 workers s", "speed-up", "on the workers / why not"],
                [[k, fmt(v["workers_1_s"], ".2f"), fmt(v["workers_2_s"], ".2f"), fmt(v["speedup"], ".2f"), v["note"]]
                 for k, v in workers["stages"].items()])
-        print(f"(2 workers: the wall time includes starting the 2 spawned processes, {workers['startup_s']:.2f} s "
-              "alone, which overlaps the first stages: until a worker is warm the study's own process runs the "
-              "pieces; layouts and contacts tables: every non-float column identical, float columns within the "
-              "relative difference shown)")
+        print("(each study in a fresh process, as `fixturekit study` runs: the 2-worker time includes starting "
+              "the forkserver and its 2 workers, which overlaps the first stages (until a worker is warm the "
+              "study's own process runs the pieces); layouts and contacts tables: every non-float column "
+              "identical, float columns within the relative difference shown)")
+        ceiling = workers["machine_ceiling"]
         print(f"total {workers['total_1_s']:.2f} s / {workers['total_2_s']:.2f} s: {fmt(workers['speedup'], '.2f')}x "
-              f"(target 1.5x); tables identical on {'all' if workers['all_identical'] else 'NOT all'} parts")
+              f"(target 1.5x), {100 * workers['speedup'] / ceiling:.0f}% of the machine's own {ceiling:.2f}x "
+              f"(two busy loops side by side, before {workers['machine_ceiling_before_after'][0]:.2f}x and after "
+              f"{workers['machine_ceiling_before_after'][1]:.2f}x); tables identical on "
+              f"{'all' if workers['all_identical'] else 'NOT all'} parts")
         summary["workers"] = {"speedup": workers["speedup"], "all_identical": workers["all_identical"],
-                              "startup_s": workers["startup_s"],
+                              "machine_ceiling": ceiling,
                               "stages": {k: v["speedup"] for k, v in workers["stages"].items()}}
     print(f"\nload average {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return summary

@@ -9,7 +9,6 @@ piece ran: every non-float column identical, every float within 1e-9 relative.
 from __future__ import annotations
 
 import collections
-import concurrent.futures as cf
 import os
 from typing import ClassVar
 
@@ -44,7 +43,7 @@ class _Warm(StudyWorkers):
 
     def __init__(self, workers: int = 1) -> None:
         super().__init__(workers)
-        cf.wait(self._busy)
+        self.wait_ready()
         if self._pool is not None:
             submit = self._pool.submit
 

@@ -33,6 +33,7 @@ import itertools
 import logging
 import os
 import pickle
+import threading
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -124,12 +125,20 @@ class StudyWorkers:
         self._shipped: dict[int, _Shipped] = {}
         #: the workers' calls not yet done (a worker is given a call only when one of them ends)
         self._busy: list[cf.Future] = []
+        self._warming: list[cf.Future] = []
+        #: set once the processes are asked to start and warm up (until then, everything runs here)
+        self._opened = threading.Event()
+        self._open_error: BaseException | None = None
+        self._opener: threading.Thread | None = None
         if workers > 1:
             # forked from one server that imported this module once (spawned where there is none)
             self._pool = WorkerPool(workers, start_method="forkserver", preload=(__name__,),
                                     what=f"run_study(..., workers={workers})")
-            self._busy = [self._pool.submit(_warm_up) for _ in range(workers)]
-        self._warming = list(self._busy)
+            # starting the processes waits for the server's imports: not on the study's time
+            self._opener = threading.Thread(target=self._open, name="study-workers", daemon=True)
+            self._opener.start()
+        else:
+            self._opened.set()
         #: whether this process may compute beside warm workers without taking a worker's core
         self._spare_core = len(os.sched_getaffinity(0)) > workers if hasattr(os, "sched_getaffinity") \
             else (os.cpu_count() or 1) > workers
@@ -140,7 +149,25 @@ class StudyWorkers:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def _open(self) -> None:
+        try:
+            self._warming = [self._pool.submit(_warm_up) for _ in range(self.workers)]
+            self._busy = list(self._warming)
+        except BaseException as exc:   # raised in the study's own thread, at the first split
+            self._open_error = exc
+        finally:
+            self._opened.set()
+
+    def wait_ready(self) -> None:
+        """Block until every worker has started and warmed up (for benchmarks and tests: a study
+        never waits for it)."""
+        self._opened.wait()
+        cf.wait(self._warming)
+
     def close(self) -> None:
+        if self._opener is not None:
+            self._opener.join()
+            self._opener = None
         if self._pool is not None:
             self._pool.close()
             self._pool = None
@@ -169,16 +196,20 @@ class StudyWorkers:
         running: dict[cf.Future, int] = {}
         results: dict[int, object] = {}
         while todo or running:
+            opened = self._opened.is_set()
+            if opened and self._open_error is not None:
+                raise self._open_error
             for future in [f for f in running if f.done()]:
                 results[running.pop(future)] = future.result()
             self._busy = [f for f in self._busy if not f.done()]
-            while todo and len(self._busy) < self.workers:
+            while opened and todo and len(self._busy) < self.workers:
                 i = todo.popleft()
                 args, kwargs = calls[i]
                 future = self._pool.submit(fn, *args, **kwargs)
                 running[future] = i
                 self._busy.append(future)
-            if todo and (self._spare_core or any(not f.done() for f in self._warming)):
+            warming = not opened or any(not f.done() for f in self._warming)
+            if todo and (self._spare_core or warming):
                 i = todo.pop()
                 args, kwargs = calls[i]
                 results[i] = fn(*(a.obj if isinstance(a, _Shipped) else a for a in args), **kwargs)
