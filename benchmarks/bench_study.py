@@ -438,14 +438,20 @@ def machine_ceiling(n: int = 4_000_000) -> float:
 
 #: one study in a fresh interpreter, as ``fixturekit study`` runs it: its figures and tables
 _FRESH = """
-import json, pickle, sys, time
+import json, os, pickle, sys, time
+from multiprocessing import forkserver
 sys.path.insert(0, {here!r})
 from bench_study import figures
 from fixturekit import StudyConfig, run_study
 config = StudyConfig.from_dict(json.loads({config!r}))
+cpu0 = sum(os.times()[:4])
 t0 = time.perf_counter()
 result = run_study({path!r}, config, workers={workers})
 out = figures(result, time.perf_counter() - t0)
+# the forkserver ends (after reaping its workers) and is reaped here: its CPU time and theirs
+# count in this process's children's
+forkserver._forkserver._stop()
+out["cpu_s"] = sum(os.times()[:4]) - cpu0
 with open({out!r}, "wb") as f:
     pickle.dump((out, result.layouts, result.contacts), f)
 """
@@ -504,6 +510,7 @@ def bench_workers(chosen: list[tuple[str, Path, str]], base: StudyConfig) -> dic
         rows.append({"part": label, "workers_1_s": one["wall_s"], "workers_2_s": two["wall_s"],
                      "search_1_s": t1.get("search"), "search_2_s": t2.get("search"),
                      "timings_1": t1, "timings_2": t2, "error": one.get("error") or two.get("error"),
+                     "cpu_1_s": one.get("cpu_s"), "cpu_2_s": two.get("cpu_s"),
                      "speedup": one["wall_s"] / two["wall_s"] if ok else None, "identical_tables": bool(identical),
                      "max_rel_float_diff": float_diff})
         print(f"workers {label}: {one['wall_s']:.2f} s / {two['wall_s']:.2f} s, identical tables {identical}, "
@@ -634,11 +641,18 @@ def report(runs, ok_runs, args, workers, seeds) -> dict:
     if workers:
         print(f"\n5. workers: run_study (fixture.scheme = {workers['scheme']}), workers=2 vs 1, no time limit "
               "(the same work on both):")
-        _print(["part", "1 worker s", "2 workers s", "speed-up", "search 1", "search 2", "identical tables",
-                "max rel float diff"],
+        _print(["part", "1 worker s", "2 workers s", "speed-up", "CPU s 1", "CPU s 2", "search 1", "search 2",
+                "identical tables", "max rel float diff"],
                [[x["part"], fmt(x["workers_1_s"], ".2f"), fmt(x["workers_2_s"], ".2f"), fmt(x["speedup"], ".2f"),
+                 fmt(x["cpu_1_s"], ".2f"), fmt(x["cpu_2_s"], ".2f"),
                  fmt(x["search_1_s"], ".2f"), fmt(x["search_2_s"], ".2f"), yes(x["identical_tables"]),
                  fmt(x["max_rel_float_diff"], ".2g")] for x in workers["rows"]])
+        cpu1 = sum(x["cpu_1_s"] or 0.0 for x in workers["rows"])
+        cpu2 = sum(x["cpu_2_s"] or 0.0 for x in workers["rows"])
+        if cpu1 > 0:
+            print(f"CPU seconds of every process (the study, its forkserver and workers): {cpu1:.2f} / {cpu2:.2f}, "
+                  f"{cpu2 / cpu1:.2f}x: what splitting costs in work; on 2 free cores the 2-worker wall time tends "
+                  "to CPU / 2 plus the serial stages")
         print("per stage over these parts (summary.json timings, seconds; stages nest: search holds access, "
               "scheme, refine; scheme holds clamping):")
         _print(["stage", "1 worker s", "2 workers s", "speed-up", "on the workers / why not"],

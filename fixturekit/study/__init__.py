@@ -11,7 +11,8 @@
 - :mod:`.tabulate`: layouts.csv, contacts.csv, faces.csv and summary.json from the records.
 - :mod:`.check`: the ``check`` command's study of a user's layouts.
 - :mod:`.results`: :class:`~.results.StudyResult`.
-- :mod:`.workers`: the study's LP batches and refinements on several processes.
+- :mod:`.workers`: the study's per-candidate and per-layout work (access, LPs, refinements, the
+  fixture analysis, the build) on several processes.
 
 The public names are :func:`fixturekit.run_study` and friends; this package imports nothing on
 its own, so a module of it can be imported without loading the others.
