@@ -33,8 +33,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "whose first 64 layouts are used) scored and searched from; the best reported "
                         "is never worse than an accessible seed" + default("none"))
     p.add_argument("--workers", type=int, metavar="W",
-                   help="processes that score layouts (the LPs) in parallel; the result does not "
-                        "depend on it" + default(1))
+                   help="processes that share the study's work (access checks, LPs, refinements, "
+                        "fixture analysis, build); the result does not depend on it" + default(1))
     add_face_ids_option(p)
     add_study_options(p)
     p.set_defaults(run=run)

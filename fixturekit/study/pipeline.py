@@ -80,8 +80,9 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
         accessible seed. Seeds whose size is not searched are ignored; at most the first 64
         layouts are used.
     workers : int
-        Processes that score the LP batches and refine layouts (1: this process only). The
-        result does not depend on it.
+        Processes that run the study's per-candidate and per-layout work: access checks, closure
+        and clamping LPs, both refinements, the fixture analysis and the build
+        (:mod:`fixturekit.study.workers`; 1: this process only). The result does not depend on it.
     face_ids : str, Path or (n,) int array, optional
         With a mesh file: the CAD face of every triangle (one integer per triangle, in the file's
         triangle order), used as the part's faces instead of a segmentation.
