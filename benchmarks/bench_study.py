@@ -394,7 +394,7 @@ def main() -> int:
 STAGE_NOTES = {
     "load": "serial: reading the part (the workers start up meanwhile)",
     "segment": "serial: face segmentation, before any split",
-    "candidates": "serial: sampling the faces, milliseconds",
+    "candidates": "serial: sampling the faces (the forkserver imports meanwhile)",
     "access": "split over candidates; the pair and sample tables are made in the study's process",
     "prune": "serial: numpy over each batch, too small to hand off",
     "closure": "split over layouts in batches of >= 512 (a scheme's batch is smaller: run here)",
@@ -405,7 +405,7 @@ STAGE_NOTES = {
     "search": "holds access, scheme, clamping, refine (per pose; poses run one after another)",
     "rank": "serial: table building, small",
     "fixture": "split over the analysed layouts (fixture.analysis_top)",
-    "build": "serial: the catalogue build is not on the workers",
+    "build": "split over the built layouts (hardware.build_top), one per piece; the shop outputs are serial",
     "total": "the study, the workers' start-up included (their exit after it is not)",
 }
 
