@@ -18,15 +18,19 @@ sections, each against a baseline measured in the same run:
    evaluated, scored by the study's own evaluation (exact pruning, ray-shooting LP, per-layout
    access, ranking with the p_tie rule). Compared with the default study's best before the
    continuous refinement (its ``origin == "search"`` rows: the same discrete candidates) and after.
-5. **Workers**: ``run_study(..., workers=2)`` against ``workers=1``, same run, on the
-   ``--workers-parts`` (4) slowest parts of section 1 (or, with ``--workers-only``, on every part
-   selected, skipping sections 1-4), for the default study (the 3-2-1 fixture that ``fixturekit
-   study`` runs; ``--workers-scheme free`` for the grasp search). It prints the speed-up per stage
-   (the keys of summary.json's ``timings``) and in total, with the reason where a stage cannot
-   gain (serial by nature, too small to hand off, or not on the workers), the workers' start-up
-   (spawn, imports, warm-up) measured alone, and whether the two studies' layouts and contacts
-   tables are the same: every non-float column identical, and the largest relative difference of
-   the float columns (pieces run in other processes may change the last bits).
+5. **Workers**: ``run_study(..., workers=2)`` against ``workers=1``, same run, each in a fresh
+   process as ``fixturekit study`` runs (its imports before the clock, a 2-worker study's
+   forkserver and workers inside it), on the ``--workers-parts`` (4) slowest parts of section 1
+   (or, with ``--workers-only``, on every part selected, skipping sections 1-4), for the default
+   study (the 3-2-1 fixture that ``fixturekit study`` runs; ``--workers-scheme free`` for the
+   grasp search). It prints the speed-up per stage (the keys of summary.json's ``timings``) and in
+   total, with the reason where a stage cannot gain (serial by nature, too small to hand off);
+   the CPU seconds of every process of each study (what splitting costs in work, whatever the
+   machine's load); the machine's own ceiling before and after (two busy loops one after the
+   other and side by side on a study's workers: a shared machine, or a scheduler that gives each
+   session a fixed share, gives less than 2x to anyone); and whether the two studies' layouts and
+   contacts tables are the same: every non-float column identical, and the largest relative
+   difference of the float columns (pieces run in other processes may change the last bits).
 
 In every comparison of p, differences below 1e-3 (``ranking.p_tie``) count as equal: p saturates
 at 0 and the ranking ties p <= p_tie, breaking ties by the Ferrari-Canny ``margin`` (larger
