@@ -399,7 +399,7 @@ STAGE_NOTES = {
     "load": "serial: reading the part (the workers start up meanwhile)",
     "segment": "serial: face segmentation, before any split",
     "candidates": "serial: sampling the faces (the forkserver imports meanwhile)",
-    "access": "split over candidates; the pair and sample tables are made in the study's process",
+    "access": "split over candidates, then the pair table's FCL distances over pairs (its broad phase is serial)",
     "prune": "serial: numpy over each batch, too small to hand off",
     "closure": "split over layouts in batches of >= 512 (a scheme's batch is smaller: run here)",
     "layout_access": "serial: table look-ups, milliseconds",

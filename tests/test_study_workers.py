@@ -17,6 +17,7 @@ import pytest
 import trimesh
 
 from fixturekit import StudyConfig, run_study
+from fixturekit.access import checks
 from fixturekit.access.checks import check_candidates
 from fixturekit.study import pipeline
 from fixturekit.study.evaluate import Timer
@@ -97,7 +98,9 @@ def test_a_study_on_two_workers_gives_the_tables_of_one(tmp_path, monkeypatch):
         _same_json(one.summary[key], two.summary[key])
 
 
-def test_split_access_checks_equal_one_piece(tmp_path):
+def test_split_access_checks_equal_one_piece(tmp_path, monkeypatch):
+    # small pieces of the pair table too, so that its FCL distances are split as well
+    monkeypatch.setattr(checks, "_PAIR_PIECE", 16)
     part, config, faces, candidates, kept = prepare_part(_block(tmp_path), StudyConfig(), Timer())
     keep = np.flatnonzero(np.isin(faces.triangle_face, kept))
     assert len(candidates.points) >= 128            # enough for several pieces
@@ -106,7 +109,9 @@ def test_split_access_checks_equal_one_piece(tmp_path):
         # the workers are still starting up (seconds): this process runs every piece meanwhile
         assert set(cold.starmap(os.getpid, [()] * 16)) == {os.getpid()}
     with _Warm(2) as workers:
+        _Warm.submitted.clear()
         split = workers.access(part.mesh, candidates.points, candidates.normals, config, keep_free_triangles=keep)
+        assert {"candidate_verdicts", "_starmap_piece"} <= set(_Warm.submitted)
         # warm workers get the pieces
         assert set(workers.starmap(os.getpid, [()] * 16)) - {os.getpid()}
     for name in whole.__dataclass_fields__:

@@ -55,6 +55,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,7 +87,7 @@ from .queries import (
 from .verdicts import CandidateAccess, CandidateVerdicts, LayoutAccess
 
 __all__ = ["CandidateAccess", "CandidateVerdicts", "FixelModels", "LayoutAccess", "candidate_verdicts",
-           "check_candidates", "check_layouts", "fixel_models", "layout_pairs", "tool_corridor", "with_baseplate"]
+           "check_candidates", "check_layouts", "fixel_models", "fixel_pair_distances", "layout_pairs", "tool_corridor", "with_baseplate"]
 
 logger = logging.getLogger(__name__)
 
@@ -94,6 +95,8 @@ logger = logging.getLogger(__name__)
 _CORRIDOR_CONTACTS = 64
 #: one fixed-width string type for every status array (wide enough for the longest status)
 _STATUS_DTYPE = f"<U{max(len(code) for code in STATUSES)}"
+#: fixel pairs per piece when the pair table's FCL distances are split (``starmap``)
+_PAIR_PIECE = 512
 #: layouts handled per block in check_layouts (bounds the memory of the gathers)
 _LAYOUT_BLOCK = 8192
 
@@ -189,7 +192,8 @@ def with_baseplate(access: CandidateAccess, mesh: trimesh.Trimesh, config: Study
 def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, config: StudyConfig,
                      *, keep_free_triangles: np.ndarray | None = None,
                      pairs: np.ndarray | None = None,
-                     verdicts: CandidateVerdicts | None = None) -> CandidateAccess:
+                     verdicts: CandidateVerdicts | None = None,
+                     starmap: Callable | None = None) -> CandidateAccess:
     """Check a fixel on every candidate contact, once, and tabulate what layouts need.
 
     The per-candidate checks are :func:`candidate_verdicts`; this adds the tables that need every
@@ -216,6 +220,10 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
         :func:`candidate_verdicts` of these candidates, computed elsewhere (for example in pieces
         on other processes, :meth:`CandidateVerdicts.concat`): the per-candidate checks are not
         run again.
+    starmap : callable, optional
+        ``starmap(fn, arguments) -> [fn(*a) for a in arguments]``, where the fixel-fixel FCL
+        distances run in pieces (:func:`fixel_pair_distances`; the study's workers); here by
+        default. Every pair is measured alone, so the table does not depend on it.
 
     Returns
     -------
@@ -235,7 +243,8 @@ def check_candidates(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndar
     poses = fixel_transforms(points, normals) if len(points) else np.zeros((0, 4, 4))
     clearance = np.array(verdicts.clearance, dtype=float)
     pair, exact_below, pair_keys, pair_values = _pair_table(models, poses, clearance,
-                                                            float(config.access.fixel_clearance), pairs)
+                                                            float(config.access.fixel_clearance), pairs,
+                                                            config.fixel, starmap)
     s_pts, s_nrm, origins = _surface_samples(mesh, config)
     reachable = _pack(~np.asarray(mesh.ray.intersects_any(origins, s_nrm), dtype=bool))
     covered, blocked = np.array(verdicts.covered), np.array(verdicts.blocked)
@@ -405,7 +414,7 @@ def _first_inside(mesh: trimesh.Trimesh, points: np.ndarray, axis: np.ndarray, i
 
 
 def _pair_table(models: FixelModels, poses: np.ndarray, clearance: np.ndarray, fixel_clearance: float,
-                pairs: np.ndarray | None):
+                pairs: np.ndarray | None, fixel: FixelConfig, starmap: Callable | None):
     """Dense (n, n) distances (``pairs`` None), or the sorted keys and distances of ``pairs``."""
     n = len(poses)
     threshold = max(fixel_clearance, float(clearance.max()) if n else 0.0)
@@ -416,19 +425,25 @@ def _pair_table(models: FixelModels, poses: np.ndarray, clearance: np.ndarray, f
         i, j = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
         keys, first = np.unique(i * n + j, return_index=True)
         i, j = i[first], j[first]
-        return None, threshold, keys, _pair_distances(models, poses, i, j, threshold)
+        return None, threshold, keys, _pair_distances(models, poses, i, j, threshold, fixel, starmap)
     pair = np.zeros((n, n))
     if n < 2:
         return pair, threshold, None, None
     i, j = np.triu_indices(n, 1)
-    d = _pair_distances(models, poses, i, j, threshold)
+    d = _pair_distances(models, poses, i, j, threshold, fixel, starmap)
     pair[i, j] = d
     pair[j, i] = d
     return pair, threshold, None, None
 
 
+def fixel_pair_distances(fixel: FixelConfig, poses: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """(P,) FCL distances between the fixels at ``poses`` (n, 4, 4) of candidate ``pairs`` (P, 2):
+    a piece of the pair table, for another process (its models are built there, once)."""
+    return collision.distance_pairs(fixel_models(fixel).full, poses, pairs)
+
+
 def _pair_distances(models: FixelModels, poses: np.ndarray, i: np.ndarray, j: np.ndarray,
-                    threshold: float) -> np.ndarray:
+                    threshold: float, fixel: FixelConfig, starmap: Callable | None) -> np.ndarray:
     """(P,) fixel-fixel distances of pairs (i, j): FCL where the capsule bound is below ``threshold``."""
     if len(i) == 0:
         return np.zeros(0)
@@ -438,7 +453,12 @@ def _pair_distances(models: FixelModels, poses: np.ndarray, i: np.ndarray, j: np
     bound = np.maximum(_segment_distances(base[i], top[i], base[j], top[j]) - 2 * models.solids.max_radius, 0.0)
     near = bound < threshold
     d = bound.copy()
-    d[near] = collision.distance_pairs(models.full, poses, np.stack([i[near], j[near]], axis=1))
+    near_pairs = np.stack([i[near], j[near]], axis=1)
+    if starmap is None or len(near_pairs) < 2 * _PAIR_PIECE:
+        d[near] = collision.distance_pairs(models.full, poses, near_pairs)
+    else:
+        pieces = np.array_split(near_pairs, len(near_pairs) // _PAIR_PIECE)
+        d[near] = np.concatenate(starmap(fixel_pair_distances, [(fixel, poses, piece) for piece in pieces]))
     logger.debug("pair table: %d of %d pairs needed FCL", int(near.sum()), len(i))
     return d
 

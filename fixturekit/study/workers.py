@@ -3,7 +3,7 @@
 What a study does many times over, one candidate or one layout at a time, runs here:
 
 - the per-candidate access checks (:func:`fixturekit.access.checks.candidate_verdicts`, split
-  over the candidates; the pair and sample tables are made here from the merged verdicts),
+  over the candidates) and the fixel-fixel distances of the pair table (split over the pairs),
 - the closure LP batches (:func:`fixturekit.closure.ray_shooting_batch`),
 - the clamping LPs of a scheme's layouts (:func:`fixturekit.fixture.clamping.total_clamp_forces`),
 - the refinement by p (:func:`fixturekit.planning.refine.refine_layouts`) and towards a lighter
@@ -243,7 +243,8 @@ class StudyWorkers:
 
     def access(self, mesh, points: np.ndarray, normals: np.ndarray, config, *,
                keep_free_triangles: np.ndarray | None = None):
-        """:func:`check_candidates` of n candidates, their per-candidate checks split over the workers."""
+        """:func:`check_candidates` of n candidates: their per-candidate checks and the pair table's
+        FCL distances split over the workers."""
         pieces = self._bounds(len(points), _MIN_CANDIDATES, _PIECES_PER_WORKER)
         if len(pieces) == 1:
             return check_candidates(mesh, points, normals, config, keep_free_triangles=keep_free_triangles)
@@ -252,7 +253,7 @@ class StudyWorkers:
             ((shipped, points[a:b], normals[a:b], config), {"keep_free_triangles": keep_free_triangles})
             for a, b in pieces])
         return check_candidates(mesh, points, normals, config, keep_free_triangles=keep_free_triangles,
-                                verdicts=CandidateVerdicts.concat(parts))
+                                verdicts=CandidateVerdicts.concat(parts), starmap=self.starmap)
 
     def closure(self, points: np.ndarray, normals: np.ndarray, **kwargs) -> ClosureBatch:
         """:func:`ray_shooting_batch` of (K, m, 3) layouts, split over the workers."""
