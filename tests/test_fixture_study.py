@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from configs import FIXTURE_QUICK, FIXTURE_QUICK_SETS
 
 from fixturekit import run_study
 from fixturekit.cli import EXIT_BAD_INPUT, EXIT_OK, main
@@ -29,7 +30,9 @@ def box(tmp_path_factory):
 
 
 def _config(**changes) -> StudyConfig:
-    data = StudyConfig().replace(**{"search.max_seconds": 5.0, **changes}).to_dict()
+    # schemes, roles and the analysis columns are the point: one set-up pose, no clamp-force
+    # refinement rounds and no hardware build (configs.FIXTURE_QUICK) keep each study short
+    data = FIXTURE_QUICK.replace(**{"search.max_seconds": 5.0, **changes}).to_dict()
     return StudyConfig.from_dict({**data, "loads": LOADS})
 
 
@@ -175,7 +178,7 @@ def test_command_line_scheme_flags_and_report_sections(box, tmp_path):
                    '[[loads]]\nname = "face milling"\nforce = [300.0, 150.0, -400.0]\npoint = [50.0, 30.0, 40.0]\n')
     out = tmp_path / "out"
     assert main(["study", str(box), "--out", str(out), "--config", str(cfg), "--scheme", "3-2-1",
-                 "--clamps", "2", "-q"]) == EXIT_OK
+                 "--clamps", "2", "-q", *FIXTURE_QUICK_SETS]) == EXIT_OK
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["fixture"]["scheme"] == "3-2-1" and summary["config"]["fixture"]["clamps"] == 2
     assert summary["fixture"]["load_cases"] == ["gravity", "face milling"]
