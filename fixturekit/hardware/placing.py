@@ -1,0 +1,478 @@
+"""Placing a layout on the baseplate grid: where the part sits, and where its contacts must move.
+
+Brost & Goldberg's modular-fixture planner enumerates the part's placements on a grid of holes;
+this module does the same for a layout found by the study. The set-up pose fixes which way is up;
+what is left is the part's turn about the vertical (its *yaw*), its position over the grid (an
+offset within one pitch, since the grid repeats) and its *seat*, the height at which the
+primary locators' contacts sit (rest buttons come in fixed heights). For each placement every
+contact is *snapped*: moved to the nearest position that some catalogue element in some grid
+hole realises, staying on its face's tangent plane (:func:`snap_points`). The placement whose
+contacts move least wins.
+
+- **Yaws** are those that turn a side contact's push direction onto a grid axis (a shop lines a
+  part's datum faces up with the grid), plus the set-up frame's own.
+- **Offsets** are a ``steps x steps`` grid over one pitch; the part's footprint must lie on the
+  plate.
+- **Seats** are the heights (the catalogue's height bounds) at which every up and down contact is
+  within some fitting element's range; side contacts move up or down their face into range.
+
+Everything here is in mm and plate coordinates (a hole at the origin, x and y along the grid,
+z = 0 on the plate's top face, +z up); the layout comes in the set-up frame scaled to mm (+z up,
+the origin under the centre of mass on the plane of the part's lowest point).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .catalog import Catalog
+from .realise import _check_contacts, _config, _direction_ok, _fmt_n, _table
+
+__all__ = ["Placement", "Snap", "place_on_grid", "snap_contacts", "snap_points"]
+
+#: offsets tried along each grid axis within one pitch (the placement's resolution: pitch / steps)
+STEPS = 10
+#: seats tried per yaw: the lowest heights at which the up and down contacts fit
+_SEATS = 4
+#: yaws closer than this (degrees) are one yaw
+_SAME_YAW_DEG = 1e-3
+
+_ORDER = {"side": 0, "up": 1, "down": 2}
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A layout placed on the grid, its contacts snapped to where elements realise them.
+
+    Attributes
+    ----------
+    transform : (4, 4) float
+        The set-up frame (mm) -> plate coordinates: a turn of ``yaw_deg`` about +z, then a move by
+        ``(x, y, seat)``.
+    yaw_deg, seat : float
+        The turn about the vertical, degrees, and the lift of the part off z = 0, mm.
+    points, normals : (m, 3) float
+        The snapped contacts and their unit inward normals, plate coordinates.
+    moved : (m,) float
+        How far each contact moved, mm.
+    element : (m,) object
+        The element each snapped position is for.
+    """
+
+    transform: np.ndarray
+    yaw_deg: float
+    seat: float
+    points: np.ndarray
+    normals: np.ndarray
+    moved: np.ndarray
+    element: np.ndarray
+
+    @property
+    def cost(self) -> float:
+        """The total distance the contacts moved, mm."""
+        return float(self.moved.sum())
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, catalog: Catalog, config=None, *,
+                limits: np.ndarray | None = None, outside: np.ndarray | None = None):
+    """Snap P copies of one layout (moved, not turned) to the grid, all at once.
+
+    Parameters
+    ----------
+    points : (P, m, 3) float
+        The layout's contacts in P positions, plate coordinates, mm.
+    normals : (m, 3) float
+        Their unit inward normals (the same in every position).
+    roles : (m,) str
+    catalog : Catalog
+    config : HardwareConfig, optional
+    limits : (P, m, 2, 2) float, optional
+        Where each contact may go: ``limits[..., 0, :]`` the lower and ``limits[..., 1, :]`` the
+        upper bounds of its two coordinates of movement (a side contact: along its face's
+        horizontal tangent, ``(-n_y, n_x) / |n_xy|``, and z; an up or down contact: x and y),
+        for example its face's extent less an inset. A position outside them is not taken.
+    outside : (P, H) float, optional
+        How far each hole's centre lies outside the part's outline in each position, mm
+        (negative inside): a side or down element's post, which rises past the part's underside,
+        must stand clear of the part by its radius and ``element_clearance`` (up elements stand
+        under the part).
+
+    Returns
+    -------
+    targets : (P, m, 3) float
+        The snapped contacts (the given ones where none is realisable).
+    moved : (P, m) float
+        How far each moved, mm (inf where no element in a free hole realises it).
+    element : (P, m) int
+        Index of the element in ``catalog.elements`` (-1 where none).
+    hole : (P, m) int
+        Index of its hole in ``catalog.plate.holes()`` (-1 where none).
+
+    A side contact slides along its face's horizontal tangent until a hole behind it is within
+    reach and its push direction (from the hole's centre to the contact) within
+    ``angle_tol_deg`` of the normal (onto the hole's axis for a flat tip), and up or down into the
+    element's height range; an up or down contact moves horizontally onto the ring of the
+    element's reach around a hole, its height in the element's range. Contacts are snapped side
+    ones first, each to a hole no earlier contact took.
+    """
+    cfg = _config(config)
+    points = np.asarray(points, dtype=np.float64)
+    P, m, _ = points.shape
+    _, normals, roles = _check_contacts(points[0], normals, roles)
+    table = _table(catalog)
+    cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
+    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cos_tol, sin_tol)
+    _, hole_xy = catalog.plate.holes()
+    tol = cfg.position_tol
+    targets = points.copy()
+    moved = np.full((P, m), np.inf)
+    element = np.full((P, m), -1, dtype=np.int64)
+    hole = np.full((P, m), -1, dtype=np.int64)
+    taken = np.zeros((P, len(hole_xy)), dtype=bool)
+    rows = np.arange(P)
+    tan_tol = np.tan(np.radians(cfg.angle_tol_deg))
+    # the tips of two elements must not meet: each tip a ball of its radius on its contact's normal
+    tip = np.array([e.tip_radius for e in catalog.elements])
+    centres = np.zeros((P, m, 3))
+    radii = np.zeros((P, m))
+    placed: list[int] = []
+    kinds = [min((_ORDER[d] for d in table["direction"][usable[i]]), default=3) for i in range(m)]
+    for i in sorted(range(m), key=lambda k: (kinds[k], k)):
+        p = points[:, i]                                   # (P, 3)
+        rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
+        best_hole = np.full(P, -1, dtype=np.int64)
+        for e in np.flatnonzero(usable[i]):
+            (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+            if table["direction"][e] == "side":
+                u = normals[i, :2] / np.linalg.norm(normals[i, :2])
+                t = np.array([-u[1], u[0]])
+                d = rel @ u                                # (P, H) depth of the contact in front of the hole
+                lateral = rel @ t                          # (P, H) its offset from the hole's axis
+                # a ball may push off the normal (within the angle); a flat pad must face it squarely;
+                # the reach sqrt(d^2 + l^2) must be in range: the new offset l in [lo, hi] or [-hi, -lo],
+                # and within the face's extent along the tangent: l in [w0, w1]
+                slack = np.maximum(d, 0.0) * (tan_tol if table["sphere"][e] else 0.0)
+                with np.errstate(invalid="ignore"):
+                    hi = np.minimum(slack, np.sqrt((rmax + tol) ** 2 - d**2))
+                hi = np.where(np.isnan(hi), -np.inf, hi)
+                lo = np.sqrt(np.maximum((rmin - tol) ** 2 - d**2, 0.0))
+                zlo, zhi = np.full(P, hmin), np.full(P, hmax)
+                w0, w1 = np.full_like(d, -np.inf), np.full_like(d, np.inf)
+                if limits is not None:
+                    lim = limits[:, i]
+                    shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
+                    w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
+                    zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
+                best_l = np.full_like(d, np.nan)
+                for a_, b_ in ((lo, hi), (-hi, -lo)):
+                    a2, b2 = np.maximum(a_, w0), np.minimum(b_, w1)
+                    ok = (d > 0) & (a2 <= b2)
+                    cand = np.clip(lateral, a2, np.where(ok, b2, a2))
+                    take = ok & (np.isnan(best_l) | (np.abs(cand - lateral) < np.abs(best_l - lateral)))
+                    best_l = np.where(take, cand, best_l)
+                feasible = np.isfinite(best_l) & (zlo <= zhi)[:, None]
+                s = np.where(feasible, best_l - lateral, 0.0)
+                z = np.clip(p[:, 2], zlo, np.maximum(zlo, zhi))
+                cost = np.where(feasible, np.hypot(s, (z - p[:, 2])[:, None]), np.inf)
+                cost[taken] = np.inf
+                if outside is not None:
+                    cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
+                xyz = np.concatenate([p[:, None, :2] + s[..., None] * t, np.broadcast_to(z[:, None, None], (*s.shape, 1))],
+                                     axis=2)                                  # (P, H, 3)
+                _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
+                k = np.argmin(cost, axis=1)
+                target = xyz[rows, k]
+            else:
+                # into the face's extent first (a contact at its edge moves in), then onto the ring
+                start = p[:, :2] if limits is None else np.clip(p[:, :2], limits[:, i, 0], limits[:, i, 1])
+                rel_in = start[:, None, :] - hole_xy[None]
+                d = np.hypot(rel_in[..., 0], rel_in[..., 1])     # (P, H)
+                r_star = np.clip(d, rmin, rmax)
+                safe = np.where(d > 0, d, 1.0)
+                direction = np.where((d > 0)[..., None], rel_in / safe[..., None], np.array([1.0, 0.0]))
+                xy = hole_xy[None] + r_star[..., None] * direction        # (P, H, 2)
+                cost = np.linalg.norm(xy - p[:, None, :2], axis=2)
+                cost[(p[:, 2] < hmin - tol) | (p[:, 2] > hmax + tol)] = np.inf
+                cost[taken] = np.inf
+                if outside is not None and table["direction"][e] == "down":
+                    cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
+                xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:2], 1))], axis=2)
+                if limits is not None:
+                    lim = limits[:, i]
+                    cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=2)] = np.inf
+                _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
+                k = np.argmin(cost, axis=1)
+                target = xyz[rows, k]
+            c = cost[rows, k]
+            better = c < moved[:, i]
+            moved[better, i] = c[better]
+            targets[better, i] = target[better]
+            element[better, i] = e
+            best_hole[better] = k[better]
+            centres[better, i] = target[better] - tip[e] * normals[i]
+            radii[better, i] = tip[e]
+        ok = best_hole >= 0
+        taken[rows[ok], best_hole[ok]] = True
+        hole[:, i] = best_hole
+        placed.append(i)
+    return targets, moved, element, hole
+
+
+def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: float, centres: np.ndarray, radii: np.ndarray,
+                placed: list[int], clearance: float) -> None:
+    """Refuse (cost inf) positions whose tip, a ball of ``radius`` centred at ``centres_here``
+    (P, H, 3), would come within ``clearance`` of the tip of a contact snapped before."""
+    for j in placed:
+        gap = np.linalg.norm(centres_here - centres[:, j][:, None, :], axis=2) - radius - radii[:, j][:, None]
+        cost[gap < clearance] = np.inf
+
+
+@dataclass(frozen=True)
+class Snap:
+    """Contacts moved to the nearest position an element can realise (plate coordinates, mm).
+
+    Attributes
+    ----------
+    points : (m, 3) float
+        The snapped contacts (the given point where none is realisable).
+    moved : (m,) float
+        How far each contact moved, mm (inf where none is realisable).
+    element : (m,) object
+        The element the snapped position is for ("" where none).
+    hole_index : (m, 2) int
+        Its hole (-1 where none).
+    """
+
+    points: np.ndarray
+    moved: np.ndarray
+    element: np.ndarray
+    hole_index: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        return np.isfinite(self.moved)
+
+
+def snap_contacts(points: np.ndarray, normals: np.ndarray, roles, catalog: Catalog, config=None) -> Snap:
+    """Move each contact of one layout, where it is, to the nearest position an element realises.
+
+    :func:`snap_points` for one position of the layout (see there for how contacts move; a
+    search projects a snapped contact back onto a curved face). Preloads are not considered.
+
+    Parameters
+    ----------
+    points : (m, 3) float
+        Contacts, plate coordinates, mm.
+    normals : (m, 3) float
+        Unit inward normals.
+    roles : (m,) str
+    catalog : Catalog
+    config : HardwareConfig, optional
+
+    Returns
+    -------
+    Snap
+    """
+    points, normals, roles = _check_contacts(points, normals, roles)
+    targets, moved, element, hole = snap_points(points[None], normals, roles, catalog, config)
+    index, _ = catalog.plate.holes()
+    ids = np.array([catalog.elements[e].id if e >= 0 else "" for e in element[0]], dtype=object)
+    hole_index = np.where((hole[0] >= 0)[:, None], index[np.maximum(hole[0], 0)], -1)
+    out = Snap(points=targets[0], moved=moved[0], element=ids, hole_index=hole_index)
+    for arr in (out.points, out.moved, out.element, out.hole_index):
+        arr.flags.writeable = False
+    return out
+
+
+def _yaws(normals: np.ndarray) -> list[float]:
+    """Turns (radians) that put a side contact's push direction on a grid axis, and no turn."""
+    yaws = [0.0]
+    for n in normals:
+        if np.hypot(n[0], n[1]) < 0.5:
+            continue
+        phi = float(np.arctan2(n[1], n[0]))
+        yaws += [k * np.pi / 2 - phi for k in range(4)]
+    out: list[float] = []
+    for y in yaws:
+        y = float(np.mod(y + np.pi, 2 * np.pi) - np.pi)
+        if not any(abs(np.mod(y - o + np.pi, 2 * np.pi) - np.pi) < np.radians(_SAME_YAW_DEG) for o in out):
+            out.append(y)
+    return out
+
+
+def _seats(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, table, cfg) -> np.ndarray:
+    """The lowest lifts (mm, >= 0) at which every up and down contact is in a fitting element's range."""
+    cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
+    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cos_tol, sin_tol)
+    if not usable.any(axis=1).all():
+        return np.zeros(0)
+    vertical = table["direction"] != "side"
+    fixed = np.flatnonzero((usable & vertical[None]).any(axis=1) & ~(usable & ~vertical[None]).any(axis=1))
+    z = points[fixed, 2]
+    use = usable[fixed] & vertical[None]
+    lifts = np.unique(np.concatenate([[0.0], (table["h"][None, :, 0] - z[:, None])[use],
+                                      (table["h"][None, :, 1] - z[:, None])[use]]))
+    lifts = lifts[lifts >= 0]
+    tol = cfg.position_tol
+    zz = z[None, :, None] + lifts[:, None, None]
+    inside = (zz >= table["h"][None, None, :, 0] - tol) & (zz <= table["h"][None, None, :, 1] + tol)
+    good = (inside & use[None]).any(axis=2).all(axis=1)
+    return lifts[good][:_SEATS]
+
+
+def _outside(outline: np.ndarray, offsets: np.ndarray, hole_xy: np.ndarray) -> np.ndarray | None:
+    """(P, H) how far each hole lies outside the part's convex outline (n, 2) moved by each offset
+    (P, 2), mm: the largest of its distances past the outline's edges (exact inside and beside an
+    edge, less than the distance near a corner: on the safe side)."""
+    try:
+        hull = ConvexHull(outline)
+    except QhullError:                   # a flat outline (a part seen edge on) covers no hole
+        return None
+    eq = hull.equations                                          # (E, 3): unit n . x + c <= 0 inside
+    rel = hole_xy[None, :, :] - offsets[:, None, :]              # (P, H, 2)
+    return np.max(rel @ eq[:, :2].T + eq[:, 2], axis=2)
+
+
+def _side(normals: np.ndarray, cfg) -> np.ndarray:
+    return np.abs(normals[:, 2]) <= np.sin(np.radians(cfg.angle_tol_deg))
+
+
+def _tangent(n: np.ndarray) -> np.ndarray:
+    u = n[:2] / np.linalg.norm(n[:2])
+    return np.array([-u[1], u[0]])
+
+
+def _limits(regions, R: np.ndarray, normals: np.ndarray, insets: np.ndarray, cfg) -> np.ndarray:
+    """(m, 2, 2) each contact's face extent along its two coordinates of movement, less its inset
+    (m,) (turned by R, before any move)."""
+    side = _side(normals, cfg)
+    out = np.empty((len(normals), 2, 2))
+    for i, verts in enumerate(regions):
+        v = np.asarray(verts, dtype=float) @ R.T
+        coords = np.column_stack([v[:, :2] @ _tangent(normals[i]), v[:, 2]]) if side[i] else v[:, :2]
+        out[i, 0], out[i, 1] = coords.min(axis=0) + insets[i], coords.max(axis=0) - insets[i]
+    return out
+
+
+def _limit_shift(shift: np.ndarray, normals: np.ndarray, cfg) -> np.ndarray:
+    """(P, m, 1, 2): how a move by ``shift`` (P, 3) moves each contact's limits."""
+    side = _side(normals, cfg)
+    out = np.empty((len(shift), len(normals), 1, 2))
+    for i, n in enumerate(normals):
+        out[:, i, 0] = np.column_stack([shift[:, :2] @ _tangent(n), shift[:, 2]]) if side[i] else shift[:, :2]
+    return out
+
+
+def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catalog, config=None, *,
+                  footprint: np.ndarray | None = None, regions: list[np.ndarray] | None = None,
+                  inset: float = 0.0, steps: int = STEPS, keep: int = 3) -> tuple[list[Placement], str]:
+    """The best placements of a layout on the grid: its contacts moved least to where elements realise them.
+
+    Parameters
+    ----------
+    points : (m, 3) float
+        The contacts in the set-up frame, mm (+z up, z = 0 on the part's lowest point).
+    normals : (m, 3) float
+        Unit inward normals, set-up frame.
+    roles : (m,) str
+    catalog : Catalog
+    config : HardwareConfig, optional
+    footprint : (n, 2) float, optional
+        The part's outline in the set-up frame (its convex hull's vertices, x and y, mm): a
+        placement must keep it on the plate.
+    regions : list of (k, 3) float, optional
+        Each contact's face as points (its vertices), set-up frame, mm: a contact moves only
+        within its face's extent along the directions it moves in, less ``inset``. (An extent,
+        not the face: the caller projects the snapped contacts back onto their faces.)
+    inset : float
+        mm; each contact keeps at least its elements' largest tip radius from the extent's edge.
+    steps : int
+        Offsets tried along each grid axis within one pitch.
+    keep : int
+        At most this many placements are returned.
+
+    Returns
+    -------
+    placements : list of Placement
+        Least total move first (then the lower seat), the best of each (yaw, seat); only
+        placements where every contact has an element.
+    reason : str
+        "" when some placement was found, else why none was, in words.
+    """
+    cfg = _config(config)
+    points, normals, roles = _check_contacts(points, normals, roles)
+    table = _table(catalog)
+    plate = catalog.plate
+    cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
+    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cos_tol, sin_tol)
+    for i in np.flatnonzero(~usable.any(axis=1)):
+        dirs = sorted(set(table["direction"][table["role"] == roles[i]]))
+        return [], (f"contact {i}: no {roles[i]} pushes within {cfg.angle_tol_deg:g}° of its inward normal "
+                    f"{_fmt_n(normals[i])} (the catalogue's {roles[i]}s push {', '.join(dirs) or 'nowhere'})")
+    # a tip stays its radius inside its face's extent (a pad must lie on the face; a ball beside
+    # a wall would touch the wall)
+    tips = np.array([e.tip_radius for e in catalog.elements])
+    insets = np.maximum(inset, [0.5 * float(tips[usable[i]].max()) for i in range(len(points))])
+    seats = np.unique(np.round(_seats(points, normals, roles, table, cfg), 9))
+    if len(seats) == 0:
+        return [], "no seat height puts every up and down contact within an element's height range"
+    nx, ny = plate.grid_shape
+    centre = np.array([(nx // 2) * plate.pitch, (ny // 2) * plate.pitch])
+    grid = (np.arange(steps) / steps) * plate.pitch
+    offsets = centre + np.stack(np.meshgrid(grid, grid, indexing="ij"), axis=-1).reshape(-1, 2)   # (P, 2)
+    lower, upper = plate.bounds[:, :2]
+    _, hole_xy = plate.holes()
+    found, fits = [], False
+    for yaw in _yaws(normals):
+        R = _rz(yaw)
+        p_rot, n_rot = points @ R.T, normals @ R.T
+        on_plate = np.ones(len(offsets), dtype=bool)
+        if footprint is not None and len(footprint):
+            f = np.asarray(footprint, dtype=float)[:, :2] @ R[:2, :2].T
+            on_plate = np.all(offsets + f.min(axis=0) >= lower, axis=1) & np.all(offsets + f.max(axis=0) <= upper, axis=1)
+        if not on_plate.any():
+            continue
+        fits = True
+        outside = None if footprint is None or len(footprint) < 3 else _outside(f, offsets[on_plate], hole_xy)
+        base = None if regions is None else _limits(regions, R, n_rot, insets, cfg)
+        for seat in seats:
+            shift = np.column_stack([offsets[on_plate], np.full(on_plate.sum(), seat)])      # (P, 3)
+            moved_pts = p_rot[None] + shift[:, None, :]
+            limits = None if base is None else base[None] + _limit_shift(shift, n_rot, cfg)
+            targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits,
+                                                     outside=outside)
+            total = moved.sum(axis=1)
+            for k in np.flatnonzero(np.isfinite(total)):
+                found.append((float(total[k]), float(seat), yaw, offsets[on_plate][k], targets[k], moved[k],
+                              element[k], n_rot))
+    found.sort(key=lambda f: (round(f[0], 6), f[1]))
+    # the best of each (yaw, seat): neighbouring offsets are near-copies of one placement
+    best, seen = [], set()
+    for f in found:
+        key = (round(f[2], 9), f[1])
+        if key not in seen:
+            seen.add(key)
+            best.append(f)
+    out = []
+    for _total, seat, yaw, xy, targets, moved, element, n_rot in best[:keep]:
+        T = np.eye(4)
+        T[:3, :3] = _rz(yaw)
+        T[:3, 3] = [xy[0], xy[1], seat]
+        ids = np.array([catalog.elements[e].id for e in element], dtype=object)
+        out.append(Placement(transform=T, yaw_deg=float(np.degrees(yaw)), seat=seat, points=targets,
+                             normals=n_rot, moved=moved, element=ids))
+    if out:
+        return out, ""
+    if not fits:
+        size = np.ptp(np.asarray(footprint, dtype=float)[:, :2], axis=0)
+        return [], (f"the part ({size[0]:.0f} x {size[1]:.0f} mm) does not fit on the plate "
+                    f"({plate.size[0]:.0f} x {plate.size[1]:.0f} mm) in any turn tried")
+    return [], "in no placement on the grid does every contact reach an element in a free hole"
