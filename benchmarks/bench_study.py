@@ -398,6 +398,7 @@ STAGE_NOTES = {
     "refine": "split over layouts, one per piece: the slowest of the best 8 bounds it",
     "search": "holds access, scheme, clamping, refine (per pose; poses run one after another)",
     "rank": "serial: table building, small",
+    "snap": "serial: placing the best fixtures on the grid (their clamping LPs and access checks are split)",
     "fixture": "split over the analysed layouts (fixture.analysis_top)",
     "build": "split over the built layouts (hardware.build_top), one per piece; the shop outputs are serial",
     "total": "the study, the workers' start-up included (their exit after it is not)",

@@ -149,5 +149,5 @@ def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads:
                                               ctx.keep_free_triangles, "snapped", ctx.workers)
     rec = rec.with_roles(roles)
     with ctx.timer("clamping"):
-        rec = score_fixture(rec, pts, nrm, loads, config)
+        rec = score_fixture(rec, pts, nrm, loads, config, workers=ctx.workers)
     return (rec, contacts, origin), placed
