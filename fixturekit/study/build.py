@@ -43,8 +43,12 @@ def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfig, up,
-                   catalog: Catalog, datum_names=None, placements: dict | None = None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
+                   catalog: Catalog, datum_names=None, placements: dict | None = None, *, starmap=None
+                   ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
     """Realise the best ranked layouts with catalogue elements; buildable ones rank first.
+
+    Each layout is realised alone, in ``starmap(fn, arguments)`` when given (the study's workers,
+    :meth:`fixturekit.study.workers.StudyWorkers.starmap`), so the result does not depend on it.
 
     Returns
     -------
@@ -68,13 +72,17 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
     by_layout = contacts.groupby("layout_id", sort=False).indices
     built: dict[int, tuple] = {}
     reasons: Counter = Counter()
+    jobs = []
     for lid in ranked["layout_id"]:
         c = contacts.iloc[by_layout[lid]].sort_values("contact")
         roles = c["role"].to_numpy(str)
         preload = np.nan_to_num(c["clamp_force"].to_numpy(float)) if "clamp_force" in c else None
-        row = table.index[table["layout_id"] == lid][0]
         given = (placements or {}).get(layout_key(c[["x", "y", "z"]].to_numpy(float), part))
-        outcome = _realise(part, M, outline, c, roles, preload, catalog, hw, given)
+        jobs.append((part, M, outline, c, roles, preload, catalog, hw, given))
+    outcomes = starmap(_realise, jobs) if starmap else [_realise(*job) for job in jobs]
+    for lid, job, outcome in zip(ranked["layout_id"], jobs, outcomes, strict=True):
+        c = job[3]
+        row = table.index[table["layout_id"] == lid][0]
         if outcome[0] is None:
             why = outcome[1]
             table.loc[row, ["buildable", "build_reason"]] = [False, why]
