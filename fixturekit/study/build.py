@@ -43,8 +43,12 @@ def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: StudyConfig, up,
-                   catalog: Catalog, datum_names=None, placements: dict | None = None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
+                   catalog: Catalog, datum_names=None, placements: dict | None = None, *, starmap=None
+                   ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any], dict[str, Any] | None]:
     """Realise the best ranked layouts with catalogue elements; buildable ones rank first.
+
+    Each layout is realised alone, in ``starmap(fn, arguments)`` when given (the study's workers,
+    :meth:`fixturekit.study.workers.StudyWorkers.starmap`), so the result does not depend on it.
 
     Returns
     -------
@@ -69,13 +73,17 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
     by_layout = contacts.groupby("layout_id", sort=False).indices
     built: dict[int, tuple] = {}
     reasons: Counter = Counter()
+    jobs = []
     for lid in ranked["layout_id"]:
         c = contacts.iloc[by_layout[lid]].sort_values("contact")
         roles = c["role"].to_numpy(str)
         preload = np.nan_to_num(c["clamp_force"].to_numpy(float)) if "clamp_force" in c else None
-        row = table.index[table["layout_id"] == lid][0]
         given = (placements or {}).get(layout_key(c[["x", "y", "z"]].to_numpy(float), part))
-        outcome = _realise(part, M, outline, c, roles, preload, catalog, hw, given)
+        jobs.append((part, M, outline, c, roles, preload, catalog, hw, given))
+    outcomes = starmap(_realise, jobs) if starmap else [_realise(*job) for job in jobs]
+    for lid, job, outcome in zip(ranked["layout_id"], jobs, outcomes, strict=True):
+        c = job[3]
+        row = table.index[table["layout_id"] == lid][0]
         if outcome[0] is None:
             why = outcome[1]
             table.loc[row, ["buildable", "build_reason"]] = [False, why]
@@ -94,6 +102,7 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
     if len(first) and int(first["layout_id"].iloc[0]) in built:
         T, mesh, r, check, load, c = built[int(first["layout_id"].iloc[0])]
         info["transform"] = T.tolist()
+        info["elements"] = len(r)
         faces = c["face_id"].to_numpy()
         names = datum_names or [f"face {f}" for f in dict.fromkeys(faces[c["role"].to_numpy(str) == "locator"])]
         shop = {"fixture": fixture_table(r), "bom": bom_table(r), "realisation": r,
@@ -115,12 +124,22 @@ def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
     points = _apply(M, c[["x", "y", "z"]].to_numpy(float))
     normals = c[["nx", "ny", "nz"]].to_numpy(float) @ M[:3, :3].T
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    placements, why = place_on_grid(points, normals, roles, catalog, hw, footprint=outline, keep=_PLACEMENTS)
-    transforms = [(p.transform, p.cost) for p in placements]
-    if given is not None:
-        transforms.insert(0, (given, 0.0))
-    first_reason = why if given is None else ""
-    for transform, cost in transforms:
+
+    def transforms():
+        # a snapped layout's own placement first; the search only when it does not build
+        if given is not None:
+            yield given, 0.0, ""
+        placements, why = place_on_grid(points, normals, roles, catalog, hw, footprint=outline, keep=_PLACEMENTS)
+        if not placements:
+            yield None, np.inf, why
+        for p in placements:
+            yield p.transform, p.cost, ""
+
+    first_reason = ""
+    for transform, cost, why in transforms():
+        if transform is None:
+            first_reason = first_reason or why
+            break
         T = transform @ M
         on_grid = cost <= hw.position_tol * len(points)
         if not on_grid and first_reason:
@@ -131,7 +150,7 @@ def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
         r = realise_contacts(_apply(transform, points), normals @ transform[:3, :3].T, roles, preload, catalog, hw,
                              part_mesh=mesh if on_grid else None)
         if not on_grid:
-            first_reason = r.reason or f"its contacts are {cost:.1f} mm in all off the grid"
+            first_reason = r.reason or f"its contacts are off the grid ({cost:.1f} mm in all from where elements reach)"
             continue
         why = r.reason
         if r.buildable:
