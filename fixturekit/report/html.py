@@ -113,6 +113,8 @@ def _counts_table(counts: dict, caption: str) -> str:
 _RANKED_COLUMNS = [
     ("rank", "rank", "1 is the best by the configured ranking", "num"),
     ("layout_id", "layout", "layout id in layouts.csv and contacts.csv", "num"),
+    ("buildable", "buildable", "built from the catalogue's elements on the baseplate grid (setup.html); "
+     "– where the catalogue was not tried", "text"),
     # the fixture's figures first: what the default ranking orders by
     ("deterministic", "locates", "the locators fix the part uniquely (rank of the locator Jacobian is 6)", "text"),
     ("min_clamp_force", "clamp force", "least total clamp preload that holds every load case (N)", "num"),
