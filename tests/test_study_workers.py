@@ -24,8 +24,9 @@ from fixturekit.study.evaluate import Timer
 from fixturekit.study.prepare import prepare_part
 from fixturekit.study.workers import StudyWorkers
 
-#: a cheap default (3-2-1) study: a few refinement rounds, no catalogue build (it runs here)
-CHEAP = StudyConfig().replace(**{"search.refine_rounds": 4, "hardware.build_top": 0, "search.max_seconds": 1e4})
+#: a cheap default (3-2-1) study: a few refinement rounds, the best two fixtures snapped and built
+CHEAP = StudyConfig().replace(**{"search.refine_rounds": 4, "hardware.build_top": 2, "hardware.snap_top": 2,
+                                 "search.max_seconds": 1e4})
 REL = 1e-9
 
 
@@ -94,8 +95,9 @@ def test_a_study_on_two_workers_gives_the_tables_of_one(tmp_path, monkeypatch):
     _same_table(one.layouts, two.layouts)
     _same_table(one.contacts, two.contacts)
     assert one.summary["counts"] == two.summary["counts"]
-    for key in ("fixture", "best", "verdict"):
+    for key in ("fixture", "best", "verdict", "hardware", "setup"):
         _same_json(one.summary[key], two.summary[key])
+    assert one.summary["hardware"]["snapped"] >= 1
 
 
 def test_split_access_checks_equal_one_piece(tmp_path, monkeypatch):

@@ -129,17 +129,49 @@ def _snapped(surface, M: np.ndarray, placement, face_id, roles, catalog: Catalog
     return _onto_grid(surface, T, np.linalg.inv(T), placement.points, face_id, roles, catalog, hw)
 
 
-def _refined(ctx: RefineContext, config: StudyConfig, T: np.ndarray, points, normals, face_id, roles, loads,
-             catalog: Catalog):
+def _refined(surface, config: StudyConfig, T: np.ndarray, points, normals, face_id, roles, loads,
+             catalog: Catalog, spacing: float, diagonal: float):
     """A snapped fixture refined towards a lighter clamping within the elements' ranges: (points, normals)."""
     sc = config.search
-    surface = _GridSurface(ctx.surface, T, roles, catalog, config.hardware)
-    with ctx.timer("refine"):
-        out = refine_fixtures(surface, points[None], normals[None], face_id[None], roles[None], loads,
-                              mu=config.mu, cone_sides=config.cone_sides, step=float(ctx.candidates.spacing),
-                              min_step=sc.refine_min_step * ctx.part.diagonal,
-                              iterations=max(1, sc.refine_rounds // _ROUNDS_SHARE))
+    on_grid = _GridSurface(surface, T, roles, catalog, config.hardware)
+    out = refine_fixtures(on_grid, points[None], normals[None], face_id[None], roles[None], loads,
+                          mu=config.mu, cone_sides=config.cone_sides, step=spacing,
+                          min_step=sc.refine_min_step * diagonal, iterations=max(1, sc.refine_rounds // _ROUNDS_SHARE))
     return out.points[0], out.normals[0]
+
+
+def _snap_one(part, faces, surface, inset: float, spacing: float, M: np.ndarray, outline: np.ndarray, fixture,
+              config: StudyConfig, loads: np.ndarray, catalog: Catalog) -> list:
+    """One fixture's snapped layouts, best placement first: [(points, normals, placement transform)].
+
+    A pure function of its arguments (it runs on the study's workers)."""
+    hw = config.hardware
+    points, normals, face_id, roles = fixture
+    pts = _apply(M, points)
+    nrm = normals @ M[:3, :3].T
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    regions = [face_points(part, faces, f, M) for f in face_id]
+    placements, _ = place_on_grid(pts, nrm, roles, catalog, hw, footprint=outline, regions=regions,
+                                  inset=inset * UNITS[part.units], keep=_PLACEMENTS)
+    out, seen = [], set()
+    for placement in placements:
+        if placement.cost <= hw.position_tol:
+            break                           # on the grid already: the build realises it as it is
+        snapped = _snapped(surface, M, placement, face_id, roles, catalog, hw)
+        if snapped is None:
+            continue
+        if config.search.refine_rounds:
+            snapped = _refined(surface, config, placement.transform @ M, *snapped, face_id, roles, loads, catalog,
+                               spacing, part.diagonal)
+        # placements that differ only in the seat height give the same contacts on the part
+        key = layout_key(snapped[0], part)
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append((snapped[0], snapped[1], placement.transform))
+        if len(out) == _KEEP:
+            break
+    return out
 
 
 def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads: np.ndarray, up,
@@ -160,38 +192,22 @@ def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads:
         return None, {}
     M = setup_mm(ctx.part, up)
     outline = footprint(ctx.part, M)
+    jobs = [(ctx.part, ctx.faces, ctx.surface, float(ctx.candidates.inset), float(ctx.candidates.spacing), M, outline,
+             fixture, config, loads, catalog) for fixture in best]
+    with ctx.timer("place"):
+        found = ctx.workers.starmap(_snap_one, jobs) if ctx.workers is not None else [_snap_one(*j) for j in jobs]
     out_p, out_n, out_f, out_r = [], [], [], []
-    seen: set[bytes] = set()
     placed: dict[bytes, np.ndarray] = {}
-    for points, normals, face_id, roles in best:
-        pts = _apply(M, points)
-        nrm = normals @ M[:3, :3].T
-        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-        regions = [face_points(ctx.part, ctx.faces, f, M) for f in face_id]
-        placements, _ = place_on_grid(pts, nrm, roles, catalog, hw, footprint=outline, regions=regions,
-                                      inset=ctx.candidates.inset * UNITS[ctx.part.units], keep=_PLACEMENTS)
-        kept = 0
-        for placement in placements:
-            if placement.cost <= hw.position_tol:
-                break                       # on the grid already: the build realises it as it is
-            snapped = _snapped(ctx.surface, M, placement, face_id, roles, catalog, hw)
-            if snapped is None:
+    for (_, _, face_id, roles), snapped in zip(best, found, strict=True):
+        for points, normals, transform in snapped:
+            key = layout_key(points, ctx.part)
+            if key in placed:               # two fixtures snapped to one layout
                 continue
-            if config.search.refine_rounds:
-                snapped = _refined(ctx, config, placement.transform @ M, *snapped, face_id, roles, loads, catalog)
-            # placements that differ only in the seat height give the same contacts on the part
-            key = layout_key(snapped[0], ctx.part)
-            if key in seen:
-                continue
-            seen.add(key)
-            placed[key] = placement.transform
-            out_p.append(snapped[0])
-            out_n.append(snapped[1])
+            placed[key] = transform
+            out_p.append(points)
+            out_n.append(normals)
             out_f.append(face_id)
             out_r.append(roles)
-            kept += 1
-            if kept == _KEEP:
-                break
     if not out_p:
         return None, {}
     pts, nrm, fid, roles = np.stack(out_p), np.stack(out_n), np.stack(out_f), np.stack(out_r)
