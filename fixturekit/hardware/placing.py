@@ -85,6 +85,10 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
                 limits: np.ndarray | None = None, outside: np.ndarray | None = None):
     """Snap P copies of one layout (moved, not turned) to the grid, all at once.
 
+    Why one long function: the contacts are snapped one after another on state that all of them
+    share (the holes taken and the tips placed, per position); each kind of element's geometry is
+    its own function (:func:`_side_positions`, :func:`_ring_positions`).
+
     Parameters
     ----------
     points : (P, m, 3) float
@@ -157,67 +161,17 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
         best_hole = np.full(P, -1, dtype=np.int64)
         for e in np.flatnonzero(usable[i]):
-            (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+            lim = None if limits is None else limits[:, i]
             if table["direction"][e] == "side":
-                u = normals[i, :2] / np.linalg.norm(normals[i, :2])
-                t = np.array([-u[1], u[0]])
-                d = rel @ u                                # (P, H) depth of the contact in front of the hole
-                lateral = rel @ t                          # (P, H) its offset from the hole's axis
-                # a ball may push off the normal (within the angle); a flat pad must face it squarely;
-                # the reach sqrt(d^2 + l^2) must be in range: the new offset l in [lo, hi] or [-hi, -lo],
-                # and within the face's extent along the tangent: l in [w0, w1]
-                slack = np.maximum(d, 0.0) * (tan_tol if table["sphere"][e] else 0.0)
-                with np.errstate(invalid="ignore"):
-                    hi = np.minimum(slack, np.sqrt((rmax + tol) ** 2 - d**2))
-                hi = np.where(np.isnan(hi), -np.inf, hi)
-                lo = np.sqrt(np.maximum((rmin - tol) ** 2 - d**2, 0.0))
-                zlo, zhi = np.full(P, hmin), np.full(P, hmax)
-                w0, w1 = np.full_like(d, -np.inf), np.full_like(d, np.inf)
-                if limits is not None:
-                    lim = limits[:, i]
-                    shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
-                    w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
-                    zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
-                best_l = np.full_like(d, np.nan)
-                for a_, b_ in ((lo, hi), (-hi, -lo)):
-                    a2, b2 = np.maximum(a_, w0), np.minimum(b_, w1)
-                    ok = (d > 0) & (a2 <= b2)
-                    cand = np.clip(lateral, a2, np.where(ok, b2, a2))
-                    take = ok & (np.isnan(best_l) | (np.abs(cand - lateral) < np.abs(best_l - lateral)))
-                    best_l = np.where(take, cand, best_l)
-                feasible = np.isfinite(best_l) & (zlo <= zhi)[:, None]
-                s = np.where(feasible, best_l - lateral, 0.0)
-                z = np.clip(p[:, 2], zlo, np.maximum(zlo, zhi))
-                cost = np.where(feasible, np.hypot(s, (z - p[:, 2])[:, None]), np.inf)
-                cost[taken] = np.inf
-                if outside is not None:
-                    cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
-                xyz = np.concatenate([p[:, None, :2] + s[..., None] * t, np.broadcast_to(z[:, None, None], (*s.shape, 1))],
-                                     axis=2)                                  # (P, H, 3)
-                _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
-                k = np.argmin(cost, axis=1)
-                target = xyz[rows, k]
+                cost, xyz = _side_positions(p, rel, normals[i], table, e, tan_tol, tol, lim)
             else:
-                # into the face's extent first (a contact at its edge moves in), then onto the ring
-                start = p[:, :2] if limits is None else np.clip(p[:, :2], limits[:, i, 0], limits[:, i, 1])
-                rel_in = start[:, None, :] - hole_xy[None]
-                d = np.hypot(rel_in[..., 0], rel_in[..., 1])     # (P, H)
-                r_star = np.clip(d, rmin, rmax)
-                safe = np.where(d > 0, d, 1.0)
-                direction = np.where((d > 0)[..., None], rel_in / safe[..., None], np.array([1.0, 0.0]))
-                xy = hole_xy[None] + r_star[..., None] * direction        # (P, H, 2)
-                cost = np.linalg.norm(xy - p[:, None, :2], axis=2)
-                cost[(p[:, 2] < hmin - tol) | (p[:, 2] > hmax + tol)] = np.inf
-                cost[taken] = np.inf
-                if outside is not None and table["direction"][e] == "down":
-                    cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
-                xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:2], 1))], axis=2)
-                if limits is not None:
-                    lim = limits[:, i]
-                    cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=2)] = np.inf
-                _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
-                k = np.argmin(cost, axis=1)
-                target = xyz[rows, k]
+                cost, xyz = _ring_positions(p, hole_xy, table, e, tol, lim)
+            cost[taken] = np.inf
+            if outside is not None and table["direction"][e] != "up":
+                cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
+            _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
+            k = np.argmin(cost, axis=1)
+            target = xyz[rows, k]
             c = cost[rows, k]
             better = c < moved[:, i]
             moved[better, i] = c[better]
@@ -231,6 +185,73 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         hole[:, i] = np.where(best_hole >= 0, near[np.maximum(best_hole, 0)], -1)
         placed.append(i)
     return targets, moved, element, hole
+
+
+def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e: int, tan_tol: float, tol: float,
+                    lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """A side element's nearest positions for one contact in P positions, one per hole: (cost (P, H)
+    in mm, inf where none; the positions (P, H, 3)).
+
+    The contact slides along its face's horizontal tangent by s and up or down into the height
+    range. A ball may push off the normal within the angle, a flat pad must face the face squarely;
+    the reach sqrt(d^2 + l^2) must be in range, so the new offset l from the hole's axis lies in
+    [lo, hi] or [-hi, -lo], and (with ``lim``) within the face's extent along the tangent, [w0, w1].
+    """
+    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+    P = len(p)
+    u = normal[:2] / np.linalg.norm(normal[:2])
+    t = np.array([-u[1], u[0]])
+    d = rel @ u                                # (P, H) depth of the contact in front of the hole
+    lateral = rel @ t                          # (P, H) its offset from the hole's axis
+    slack = np.maximum(d, 0.0) * (tan_tol if table["sphere"][e] else 0.0)
+    with np.errstate(invalid="ignore"):
+        hi = np.minimum(slack, np.sqrt((rmax + tol) ** 2 - d**2))
+    hi = np.where(np.isnan(hi), -np.inf, hi)
+    lo = np.sqrt(np.maximum((rmin - tol) ** 2 - d**2, 0.0))
+    zlo, zhi = np.full(P, hmin), np.full(P, hmax)
+    w0, w1 = np.full_like(d, -np.inf), np.full_like(d, np.inf)
+    if lim is not None:
+        shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
+        w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
+        zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
+    best_l = np.full_like(d, np.nan)
+    for a_, b_ in ((lo, hi), (-hi, -lo)):
+        a2, b2 = np.maximum(a_, w0), np.minimum(b_, w1)
+        ok = (d > 0) & (a2 <= b2)
+        cand = np.clip(lateral, a2, np.where(ok, b2, a2))
+        take = ok & (np.isnan(best_l) | (np.abs(cand - lateral) < np.abs(best_l - lateral)))
+        best_l = np.where(take, cand, best_l)
+    feasible = np.isfinite(best_l) & (zlo <= zhi)[:, None]
+    s = np.where(feasible, best_l - lateral, 0.0)
+    z = np.clip(p[:, 2], zlo, np.maximum(zlo, zhi))
+    cost = np.where(feasible, np.hypot(s, (z - p[:, 2])[:, None]), np.inf)
+    xyz = np.concatenate([p[:, None, :2] + s[..., None] * t, np.broadcast_to(z[:, None, None], (*s.shape, 1))], axis=2)
+    return cost, xyz
+
+
+def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, e: int, tol: float,
+                    lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """An up or down element's nearest positions for one contact in P positions, one per hole:
+    (cost (P, H) in mm, inf where none; the positions (P, H, 3)).
+
+    The contact moves into its face's extent first (a contact at the edge moves in), then
+    horizontally onto the ring of the element's reach around the hole; its height must be in the
+    element's range.
+    """
+    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+    start = p[:, :2] if lim is None else np.clip(p[:, :2], lim[:, 0], lim[:, 1])
+    rel_in = start[:, None, :] - hole_xy[None]
+    d = np.hypot(rel_in[..., 0], rel_in[..., 1])     # (P, H)
+    r_star = np.clip(d, rmin, rmax)
+    safe = np.where(d > 0, d, 1.0)
+    direction = np.where((d > 0)[..., None], rel_in / safe[..., None], np.array([1.0, 0.0]))
+    xy = hole_xy[None] + r_star[..., None] * direction        # (P, H, 2)
+    cost = np.linalg.norm(xy - p[:, None, :2], axis=2)
+    cost[(p[:, 2] < hmin - tol) | (p[:, 2] > hmax + tol)] = np.inf
+    if lim is not None:
+        cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=2)] = np.inf
+    xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:2], 1))], axis=2)
+    return cost, xyz
 
 
 def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: float, centres: np.ndarray, radii: np.ndarray,
@@ -388,6 +409,9 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
                   footprint: np.ndarray | None = None, regions: list[np.ndarray] | None = None,
                   inset: float = 0.0, steps: int = STEPS, keep: int = 3) -> tuple[list[Placement], str]:
     """The best placements of a layout on the grid: its contacts moved least to where elements realise them.
+
+    Why one long function: the turns, seats and offsets are one enumeration whose candidates are
+    pooled, sorted and thinned together, and the reason when none is found needs all three.
 
     Parameters
     ----------

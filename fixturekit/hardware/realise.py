@@ -312,6 +312,9 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
                      part_mesh: trimesh.Trimesh | None = None) -> Realisation:
     """Choose one catalogue element and one grid hole for each contact.
 
+    Why one long function: one greedy pass over the contacts, whose element and hole choices and
+    reasons share the free holes and the bodies placed so far.
+
     Parameters
     ----------
     points : (m, 3) float

@@ -373,6 +373,9 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
                loading: LoadingCheck | None = None, setup_note: str = "") -> str:
     """The printable setup sheet: one A4 page of self-contained HTML (inline CSS and SVG, no scripts).
 
+    Why one long function: it lays out one page whose sections (views, elements, datums, loading
+    order, checks) read the same realisation and labels in page order.
+
     Parameters
     ----------
     part_mesh : trimesh.Trimesh

@@ -96,6 +96,9 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline",
                  all_layouts: bool | None = None) -> dict[str, Path]:
     """Write a study's report files into ``out_dir``, every length in ``config.report.units``.
 
+    Why one long function: the files are written in one order (tables, summary, shop files, page),
+    each removing what a rerun must not leave behind, and the page refers to them all.
+
     Parameters
     ----------
     result : StudyResult

@@ -111,6 +111,12 @@ def run_study(part_or_path, config: StudyConfig | None = None, *,
 
 def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: StudyWorkers,
                face_ids) -> StudyResult:
+    """The stages of :func:`run_study` in order.
+
+    Why one long function: it is the pipeline end to end (prepare, poses, search or scheme, refine,
+    snap, tables, fixture analysis, build, summary), each stage a call on the same dozen locals, so
+    that the order of the stages reads in one place.
+    """
     timer = Timer()
     t0 = time.perf_counter()
     # read before the part and the search, so that a bad catalogue file fails at once

@@ -231,6 +231,9 @@ def why_nothing(counts: dict, config: StudyConfig, table: pd.DataFrame) -> str |
     """Why a study ranked no layout: the last stage that emptied the pipeline, its cause, and the
     settings that would get past it, computed from the part (None when some layout is ranked).
 
+    Why one long function: the stages are checked in pipeline order and the first that emptied it
+    answers; each answer is a few lines of the same counts.
+
     Stages, in order: usable faces, candidates on them (a face narrower than twice the inset gets
     none), candidates a fixel can stand on (access), enough of them for a layout, accessible
     layouts, force-closure layouts, and the ranking's p_max.
