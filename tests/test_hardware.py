@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 import trimesh
 from independent import locator_rank
+from shop_files import assert_obeys_catalog, element_tips
 
 from fixturekit.config import HardwareConfig, StudyConfig
 from fixturekit.errors import ConfigError
@@ -223,28 +224,9 @@ def test_a_held_out_catalogue_is_obeyed_checked_from_the_written_tables(held_out
 
     fx = pd.read_csv(tmp_path / "fixture.csv")
     bom = pd.read_csv(tmp_path / "bom.csv")
-    spec = {e.id: e for e in held_out.elements}
-    pitch = held_out.plate.pitch
-    nx, ny = held_out.plate.grid_shape
-    ix, iy = fx["hole_x"] / pitch, fx["hole_y"] / pitch
-    assert np.allclose(ix, np.round(ix)) and np.allclose(iy, np.round(iy))
-    assert ix.between(0, nx - 1).all() and iy.between(0, ny - 1).all()
-    assert len(set(zip(ix, iy, strict=True))) == len(fx), "two elements in one hole"
-    assert set(fx["element"]) <= set(spec)
-    assert set(bom["element"]) == {"HX-PLATE-40"} | set(fx["element"])
-    assert bom["quantity"].sum() == len(fx) + 1
-    tol = 0.01
-    for row in fx.itertuples():
-        e = spec[row.element]
-        assert e.role == row.role
-        assert e.height[0] - tol <= row.height <= e.height[1] + tol
-        assert e.reach[0] - tol <= row.reach <= e.reach[1] + tol
-        if row.role == "clamp":
-            assert row.force <= e.force_max
+    assert_obeys_catalog(fx, held_out, 0.01, bom)
     # where the elements put the contacts: on the block's faces, at the snapped points
-    a = np.radians(fx["angle"].to_numpy())
-    put = np.column_stack([fx["hole_x"] + fx["reach"] * np.cos(a), fx["hole_y"] + fx["reach"] * np.sin(a),
-                           fx["height"]])
+    put = element_tips(fx)
     np.testing.assert_allclose(put, snapped.points, atol=1e-6)
     back = _to_plate(put, np.linalg.inv(setup))
     on_face = [abs(back[0, 2]), abs(back[1, 2]), abs(back[2, 2]), abs(back[3, 1]), abs(back[4, 1]),
@@ -420,26 +402,13 @@ def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_fil
     first = layouts.sort_values("rank").iloc[0]
     assert bool(first["buildable"]) and first["locating_rank"] == 6
     fx = pd.read_csv(out / "fixture.csv")
-    spec = {e.id: e for e in catalog.elements}
-    pitch = catalog.plate.pitch
-    for value in np.concatenate([fx["hole_x"], fx["hole_y"]]) / pitch:
-        assert abs(value - round(value)) < 1e-9
-    assert len(set(zip(fx["hole_x"], fx["hole_y"], strict=True))) == len(fx)
-    tol = 0.01 + 1e-3                       # the realisation's tolerance and fixture.csv's 6 digits
-    for row in fx.itertuples():
-        e = spec[row.element]
-        assert e.role == row.role
-        assert e.height[0] - tol <= row.height <= e.height[1] + tol
-        assert e.reach[0] - tol <= row.reach <= e.reach[1] + tol
-        if row.role == "clamp":
-            assert row.force <= e.force_max
+    # the realisation's tolerance and fixture.csv's 6 digits
+    assert_obeys_catalog(fx, catalog, 0.01 + 1e-3, pd.read_csv(out / "bom.csv"))
     contacts = pd.read_csv(out / "contacts.csv")
     mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
     T = np.array(summary["setup"]["transform"])
     plate = mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3]
-    a = np.radians(fx["angle"].to_numpy())
-    put = np.column_stack([fx["hole_x"] + fx["reach"] * np.cos(a), fx["hole_y"] + fx["reach"] * np.sin(a), fx["height"]])
-    np.testing.assert_allclose(put, plate, atol=0.02)
+    np.testing.assert_allclose(element_tips(fx), plate, atol=0.02)
     # the transform is rigid (a turn about +z at most: the part keeps its set-up pose) and in mm
     np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
     # the locators fix the part (an independent SVD), and each side element pushes within 10° of its normal
@@ -447,6 +416,7 @@ def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_fil
     normals = mine[["nx", "ny", "nz"]].to_numpy() @ T[:3, :3].T
     assert locator_rank(plate[loc], normals[loc]) == 6
     side = np.abs(normals[:, 2]) < 0.5
+    a = np.radians(fx["angle"].to_numpy())
     push = np.column_stack([np.cos(a), np.sin(a)])[side]
     horizontal = normals[side, :2] / np.linalg.norm(normals[side, :2], axis=1, keepdims=True)
     assert np.all(np.sum(push * horizontal, axis=1) >= np.cos(np.radians(10)) - 1e-9)

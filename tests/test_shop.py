@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
+from shop_files import assert_obeys_catalog, element_tips
 
 from fixturekit.cli import EXIT_BAD_INPUT, build_parser, main
 from fixturekit.cli.common import config_from_args
@@ -204,38 +205,14 @@ def test_the_held_out_catalogue_is_obeyed_on_a_held_out_part_checked_from_its_fi
     mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
     assert list(fx["contact"]) == list(mine["contact"]) and list(fx["role"]) == list(mine["role"])
 
-    plate = catalog.plate
-    assert (plate.pitch, plate.id) == (40.0, "HX-PLATE-40")
-    nx, ny = plate.grid_shape
-    ix, iy = fx["hole_x"].to_numpy() / plate.pitch, fx["hole_y"].to_numpy() / plate.pitch
-    np.testing.assert_allclose(ix, np.round(ix), atol=1e-9)
-    np.testing.assert_allclose(iy, np.round(iy), atol=1e-9)
-    assert ((0 <= np.round(ix)) & (np.round(ix) <= nx - 1)).all() and ((0 <= np.round(iy)) & (np.round(iy) <= ny - 1)).all()
-    lower, upper = plate.bounds
-    assert (fx["hole_x"].between(lower[0], upper[0]) & fx["hole_y"].between(lower[1], upper[1])).all()
-    assert len(set(zip(np.round(ix), np.round(iy), strict=True))) == len(fx), "two elements in one hole"
-    spec = {e.id: e for e in catalog.elements}
-    assert set(fx["element"]) <= set(spec)
-    assert set(bom["element"]) == {plate.id} | set(fx["element"])
-    counts = fx["element"].value_counts()
-    for row in bom.itertuples():
-        assert row.quantity == (1 if row.element == plate.id else counts[row.element])
-    tol = 0.01 + 1e-3                       # hardware.position_tol and fixture.csv's 6 digits
-    for row in fx.itertuples():
-        e = spec[row.element]
-        assert e.role == row.role
-        assert e.height[0] - tol <= row.height <= e.height[1] + tol
-        assert e.reach[0] - tol <= row.reach <= e.reach[1] + tol
-        if row.role == "clamp":
-            assert 0 < row.force <= e.force_max
+    assert (catalog.plate.pitch, catalog.plate.id) == (40.0, "HX-PLATE-40")
+    assert_obeys_catalog(fx, catalog, 0.01 + 1e-3, bom)    # hardware.position_tol and fixture.csv's 6 digits
+    assert (fx.loc[fx["role"] == "clamp", "force"] > 0).all()
     assert (fx["role"] == "clamp").sum() == 1
     T = np.array(summary["setup"]["transform"])
     np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
     on_plate = mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3]
-    a = np.radians(fx["angle"].to_numpy())
-    tips = np.column_stack([fx["hole_x"] + fx["reach"] * np.cos(a), fx["hole_y"] + fx["reach"] * np.sin(a),
-                            fx["height"]])
-    np.testing.assert_allclose(tips, on_plate, atol=0.02)
+    np.testing.assert_allclose(element_tips(fx), on_plate, atol=0.02)
 
 
 # -- the assembly holds the hardware --------------------------------------------------------------

@@ -36,6 +36,18 @@ _ROLE_COLORS = {"locator": (41, 128, 185, 255), "clamp": (230, 126, 34, 255)}
 SOLIDS_VERSION = 1
 
 
+
+def _checked(realisation, matrix, name: str) -> np.ndarray:
+    """``matrix`` as a (4, 4) float array, for a buildable ``realisation``; TypeError or ValueError otherwise."""
+    if not isinstance(realisation, Realisation):
+        raise TypeError(f"realisation must be a Realisation, got {type(realisation).__name__}")
+    if not realisation.buildable:
+        raise ValueError(f"realisation must be buildable: {realisation.reason}")
+    matrix = np.asarray(matrix, dtype=np.float64)
+    if matrix.shape != (4, 4):
+        raise ValueError(f"{name} must have shape (4, 4), got {matrix.shape}")
+    return matrix
+
 def _to_part(transform: np.ndarray, mm_per_unit: float) -> np.ndarray:
     """(4, 4) plate (mm) -> part frame (mm), rigid: the inverse of ``transform`` scaled to mm."""
     back = np.linalg.inv(transform)
@@ -77,13 +89,7 @@ def fixture_solids(realisation: Realisation, transform, *, mm_per_unit: float = 
     ValueError
         ``realisation`` is not buildable, or ``transform`` is not 4x4 and rigid.
     """
-    if not isinstance(realisation, Realisation):
-        raise TypeError(f"realisation must be a Realisation, got {type(realisation).__name__}")
-    if not realisation.buildable:
-        raise ValueError(f"realisation must be buildable: {realisation.reason}")
-    transform = np.asarray(transform, dtype=np.float64)
-    if transform.shape != (4, 4):
-        raise ValueError(f"transform must have shape (4, 4), got {transform.shape}")
+    transform = _checked(realisation, transform, "transform")
     r = realisation
     plate = r.catalog.plate
     lower, upper = plate.bounds
@@ -133,13 +139,7 @@ def hardware_scene(part_mesh: trimesh.Trimesh, realisation: Realisation, to_part
     ValueError
         ``realisation`` is not buildable or ``to_part`` is not 4x4.
     """
-    if not isinstance(realisation, Realisation):
-        raise TypeError(f"realisation must be a Realisation, got {type(realisation).__name__}")
-    if not realisation.buildable:
-        raise ValueError(f"realisation must be buildable: {realisation.reason}")
-    to_part = np.asarray(to_part, dtype=np.float64)
-    if to_part.shape != (4, 4):
-        raise ValueError(f"to_part must have shape (4, 4), got {to_part.shape}")
+    to_part = _checked(realisation, to_part, "to_part")
     r = realisation
     scene = trimesh.Scene()
     part = part_mesh.copy()

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .catalog import Catalog
-from .realise import _check_contacts, _config, _direction_ok, _fmt_n, _table
+from .realise import _check_contacts, _config, _direction_ok, _fmt_n, _table, good_lifts
 
 __all__ = ["Placement", "Snap", "place_on_grid", "snap_contacts", "snap_points"]
 
@@ -342,24 +342,12 @@ def _yaws(normals: np.ndarray) -> list[float]:
     return out
 
 
-def _seats(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, table, cfg) -> np.ndarray:
-    """The lowest lifts (mm, >= 0) at which every up and down contact is in a fitting element's range."""
-    cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
-    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cos_tol, sin_tol)
-    if not usable.any(axis=1).all():
-        return np.zeros(0)
+def _seats(points: np.ndarray, usable: np.ndarray, table, tol: float) -> np.ndarray:
+    """The lowest lifts (mm, >= 0) at which every up and down contact is in a fitting element's
+    range (``usable`` (m, E): role and direction match); side contacts move into range."""
     vertical = table["direction"] != "side"
     fixed = np.flatnonzero((usable & vertical[None]).any(axis=1) & ~(usable & ~vertical[None]).any(axis=1))
-    z = points[fixed, 2]
-    use = usable[fixed] & vertical[None]
-    lifts = np.unique(np.concatenate([[0.0], (table["h"][None, :, 0] - z[:, None])[use],
-                                      (table["h"][None, :, 1] - z[:, None])[use]]))
-    lifts = lifts[lifts >= 0]
-    tol = cfg.position_tol
-    zz = z[None, :, None] + lifts[:, None, None]
-    inside = (zz >= table["h"][None, None, :, 0] - tol) & (zz <= table["h"][None, None, :, 1] + tol)
-    good = (inside & use[None]).any(axis=2).all(axis=1)
-    return lifts[good][:_SEATS]
+    return good_lifts(points[fixed, 2], usable[fixed] & vertical[None], table, tol)[:_SEATS]
 
 
 def _outside(outline: np.ndarray, offsets: np.ndarray, hole_xy: np.ndarray) -> np.ndarray | None:
@@ -430,7 +418,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         within its face's extent along the directions it moves in, less ``inset``. (An extent,
         not the face: the caller projects the snapped contacts back onto their faces.)
     inset : float
-        mm; each contact keeps at least its elements' largest tip radius from the extent's edge.
+        mm; each contact keeps at least half its elements' largest tip radius from the extent's edge.
     steps : int
         Offsets tried along each grid axis within one pitch.
     keep : int
@@ -454,11 +442,11 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         dirs = sorted(set(table["direction"][table["role"] == roles[i]]))
         return [], (f"contact {i}: no {roles[i]} pushes within {cfg.angle_tol_deg:g}° of its inward normal "
                     f"{_fmt_n(normals[i])} (the catalogue's {roles[i]}s push {', '.join(dirs) or 'nowhere'})")
-    # a tip stays its radius inside its face's extent (a pad must lie on the face; a ball beside
-    # a wall would touch the wall)
+    # a tip stays half its radius inside its face's extent (a pad mostly on the face; a ball beside
+    # a wall would touch the wall): the projection onto the face decides the rest
     tips = np.array([e.tip_radius for e in catalog.elements])
     insets = np.maximum(inset, [0.5 * float(tips[usable[i]].max()) for i in range(len(points))])
-    seats = np.unique(np.round(_seats(points, normals, roles, table, cfg), 9))
+    seats = np.unique(np.round(_seats(points, usable, table, cfg.position_tol), 9))
     if len(seats) == 0:
         return [], "no seat height puts every up and down contact within an element's height range"
     nx, ny = plate.grid_shape

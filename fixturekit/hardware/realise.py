@@ -473,12 +473,17 @@ def seat_lift(points: np.ndarray, normals: np.ndarray, roles, catalog: Catalog,
     usable = masks["direction"]                             # (m, E)
     if not usable.any(axis=1).all():
         return None
-    z = points[:, 2]
+    good = good_lifts(points[:, 2], usable, table, cfg.position_tol)
+    return float(good[0]) if len(good) else None
+
+
+def good_lifts(z: np.ndarray, usable: np.ndarray, table: dict, tol: float) -> np.ndarray:
+    """(L,) the lifts (mm, >= 0, ascending) that put every contact within the height range of one
+    of its usable elements: contacts at heights ``z`` (k,), ``usable`` (k, E) from the elements'
+    role and direction; the candidates are 0 and the lifts that bring a contact to a range's bound."""
     lifts = np.unique(np.concatenate([[0.0], (table["h"][None, :, 0] - z[:, None])[usable],
                                       (table["h"][None, :, 1] - z[:, None])[usable]]))
     lifts = lifts[lifts >= 0]
-    tol = cfg.position_tol
-    zz = z[None, :, None] + lifts[:, None, None]            # (L, m, 1)
+    zz = z[None, :, None] + lifts[:, None, None]            # (L, k, 1)
     inside = (zz >= table["h"][None, None, :, 0] - tol) & (zz <= table["h"][None, None, :, 1] + tol)
-    good = (inside & usable[None]).any(axis=2).all(axis=1)  # (L,)
-    return float(lifts[np.argmax(good)]) if good.any() else None
+    return lifts[(inside & usable[None]).any(axis=2).all(axis=1)]
