@@ -400,6 +400,11 @@ def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_fil
                                        "the baseplate grid (setup.html, fixture.csv, bom.csv).")
     layouts = pd.read_csv(out / "layouts.csv")
     first = layouts.sort_values("rank").iloc[0]
+    # ranks 1..n, each once, every buildable layout before every other
+    ranked = layouts[layouts["rank"].notna()].sort_values("rank")
+    assert list(ranked["rank"]) == list(range(1, len(ranked) + 1))
+    built = ranked["buildable"].to_numpy(float) == 1          # 1, 0, or empty where not built
+    assert built[0] and not np.any(~built[:-1] & built[1:])
     assert bool(first["buildable"]) and first["locating_rank"] == 6
     fx = pd.read_csv(out / "fixture.csv")
     # the realisation's tolerance and fixture.csv's 6 digits

@@ -164,12 +164,12 @@ def _realise(part, M, outline, c, roles, preload, catalog, hw, given=None):
 
 
 def _buildable_first(table: pd.DataFrame, contacts: pd.DataFrame, ranked: pd.DataFrame):
-    """The built layouts re-ranked: buildable ones first, each group in its old order."""
+    """Every ranked layout re-ranked 1..n: the buildable ones first, then the others (not buildable
+    or not built), each group in its old order. (Re-ranking only the built ones in their own ranks'
+    span would collide with the ranks of layouts not built, once a snapped layout far down is built.)"""
     if len(ranked) == 0:
         return table, contacts
-    rows = table.index[table["layout_id"].isin(ranked["layout_id"])]
-    sub = table.loc[rows]
+    sub = table[table["rank"].notna()]
     order = np.lexsort((sub["rank"].to_numpy(float), ~sub["buildable"].fillna(False).to_numpy(bool)))
-    first = int(np.min(sub["rank"]))
-    table.loc[sub.index[order], "rank"] = np.arange(first, first + len(sub))
+    table.loc[sub.index[order], "rank"] = np.arange(1, len(sub) + 1)
     return _sorted_by_rank(table, contacts)
