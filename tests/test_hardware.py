@@ -426,3 +426,18 @@ def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_fil
     horizontal = normals[side, :2] / np.linalg.norm(normals[side, :2], axis=1, keepdims=True)
     assert np.all(np.sum(push * horizontal, axis=1) >= np.cos(np.radians(10)) - 1e-9)
     assert (out / "setup.html").exists() and (out / "bom.csv").exists()
+
+
+def test_the_verdict_says_whether_rank_1_is_built_and_why_not():
+    from fixturekit.study.tabulate import _hardware_sentence
+
+    why = ("contact 2: no free grid hole within reach of an element that fits (the nearest free hole is 54.4 mm "
+           "away horizontally; those elements reach 15.0 to 75.0 mm); contact 4: every element and hole that fits "
+           "meets the part or another element (3 tried, the first FK-OS-40-50 at H5)")
+    row = pd.Series({"buildable": False, "build_reason": why})
+    assert _hardware_sentence(row, {"catalog": "c.toml", "transform": None}) == \
+        " Not buildable from c.toml: contact 2: no free grid hole within reach of an element that fits."
+    built = pd.Series({"buildable": True, "build_reason": ""})
+    assert _hardware_sentence(built, {"catalog": "c.toml", "transform": [[1.0]], "elements": 7}) == \
+        " Built from c.toml: 7 elements on the baseplate grid (setup.html, fixture.csv, bom.csv)."
+    assert _hardware_sentence(built, None) == ""

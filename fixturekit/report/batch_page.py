@@ -33,7 +33,11 @@ def index_html(table, config_dict: dict, *, version: str = __version__) -> str:
             f'<td class="num">{fmt_cell(r.layouts)}</td><td class="num">{fmt_cell(r.force_closure)}</td>'
             f'<td class="num">{fmt_cell(r.ranked)}</td><td class="num">{fmt_cell(r.seconds, ".1f")}</td>'
             f'<td>{"yes" if r.cached else ""}</td><td>{esc(r.error)}</td></tr>')
-    settings = ", ".join(f"{k} = {esc(str(config_dict.get(k)))}" for k in ("units", "contacts", "mu", "cone_sides", "seed"))
+    # a scheme's layout size is the scheme's, not "contacts"
+    scheme = str((config_dict.get("fixture") or {}).get("scheme", "free"))
+    keys = ("units", "contacts", "mu", "cone_sides", "seed") if scheme == "free" else ("units", "mu", "cone_sides", "seed")
+    settings = ("" if scheme == "free" else f"scheme = {esc(scheme)}, ") + \
+        ", ".join(f"{k} = {esc(str(config_dict.get(k)))}" for k in keys)
     header = "".join(f"<th>{h}</th>" for h in ("fixture", "part", "status", "best p", "best layout", "faces", "candidates",
                                                 "layouts", "force-closure", "ranked", "seconds", "cached", "error"))
     return page("batch.html", css=BASE_CSS, n_parts=str(len(table)), n_ok=str(n_ok), n_failed=str(len(table) - n_ok),

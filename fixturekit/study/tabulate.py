@@ -471,5 +471,5 @@ def _hardware_sentence(row, hardware: dict | None) -> str:
     if not reason:
         rejected = hardware.get("rejected") or {}
         reason = next(iter(rejected), "") if rejected else ""
-    reason = reason.split("; ")[0]
+    reason = reason.split("; ")[0].split(" (")[0]          # its first contact's reason, without the figures
     return f" Not buildable from {catalogue}" + (f": {reason}." if reason else ".")
