@@ -416,7 +416,8 @@ def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_fil
     np.testing.assert_allclose(element_tips(fx), plate, atol=0.02)
     # the transform is rigid (a turn about +z at most: the part keeps its set-up pose) and in mm
     np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
-    # the locators fix the part (an independent SVD), and each side element pushes within 10° of its normal
+    # the locators fix the part (an independent SVD), and each side element pushes within 10° of its
+    # normal (a swivel pad: within its turn)
     loc = mine["role"].to_numpy() == "locator"
     normals = mine[["nx", "ny", "nz"]].to_numpy() @ T[:3, :3].T
     assert locator_rank(plate[loc], normals[loc]) == 6
@@ -424,7 +425,8 @@ def test_the_default_study_builds_rank_1_from_the_catalogue_checked_from_its_fil
     a = np.radians(fx["angle"].to_numpy())
     push = np.column_stack([np.cos(a), np.sin(a)])[side]
     horizontal = normals[side, :2] / np.linalg.norm(normals[side, :2], axis=1, keepdims=True)
-    assert np.all(np.sum(push * horizontal, axis=1) >= np.cos(np.radians(10)) - 1e-9)
+    turn = np.array([max(10.0, catalog.element(e).swivel) for e in fx["element"]])[side]
+    assert np.all(np.sum(push * horizontal, axis=1) >= np.cos(np.radians(turn)) - 1e-9)
     assert (out / "setup.html").exists() and (out / "bom.csv").exists()
 
 

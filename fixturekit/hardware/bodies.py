@@ -18,6 +18,10 @@ Shapes (``D`` the body diameter, ``r`` the tip radius, ``t`` the arm thickness, 
   back to the hole, and a post of diameter D from the plate up to the arm's top;
 - ``side``: a post of diameter D from the plate to ``max(D / 2, r)`` above the contact height, a
   horizontal plunger from the post's axis to the tip, whose far end is the contact.
+
+A swivel pad (``Element.swivel``) is a flat pad turned onto the face: its axis lies along the
+contact's inward normal, and a side element's plunger stops r short of the contact (the pad's
+height), so that its rim clears a face the push meets at an angle.
 """
 
 from __future__ import annotations
@@ -124,11 +128,13 @@ def _bar(start: np.ndarray, end: np.ndarray, width: float, z0: float, z1: float)
 def _tip(element: Element, contact: np.ndarray, push: np.ndarray, normal=None) -> Primitive:
     """The tip whose extreme point along ``push`` is the contact (a sphere: along ``normal``, the
     contact's inward normal, where given: a ball touches a face where the face's normal runs
-    through its centre, whichever way the element pushes)."""
+    through its centre, whichever way the element pushes; a swivel pad: turned onto the face, its
+    axis along ``normal``)."""
     r = element.tip_radius
     if element.tip == "sphere":
         return Primitive("sphere", (r,), _translation(contact - r * (push if normal is None else np.asarray(normal))))
-    return Primitive("cylinder", (r, r), _frame(push, contact - r * push))  # a pad r high, r wide
+    axis = push if normal is None or element.swivel <= 0 else np.asarray(normal, dtype=float)
+    return Primitive("cylinder", (r, r), _frame(axis, contact - r * axis))  # a pad r high, r wide
 
 
 @functools.lru_cache(maxsize=4096)
@@ -156,7 +162,8 @@ def _primitives_cached(element: Element, hx: float, hy: float, height: float, re
                 _cylinder(D / 2, 0.0, top + t, hole)]
     else:
         out.append(_cylinder(D / 2, 0.0, height + max(D / 2, r), hole))
-        end = reach - (r if element.tip == "sphere" else 0.0)
+        # a ball, or a swivel pad (turned onto the face), sits r beyond the plunger's end
+        end = reach - (r if element.tip == "sphere" or element.swivel > 0 else 0.0)
         plunger_r = 0.6 * r if element.tip == "sphere" else r
         if end > _THINNEST:
             out.append(Primitive("cylinder", (plunger_r, end), _frame(push, np.array([hx, hy, height]))))

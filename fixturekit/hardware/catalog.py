@@ -21,7 +21,9 @@ Optional fields this package reads: ``[plate]`` ``id`` and ``description``; ``[[
 ``description`` (the BOM's words), ``parts`` (pieces in the assembly, 1 by default: the
 realisation prefers fewer), ``tip`` ("sphere" or "flat": a spherical tip or a flat pad of
 ``tip_radius``), ``arm_width`` and ``arm_thickness`` (mm, of an arm that carries the contact away
-from the post; by default the tip's diameter and half the body diameter). Other fields are kept
+from the post; by default the tip's diameter and half the body diameter), ``swivel`` (degrees, 0 by
+default: a flat pad on a swivel, which turns to sit flat on a face whose normal is up to this far
+from the element's push direction, as swivel-pad clamps and screw supports do). Other fields are kept
 in ``extra`` (:attr:`Plate.extra`, :attr:`Element.extra`) and otherwise ignored, so a vendor's file may carry its own data.
 
 The grid: holes at ``(i * pitch, j * pitch)`` for ``i = 0 .. nx - 1``, ``j = 0 .. ny - 1`` with
@@ -53,7 +55,7 @@ DEFAULT_CATALOG = "default_catalog.toml"
 
 _PLATE_KEYS = {"pitch", "hole_diameter", "size", "thickness", "id", "description"}
 _ELEMENT_KEYS = {"id", "role", "direction", "height", "reach", "diameter", "tip_radius", "force_max",
-                 "description", "parts", "tip", "arm_width", "arm_thickness"}
+                 "description", "parts", "tip", "arm_width", "arm_thickness", "swivel"}
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,8 @@ class Element:
     tip: str = "sphere"
     arm_width: float = 0.0
     arm_thickness: float = 0.0
+    #: degrees a flat swivel pad turns to sit on a face off the push direction (0: a fixed tip)
+    swivel: float = 0.0
     #: fields of the file this package does not read, as (name, value) pairs
     extra: tuple[tuple[str, Any], ...] = ()
 
@@ -253,11 +257,16 @@ def _element(data: Any, i: int, source: str) -> Element:
         _fail(source, where, f"'height' must start at least at 'tip_radius' {tip_radius:g} mm, got {list(height)!r}")
     arm_width = _length(data, "arm_width", source, where, required=False, default=2 * tip_radius)
     arm_thickness = _length(data, "arm_thickness", source, where, required=False, default=diameter / 2)
+    swivel = _length(data, "swivel", source, where, required=False, default=0.0)
+    if swivel >= 45.0 or (swivel > 0 and tip != "flat"):
+        _fail(source, where, f"'swivel' must be below 45 degrees, on a flat tip (tip = \"flat\"), got {swivel!r}"
+                             + ("" if tip == "flat" else f" on a {tip} tip"))
     extra = tuple(sorted((k, _frozen(v)) for k, v in data.items() if k not in _ELEMENT_KEYS))
     return Element(id=eid, role=role, direction=direction, height=height, reach=reach, diameter=diameter,
                    tip_radius=tip_radius, force_max=force_max,
                    description=_text(data, "description", source, where, required=False),
-                   parts=parts, tip=tip, arm_width=arm_width, arm_thickness=arm_thickness, extra=extra)
+                   parts=parts, tip=tip, arm_width=arm_width, arm_thickness=arm_thickness, swivel=swivel,
+                   extra=extra)
 
 
 def _frozen(value: Any) -> Any:

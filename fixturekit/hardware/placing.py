@@ -26,10 +26,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
 from .catalog import Catalog
-from .realise import _check_contacts, _config, _direction_ok, _fmt_n, _table, good_lifts
+from .realise import _check_contacts, _config, _direction_ok, _fmt_n, _table, _tolerance, good_lifts
 
 __all__ = ["Placement", "Snap", "place_on_grid", "snap_contacts", "snap_points"]
 
@@ -37,6 +38,8 @@ __all__ = ["Placement", "Snap", "place_on_grid", "snap_contacts", "snap_points"]
 STEPS = 10
 #: seats tried per yaw: the lowest heights at which the up and down contacts fit
 _SEATS = 4
+#: raster cells along a face's longer side (where a snapped contact may go on it)
+_RASTER_CELLS = 64
 #: yaws closer than this (degrees) are one yaw
 _SAME_YAW_DEG = 1e-3
 
@@ -82,7 +85,7 @@ def _rz(yaw: float) -> np.ndarray:
 
 
 def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, catalog: Catalog, config=None, *,
-                limits: np.ndarray | None = None, outside: np.ndarray | None = None):
+                limits: np.ndarray | None = None, outside: np.ndarray | None = None, shapes: list | None = None):
     """Snap P copies of one layout (moved, not turned) to the grid, all at once.
 
     Why one long function: the contacts are snapped one after another on state that all of them
@@ -103,6 +106,9 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         upper bounds of its two coordinates of movement (a side contact: along its face's
         horizontal tangent, ``(-n_y, n_x) / |n_xy|``, and z; an up or down contact: x and y),
         for example its face's extent less an inset. A position outside them is not taken.
+    shapes : list of (lower (P, 2), cell, (nx, ny) bool) or None, optional
+        Per contact, its face as a raster in those two coordinates (:func:`_face_raster`, the
+        lower corner in each position): a position off the face's cells is not taken.
     outside : (P, H) float, optional
         How far each hole's centre lies outside the part's outline in each position, mm
         (negative inside): a side or down element's post, which rises past the part's underside,
@@ -132,8 +138,7 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     P, m, _ = points.shape
     _, normals, roles = _check_contacts(points[0], normals, roles)
     table = _table(catalog)
-    cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
-    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cos_tol, sin_tol)
+    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cfg)
     _, all_xy = catalog.plate.holes()
     # only the holes some element could reach from some contact in some position
     reach_max = float(table["r"][:, 1].max()) if len(table["r"]) else 0.0
@@ -149,13 +154,15 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     hole = np.full((P, m), -1, dtype=np.int64)
     taken = np.zeros((P, len(hole_xy)), dtype=bool)
     rows = np.arange(P)
-    tan_tol = np.tan(np.radians(cfg.angle_tol_deg))
+    # a ball may push off the normal within the angle, a swivel pad within its turn
+    tan_tol = np.tan(np.radians(np.where(table["sphere"], cfg.angle_tol_deg, table["swivel"])))
     # the tips of two elements must not meet: each tip a ball of its radius on its contact's normal
     tip = np.array([e.tip_radius for e in catalog.elements])
     centres = np.zeros((P, m, 3))
     radii = np.zeros((P, m))
     placed: list[int] = []
     kinds = [min((_ORDER[d] for d in table["direction"][usable[i]]), default=3) for i in range(m)]
+    side = _side(normals, table, cfg)
     for i in sorted(range(m), key=lambda k: (kinds[k], k)):
         p = points[:, i]                                   # (P, 3)
         rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
@@ -163,10 +170,14 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         for e in np.flatnonzero(usable[i]):
             lim = None if limits is None else limits[:, i]
             if table["direction"][e] == "side":
-                cost, xyz = _side_positions(p, rel, normals[i], table, e, tan_tol, tol, lim)
+                cost, xyz = _side_positions(p, rel, normals[i], table, e, tan_tol[e], tol, lim)
             else:
                 cost, xyz = _ring_positions(p, hole_xy, table, e, tol, lim)
             cost[taken] = np.inf
+            if shapes is not None and shapes[i] is not None:
+                lo_i, cell, cells = shapes[i]
+                c = np.stack([xyz[..., :2] @ _tangent(normals[i]), xyz[..., 2]], axis=-1) if side[i] else xyz[..., :2]
+                cost[~_on_face(c, lo_i, cell, cells)] = np.inf
             if outside is not None and table["direction"][e] != "up":
                 cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
             _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
@@ -203,7 +214,7 @@ def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e
     t = np.array([-u[1], u[0]])
     d = rel @ u                                # (P, H) depth of the contact in front of the hole
     lateral = rel @ t                          # (P, H) its offset from the hole's axis
-    slack = np.maximum(d, 0.0) * (tan_tol if table["sphere"][e] else 0.0)
+    slack = np.maximum(d, 0.0) * tan_tol
     with np.errstate(invalid="ignore"):
         hi = np.minimum(slack, np.sqrt((rmax + tol) ** 2 - d**2))
     hi = np.where(np.isnan(hi), -np.inf, hi)
@@ -363,8 +374,12 @@ def _outside(outline: np.ndarray, offsets: np.ndarray, hole_xy: np.ndarray) -> n
     return np.max(rel @ eq[:, :2].T + eq[:, 2], axis=2)
 
 
-def _side(normals: np.ndarray, cfg) -> np.ndarray:
-    return np.abs(normals[:, 2]) <= np.sin(np.radians(cfg.angle_tol_deg))
+def _side(normals: np.ndarray, table, cfg) -> np.ndarray:
+    """(m,) which contacts move as side contacts (along their face's horizontal tangent and z): a
+    near-horizontal normal, within the tolerance of the catalogue's side elements."""
+    sides = table["direction"] == "side"
+    tol = float(_tolerance(table, cfg)[sides].max()) if sides.any() else cfg.angle_tol_deg
+    return np.abs(normals[:, 2]) <= np.sin(np.radians(tol))
 
 
 def _tangent(n: np.ndarray) -> np.ndarray:
@@ -372,21 +387,65 @@ def _tangent(n: np.ndarray) -> np.ndarray:
     return np.array([-u[1], u[0]])
 
 
-def _limits(regions, R: np.ndarray, normals: np.ndarray, insets: np.ndarray, cfg) -> np.ndarray:
-    """(m, 2, 2) each contact's face extent along its two coordinates of movement, less its inset
-    (m,) (turned by R, before any move)."""
-    side = _side(normals, cfg)
+def _limits(regions, R: np.ndarray, normals: np.ndarray, side: np.ndarray, insets: np.ndarray, edge: float):
+    """Where each contact may go along its two coordinates of movement (turned by R, before any
+    move): (m, 2, 2) its face's extent less its inset (m,), and per contact the face's raster
+    (:func:`_face_raster`, ``edge`` in from the face's edges: the projection back onto the face
+    refuses points nearer) where the region is given as triangles, else None. ``side`` (m,):
+    :func:`_side`."""
     out = np.empty((len(normals), 2, 2))
+    rasters: list = []
     for i, verts in enumerate(regions):
         v = np.asarray(verts, dtype=float) @ R.T
-        coords = np.column_stack([v[:, :2] @ _tangent(normals[i]), v[:, 2]]) if side[i] else v[:, :2]
-        out[i, 0], out[i, 1] = coords.min(axis=0) + insets[i], coords.max(axis=0) - insets[i]
+        c = np.stack([v[..., :2] @ _tangent(normals[i]), v[..., 2]], axis=-1) if side[i] else v[..., :2]
+        flat = c.reshape(-1, 2)
+        out[i, 0], out[i, 1] = flat.min(axis=0) + insets[i], flat.max(axis=0) - insets[i]
+        rasters.append(_face_raster(c, edge) if v.ndim == 3 else None)
+    return out, rasters
+
+
+def _face_raster(tris: np.ndarray, inset: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """A face as a raster in its 2-D coordinates of movement: (lower corner (2,), cell size, (nx, ny)
+    bool cells whose centre lies on the face at least ``inset`` from its edge). An L-shaped face,
+    or one with a hole, keeps a snapped contact off the notch or the hole (to within a cell)."""
+    lo, hi = tris.reshape(-1, 2).min(axis=0), tris.reshape(-1, 2).max(axis=0)
+    h = max(float((hi - lo).max()) / _RASTER_CELLS, 1e-9)
+    n = np.maximum(np.ceil((hi - lo) / h).astype(int), 1)
+    cx, cy = lo[0] + (np.arange(n[0]) + 0.5) * h, lo[1] + (np.arange(n[1]) + 0.5) * h
+    centres = np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1).reshape(-1, 2)
+    covered = np.zeros(len(centres), dtype=bool)
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    keep = np.abs(det) > 1e-12 * h * h
+    a, b, c, det = a[keep], b[keep], c[keep], det[keep]
+    for k in range(0, len(a), 256):                        # (256, cells) at a time
+        sl = slice(k, k + 256)
+        rx = centres[None, :, 0] - a[sl, None, 0]
+        ry = centres[None, :, 1] - a[sl, None, 1]
+        u = ((c[sl, None, 1] - a[sl, None, 1]) * rx - (c[sl, None, 0] - a[sl, None, 0]) * ry) / det[sl, None]
+        w = ((b[sl, None, 0] - a[sl, None, 0]) * ry - (b[sl, None, 1] - a[sl, None, 1]) * rx) / det[sl, None]
+        covered |= np.any((u >= -1e-9) & (w >= -1e-9) & (u + w <= 1 + 1e-9), axis=0)
+    cells = covered.reshape(n[0], n[1])
+    k = int(np.floor(inset / h))
+    if k > 0:
+        offsets = np.arange(-k, k + 1)
+        disk = np.hypot(*np.meshgrid(offsets, offsets, indexing="ij")) <= inset / h
+        cells = ndimage.binary_erosion(cells, structure=disk, border_value=0)
+    return lo, h, cells
+
+
+def _on_face(coords: np.ndarray, lo: np.ndarray, h: float, cells: np.ndarray) -> np.ndarray:
+    """(P, H) whether positions ``coords`` (P, H, 2) fall in a raster's face cells (``lo`` (P, 2):
+    its lower corner in each position)."""
+    idx = np.floor((coords - lo[:, None, :]) / h).astype(np.int64)
+    inside = (idx >= 0).all(axis=2) & (idx[..., 0] < cells.shape[0]) & (idx[..., 1] < cells.shape[1])
+    out = np.zeros(idx.shape[:2], dtype=bool)
+    out[inside] = cells[idx[..., 0][inside], idx[..., 1][inside]]
     return out
 
 
-def _limit_shift(shift: np.ndarray, normals: np.ndarray, cfg) -> np.ndarray:
-    """(P, m, 1, 2): how a move by ``shift`` (P, 3) moves each contact's limits."""
-    side = _side(normals, cfg)
+def _limit_shift(shift: np.ndarray, normals: np.ndarray, side: np.ndarray) -> np.ndarray:
+    """(P, m, 1, 2): how a move by ``shift`` (P, 3) moves each contact's limits (``side``: :func:`_side`)."""
     out = np.empty((len(shift), len(normals), 1, 2))
     for i, n in enumerate(normals):
         out[:, i, 0] = np.column_stack([shift[:, :2] @ _tangent(n), shift[:, 2]]) if side[i] else shift[:, :2]
@@ -413,10 +472,12 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     footprint : (n, 2) float, optional
         The part's outline in the set-up frame (its convex hull's vertices, x and y, mm): a
         placement must keep it on the plate.
-    regions : list of (k, 3) float, optional
-        Each contact's face as points (its vertices), set-up frame, mm: a contact moves only
-        within its face's extent along the directions it moves in, less ``inset``. (An extent,
-        not the face: the caller projects the snapped contacts back onto their faces.)
+    regions : list of (k, 3) or (k, 3, 3) float, optional
+        Each contact's face, set-up frame, mm: as points (its vertices), and a contact moves only
+        within the face's extent along the directions it moves in, less ``inset``; or as
+        triangles, and it moves within the largest box round it that the face covers (an
+        L-shaped face keeps it in its own arm), less ``inset``. (A box, not the face: the caller
+        projects the snapped contacts back onto their faces.)
     inset : float
         mm; each contact keeps at least half its elements' largest tip radius from the extent's edge.
     steps : int
@@ -436,11 +497,12 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     points, normals, roles = _check_contacts(points, normals, roles)
     table = _table(catalog)
     plate = catalog.plate
-    cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
-    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cos_tol, sin_tol)
+    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cfg)
+    side = _side(normals, table, cfg)
     for i in np.flatnonzero(~usable.any(axis=1)):
         dirs = sorted(set(table["direction"][table["role"] == roles[i]]))
-        return [], (f"contact {i}: no {roles[i]} pushes within {cfg.angle_tol_deg:g}° of its inward normal "
+        widest = float(_tolerance(table, cfg)[table["role"] == roles[i]].max(initial=cfg.angle_tol_deg))
+        return [], (f"contact {i}: no {roles[i]} pushes within {widest:g}° of its inward normal "
                     f"{_fmt_n(normals[i])} (the catalogue's {roles[i]}s push {', '.join(dirs) or 'nowhere'})")
     # a tip stays half its radius inside its face's extent (a pad mostly on the face; a ball beside
     # a wall would touch the wall): the projection onto the face decides the rest
@@ -467,12 +529,15 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
             continue
         fits = True
         outside = None if footprint is None or len(footprint) < 3 else _outside(f, offsets[on_plate], hole_xy)
-        base = None if regions is None else _limits(regions, R, n_rot, insets, cfg)
+        base, rasters = (None, None) if regions is None else _limits(regions, R, n_rot, side, insets, inset)
         for seat in seats:
             shift = np.column_stack([offsets[on_plate], np.full(on_plate.sum(), seat)])      # (P, 3)
             moved_pts = p_rot[None] + shift[:, None, :]
-            limits = None if base is None else base[None] + _limit_shift(shift, n_rot, cfg)
-            targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits,
+            moves = _limit_shift(shift, n_rot, side)
+            limits = None if base is None else base[None] + moves
+            shapes = None if rasters is None else [
+                None if r is None else (r[0][None] + moves[:, i, 0], r[1], r[2]) for i, r in enumerate(rasters)]
+            targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits, shapes=shapes,
                                                      outside=outside)
             total = moved.sum(axis=1)
             for k in np.flatnonzero(np.isfinite(total)):

@@ -12,13 +12,15 @@ preload) is realised by element ``e`` in hole ``h`` when
   centre (the reach) in ``e.reach``, both within ``hardware.position_tol``;
 - a clamp's preload is at most ``e.force_max``;
 - no other contact of the layout uses ``h``;
-- given the part, ``e``'s body clears the part and the elements already placed.
+- given the part, ``e``'s body clears the part and every other contact's element.
 
-Of the pairs that qualify the simplest is taken: the fewest parts, then the smallest reach, then
-the smallest rating (a clamp), then the catalogue's order. The tests over holes are numpy
-operations on all holes at once; the body test runs on the preferred pairs in order until one
-passes. Contacts are placed in order of how few pairs qualify for them (the most constrained
-first).
+Of the pairs that qualify the simplest is preferred: the fewest parts, then the smallest reach,
+then the smallest rating (a clamp), then the catalogue's order. The tests over holes are numpy
+operations on all holes at once; the body tests (FCL) run on each contact's preferred pairs until
+``_OPTIONS`` of them clear the part. One pair per contact is then chosen by a depth-first search
+over those options (:func:`_arrange`): no two contacts share a hole or bring their bodies within
+``element_clearance``. Crowded layouts (a small part with nine elements round it) need it: the
+first choice of one contact may take the hole, or the room, the only choice of another needs.
 """
 
 from __future__ import annotations
@@ -42,14 +44,19 @@ logger = logging.getLogger(__name__)
 
 #: heights along a post's axis tested for lying inside the part (the screen before FCL)
 _AXIS_SAMPLES = 12
+#: per contact: the preferred pairs that clear the part kept for the arrangement search, and
+#: how many pairs (after the screen) are tried with FCL to find them
+_OPTIONS, _SCANNED = 8, 40
+#: the arrangement search's budget: options tried in all
+_NODES = 4000
 
 #: a layout every contact of which has an element and a hole
 BUILDABLE = "OK"
 #: a layout some contact of which cannot be built (``Realisation.reason`` says which and why)
 NOT_BUILDABLE = "NOT_BUILDABLE"
 #: per-contact statuses: realised; no element has its role, direction, height and rating; elements
-#: fit but no free hole is within their reach; every fitting element and hole meets the part or an
-#: element already placed
+#: fit but no hole is within their reach; every fitting element and hole meets the part, or the
+#: other contacts' elements (or takes the only hole another needs)
 CONTACT_STATUSES = ("OK", "NO_ELEMENT", "NO_HOLE", "COLLIDES")
 
 
@@ -227,11 +234,20 @@ def _table(catalog: Catalog) -> dict[str, np.ndarray]:
         "parts": np.array([e.parts for e in els], dtype=np.int64),
         "sphere": np.array([e.tip == "sphere" for e in els], dtype=bool),
         "radius": np.array([e.diameter / 2 for e in els], dtype=np.float64),
+        "swivel": np.array([e.swivel for e in els], dtype=np.float64),
     }
 
 
-def _direction_ok(normals: np.ndarray, table: dict, cos_tol: float, sin_tol: float) -> np.ndarray:
+def _tolerance(table: dict, cfg) -> np.ndarray:
+    """(E,) degrees each element's push direction may lie off a contact's inward normal: the
+    configured ``angle_tol_deg``, or a swivel pad's turn where larger."""
+    return np.maximum(cfg.angle_tol_deg, table["swivel"])
+
+
+def _direction_ok(normals: np.ndarray, table: dict, cfg) -> np.ndarray:
     """(m, E) whether the element's direction can match the normal (side: the normal is near-horizontal)."""
+    tol = np.radians(_tolerance(table, cfg))[None, :]
+    cos_tol, sin_tol = np.cos(tol), np.sin(tol)
     nz = normals[:, 2][:, None]
     d = table["direction"][None, :]
     return (((d == "up") & (nz >= cos_tol)) | ((d == "down") & (-nz >= cos_tol))
@@ -240,11 +256,10 @@ def _direction_ok(normals: np.ndarray, table: dict, cos_tol: float, sin_tol: flo
 
 def _fit(points, normals, roles, preload, table, cfg) -> dict[str, np.ndarray]:
     """(m, E) masks of the element-level conditions, each on top of the previous ones."""
-    cos_tol, sin_tol = np.cos(np.radians(cfg.angle_tol_deg)), np.sin(np.radians(cfg.angle_tol_deg))
     tol = cfg.position_tol
     z = points[:, 2][:, None]
     role = roles[:, None] == table["role"][None, :]
-    direction = role & _direction_ok(normals, table, cos_tol, sin_tol)
+    direction = role & _direction_ok(normals, table, cfg)
     height = direction & (z >= table["h"][None, :, 0] - tol) & (z <= table["h"][None, :, 1] + tol)
     p = np.where(np.isnan(preload), 0.0, preload)[:, None]
     force = height & (p <= table["force"][None, :] * (1 + 1e-9))
@@ -262,7 +277,8 @@ def _element_reason(i: int, point, normal, role: str, preload: float, table, mas
         return f"contact {i}: the catalogue has no {role}"
     if not masks["direction"][i].any():
         dirs = sorted(set(table["direction"][masks["role"][i]]))
-        return (f"contact {i}: no {role} pushes within {cfg.angle_tol_deg:g}° of its inward normal "
+        widest = float(_tolerance(table, cfg)[masks["role"][i]].max())
+        return (f"contact {i}: no {role} pushes within {widest:g}° of its inward normal "
                 f"{_fmt_n(normal)} (the catalogue's {role}s push {', '.join(dirs)})")
     if not masks["height"][i].any():
         h = table["h"][masks["direction"][i]]
@@ -285,7 +301,7 @@ def _pairs(point, normal, elements: np.ndarray, table, hole_xy, free, cfg):
     Returns (element indices (k,), hole indices (k,), reach (k,), angle (k,) degrees, nearest
     hole distance of the fitting elements or inf).
     """
-    cos_tol = np.cos(np.radians(cfg.angle_tol_deg))
+    cos_tol = np.cos(np.radians(_tolerance(table, cfg)[elements]))[:, None]     # (k0, 1)
     tol = cfg.position_tol
     delta = point[:2][None, :] - hole_xy                      # (H, 2) from each hole to the contact
     d = np.hypot(delta[:, 0], delta[:, 1])                    # (H,)
@@ -296,7 +312,7 @@ def _pairs(point, normal, elements: np.ndarray, table, hole_xy, free, cfg):
         with np.errstate(invalid="ignore", divide="ignore"):
             u = delta / d[:, None]
         cos = np.where(d > 0, u @ normal[:2], -1.0)           # the normal's component along the push
-        ok[side] &= (cos >= cos_tol - 1e-9)[None, :]
+        ok[side] &= cos[None, :] >= cos_tol[side] - 1e-9
     e_i, h_i = np.nonzero(ok)
     e_idx = elements[e_i]
     rating = np.where(np.isinf(table["force"][e_idx]), 0.0, table["force"][e_idx])
@@ -312,8 +328,8 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
                      part_mesh: trimesh.Trimesh | None = None) -> Realisation:
     """Choose one catalogue element and one grid hole for each contact.
 
-    Why one long function: one greedy pass over the contacts, whose element and hole choices and
-    reasons share the free holes and the bodies placed so far.
+    Why one long function: the contacts' element checks, their options and the arrangement of
+    the options are one pass whose statuses and reasons come from all three.
 
     Parameters
     ----------
@@ -332,7 +348,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     part_mesh : trimesh.Trimesh, optional
         The part in plate coordinates (closed). With it, an (element, hole) pair is taken only if
         the element's body (backed off its contact by ``backoff``) clears the part, and clears the
-        elements already placed by ``element_clearance``.
+        other contacts' elements by ``element_clearance``.
 
     Returns
     -------
@@ -360,41 +376,42 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     status = np.full(m, "OK", dtype=object)
     reason = np.full(m, "", dtype=object)
 
-    free = np.ones(len(hole_xy), dtype=bool)
+    all_free = np.ones(len(hole_xy), dtype=bool)
     fits = [np.flatnonzero(masks["force"][i]) for i in range(m)]
-    # the most constrained contacts first: fewest qualifying pairs with every hole free
-    counts = [len(_pairs(points[i], normals[i], fits[i], table, hole_xy, free, cfg)[0]) for i in range(m)]
-    placed: list[collision.Model] = []
-    for i in sorted(range(m), key=lambda k: (counts[k], k)):
+    options: dict[int, list[_Option]] = {}
+    for i in range(m):
         if not len(fits[i]):
             status[i] = "NO_ELEMENT"
             reason[i] = _element_reason(i, points[i], normals[i], roles[i], preload[i], table, masks, cfg)
             continue
-        e_idx, h_i, reach, angle, nearest = _pairs(points[i], normals[i], fits[i], table, hole_xy, free, cfg)
+        e_idx, h_i, reach, angle, nearest = _pairs(points[i], normals[i], fits[i], table, hole_xy, all_free, cfg)
         if not len(e_idx):
-            r = table["r"][fits[i]]
             status[i] = "NO_HOLE"
-            reason[i] = (f"contact {i}: no free grid hole within reach of an element that fits (the nearest free "
-                         f"hole is {nearest:.1f} mm away horizontally; those elements reach "
-                         f"{r[:, 0].min():.1f} to {r[:, 1].max():.1f} mm)")
+            reason[i] = _hole_reason(i, points[i], normals[i], fits[i], table, nearest, cfg)
             continue
-        chosen = _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, points[i], normals[i], part, placed, cfg) \
-            if part is not None else 0
-        if chosen < 0:
+        if part is None:
+            options[i] = [_Option(int(e), int(h), float(a), float(b), None)
+                          for e, h, a, b in zip(e_idx, h_i, reach, angle, strict=True)]
+        else:
+            options[i] = _clear_options(catalog, e_idx, h_i, reach, angle, hole_xy, points[i], normals[i], part, cfg)
+        if not options[i]:
+            del options[i]
             first = catalog.elements[e_idx[0]].id
             ix, iy = hole_index[h_i[0]]
             status[i] = "COLLIDES"
-            reason[i] = (f"contact {i}: every element and hole that fits meets the part or another element "
+            reason[i] = (f"contact {i}: every element and hole that fits meets the part "
                          f"({len(e_idx)} tried, the first {first} at {grid_label(ix, iy)})")
-            continue
-        e, h = e_idx[chosen], h_i[chosen]
-        out_e[i], out_h[i] = catalog.elements[e].id, h
-        out_reach[i], out_angle[i] = reach[chosen], angle[chosen]
-        free[h] = False
-        if part is not None:
-            body = element_pieces(catalog.elements[e], hole_xy[h], points[i, 2], reach[chosen], angle[chosen],
-                                  normal=normals[i])
-            placed.append(collision.bvh_model(trimesh.util.concatenate(list(body))))
+    chosen, stuck = _arrange(options, cfg.element_clearance)
+    for i, opts in options.items():
+        if i in chosen:
+            o = opts[chosen[i]]
+            out_e[i], out_h[i], out_reach[i], out_angle[i] = catalog.elements[o.element].id, o.hole, o.reach, o.angle
+        else:
+            status[i] = "COLLIDES"
+            clash = sorted(stuck.get(i, ()))
+            reason[i] = (f"contact {i}: every element and hole that fits meets another element or takes its hole "
+                         f"({len(opts)} tried" + (f"; in the way: contact {', '.join(map(str, clash))}" if clash else "")
+                         + ")")
     ok = out_h >= 0
     idx = np.where(ok[:, None], hole_index[np.maximum(out_h, 0)], -1)
     xy = np.where(ok[:, None], hole_xy[np.maximum(out_h, 0)], np.nan)
@@ -419,8 +436,31 @@ def _post_tops(elements: list[Element], height: float) -> np.ndarray:
     return np.array(out)
 
 
-def _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, point, normal, part, placed, cfg) -> int:
-    """Index of the first preferred pair whose body clears the part and the placed elements, or -1."""
+@dataclass(eq=False)
+class _Option:
+    """One (element, hole) pair that realises a contact: catalogue index, hole index, reach (mm),
+    angle (degrees) and the BVH model of its body (None without a part)."""
+
+    element: int
+    hole: int
+    reach: float
+    angle: float
+    model: collision.Model | None
+
+
+def _hole_reason(i: int, point, normal, fits: np.ndarray, table, nearest: float, cfg) -> str:
+    """Why no grid hole holds an element that fits contact ``i``, in words."""
+    r = table["r"][fits]
+    side = table["direction"][fits] == "side"
+    why = (f"contact {i}: no grid hole within reach of an element that fits (the nearest hole is {nearest:.1f} mm "
+           f"away horizontally; those elements reach {r[:, 0].min():.1f} to {r[:, 1].max():.1f} mm")
+    if side.all():
+        why += f", and a side element's hole must lie behind the contact within {cfg.angle_tol_deg:g}° of its normal"
+    return why + ")"
+
+
+def _clear_options(catalog, e_idx, h_i, reach, angle, hole_xy, point, normal, part, cfg) -> list[_Option]:
+    """The preferred pairs (at most ``_OPTIONS``) whose body clears the part, in order of preference."""
     # a screen over every pair at once: a post whose axis runs through the part below its top
     # (one inside test per hole and height sample) cannot be clear; FCL decides the rest
     tops = _post_tops([catalog.elements[e] for e in e_idx], float(point[2]))
@@ -429,17 +469,75 @@ def _first_clear(catalog, e_idx, h_i, reach, angle, hole_xy, point, normal, part
     samples = np.column_stack([np.repeat(hole_xy[holes], len(z), axis=0), np.tile(z, len(holes))])
     inside = part.mesh.contains(samples).reshape(len(holes), len(z))
     screened = np.any(inside[inverse] & (z[None, :] < tops[:, None]), axis=1)
-    for k in np.flatnonzero(~screened):
+    out: list[_Option] = []
+    for k in np.flatnonzero(~screened)[:_SCANNED]:
         element = catalog.elements[e_idx[k]]
         pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k], backoff=cfg.backoff,
                                 normal=normal)
         if piece_hits_part(pieces, part):
             continue
-        model = collision.bvh_model(trimesh.util.concatenate(list(pieces)))
-        if all(collision.distance_many(model, np.eye(4)[None], other)[0][0] >= cfg.element_clearance
-               for other in placed):
-            return int(k)
-    return -1
+        out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]),
+                           collision.bvh_model(trimesh.util.concatenate(list(pieces)))))
+        if len(out) == _OPTIONS:
+            break
+    return out
+
+
+def _arrange(options: dict[int, list[_Option]], clearance: float) -> tuple[dict[int, int], dict[int, set]]:
+    """One option per contact such that no two share a hole and every two bodies keep ``clearance``
+    apart: a depth-first search, the contacts with the fewest options first, each contact's options
+    in order of preference (so the first arrangement found is the greedy one when that works).
+
+    Returns the arrangement (contact -> option index; the deepest partial one when the search fails
+    or runs out of its ``_NODES``) and, for each contact the search could not place, the contacts
+    whose choices stood in its way."""
+    order = sorted(options, key=lambda i: (len(options[i]), i))
+    clear: dict[tuple, bool] = {}
+
+    def compatible(i: int, a: int, j: int, b: int) -> bool:
+        oa, ob = options[i][a], options[j][b]
+        if oa.hole == ob.hole:
+            return False
+        if oa.model is None or ob.model is None:
+            return True
+        key = (i, a, j, b) if i < j else (j, b, i, a)
+        if key not in clear:
+            clear[key] = collision.distance_many(oa.model, np.eye(4)[None], ob.model)[0][0] >= clearance
+        return clear[key]
+
+    best: dict[int, int] = {}
+    stuck: dict[int, set] = {}
+    nodes = 0
+    chosen: dict[int, int] = {}
+
+    def search(depth: int) -> bool:
+        nonlocal best, nodes
+        if len(chosen) > len(best):
+            best = dict(chosen)
+        if depth == len(order):
+            return True
+        i = order[depth]
+        blockers: set = set()
+        for a in range(len(options[i])):
+            nodes += 1
+            if nodes > _NODES:
+                return False
+            against = [j for j, b in chosen.items() if not compatible(i, a, j, b)]
+            if against:
+                blockers.update(against)
+                continue
+            chosen[i] = a
+            if search(depth + 1):
+                return True
+            del chosen[i]
+            if nodes > _NODES:
+                return False
+        stuck.setdefault(i, set()).update(blockers)
+        return False
+
+    if search(0):
+        return chosen, {}
+    return best, {i: s for i, s in stuck.items() if i not in best}
 
 
 def seat_lift(points: np.ndarray, normals: np.ndarray, roles, catalog: Catalog,

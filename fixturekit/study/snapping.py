@@ -59,9 +59,9 @@ def layout_key(points: np.ndarray, part) -> bytes:
 
 
 def face_points(part, faces, face: int, M: np.ndarray) -> np.ndarray:
-    """(k, 3) the vertices of one face's triangles in the frame of ``M``."""
+    """(k, 3, 3) one face's triangles in the frame of ``M``."""
     tris = np.asarray(part.mesh.faces)[np.asarray(faces.triangle_face) == face]
-    return _apply(M, np.asarray(part.mesh.vertices)[np.unique(tris)])
+    return _apply(M, np.asarray(part.mesh.vertices)[tris].reshape(-1, 3)).reshape(-1, 3, 3)
 
 
 def _best_fixtures(records: list, top: int):
