@@ -130,7 +130,9 @@ def clamp_lp(points, normals, roles, loads, mu=0.3, sides=8, fixed=None):
 
 
 def locator_rank(points, normals):
-    """Rank of the locators' Jacobian [n, (r - c) x n / s] by SVD (c the centroid, s the RMS spread)."""
+    """Rank of the locators' Jacobian [n, (r - c) x n / s] by SVD (c the centroid, s the RMS spread),
+    singular values below 1e-3 of the largest counted as zero (a motion a locator error of the
+    tolerance moves the part along by a thousand tolerances is free in practice)."""
     p = np.asarray(points, float)
     n = np.asarray(normals, float)
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
@@ -138,4 +140,4 @@ def locator_rank(points, normals):
     s = np.sqrt(((p - c) ** 2).sum(axis=1).mean()) or 1.0
     J = np.concatenate([n, np.cross(p - c, n) / s], axis=1)
     sv = np.linalg.svd(J, compute_uv=False)
-    return int(np.sum(sv > 1e-9 * sv[0]))
+    return int(np.sum(sv > 1e-3 * sv[0]))
