@@ -322,3 +322,32 @@ def test_clamping_uses_the_configured_solver_policy():
     other = clamping_forces(JAWS, JAW_NORMALS, ["locator", "clamp"], load, mu=0.3,
                             config=ClosureConfig(clamp_solver="CLARABEL", fallback_solver=None))
     assert other.total_clamp_force == pytest.approx(ref.total_clamp_force, rel=1e-6)
+
+
+def test_side_locators_on_a_faceted_cylinder_leave_its_spin_free():
+    """Three locators on a shaft's end face and three on its faceted mantle: every mantle normal is
+    a facet's, a fraction of a degree off radial, so the Jacobian has full rank in exact arithmetic,
+    but a locator error of the tolerance would spin the part by kilometres. It is not deterministic:
+    the free motion is the turn about the shaft's axis."""
+    import trimesh
+
+    shaft = trimesh.creation.cylinder(radius=15.0, height=120.0, sections=128)
+    shaft.apply_translation((0.0, 0.0, 60.0))
+    ends = np.array([[-8.0, -9.0, 0.0], [12.0, -4.0, 0.0], [0.0, 12.0, 0.0]])
+    # three mantle points at 212°, 215° and 165° around the axis, on their facets
+    angles = np.radians([212.0, 215.0, 165.0])
+    heights = np.array([28.0, 12.0, 67.0])
+    targets = np.column_stack([16.0 * np.cos(angles), 16.0 * np.sin(angles), heights])
+    side, _, tri = trimesh.proximity.closest_point(shaft, targets)
+    inward = -shaft.face_normals[tri]
+    assert np.all(np.abs(inward[:, 2]) < 1e-9)
+    radial = -side[:, :2] / np.linalg.norm(side[:, :2], axis=1, keepdims=True)
+    off = np.degrees(np.arccos(np.clip(np.sum(inward[:, :2] * radial, axis=1), -1, 1)))
+    assert np.all(off < 1.5) and np.any(off > 0.01)          # facet normals, not quite radial
+    la = locating_analysis(np.vstack([ends, side]), np.vstack([np.tile([0.0, 0.0, 1.0], (3, 1)), inward]),
+                           tolerance=0.1)
+    assert la.rank == 5 and not la.deterministic and np.isnan(la.worst_error)
+    (twist,) = la.free_motions
+    omega = twist[3:] / np.linalg.norm(twist[3:])
+    assert abs(omega[2]) > 0.999                              # a turn about the axis (+z)
+    assert "+z" in la.free_motions_text[0]
