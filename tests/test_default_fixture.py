@@ -175,7 +175,8 @@ def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_
     """angle_block.STL (inches), a default study: rank 1 locates (rank 6), has a clamp, is force
     closure by qhull, holds every listed load case with its reported preloads, and its total is
     the least an independent LP finds. The same part moved and given in millimetres, another seed
-    and a 4x layout budget give the same rank-1 total within 5%."""
+    and a 4x layout budget give the same least total of the searched fixtures within 5% (rank 1
+    is the best buildable one, whose total depends on the grid as well)."""
     part = realparts_dir / "angle_block.STL"
     config = StudyConfig(units="in")
     result = run_study(part, config)
@@ -191,12 +192,17 @@ def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_
     mesh.apply_translation([400.0, -250.0, 75.0])
     moved = tmp_path / "moved_mm.stl"
     mesh.export(moved)
-    totals = [total]
+    def searched_best(res) -> float:
+        t = res.layouts
+        fit = t["rank"].notna() & (t["locating_rank"] == 6) & t["clamp_holds"].fillna(False).astype(bool)
+        return float(t.loc[fit & (t["origin"] != "snapped"), "min_clamp_force"].min())
+
+    totals = [searched_best(result)]
     for path, cfg in ((moved, StudyConfig(units="mm")), (part, StudyConfig(units="in", seed=1)),
                       (part, StudyConfig(units="in").replace(**{"search.max_layouts": 4 * config.search.max_layouts}))):
-        other = run_study(path, cfg)
+        other = run_study(path, cfg.replace(**{"hardware.build_top": 0}))      # the search, not the grid
         assert other.best is not None and other.best["locating_rank"] == 6
-        totals.append(float(other.best["min_clamp_force"]))
+        totals.append(searched_best(other))
     assert max(totals) <= 1.05 * min(totals), totals
 
 

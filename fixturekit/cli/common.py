@@ -91,8 +91,10 @@ def add_study_options(p: argparse.ArgumentParser, *, contacts: bool = True, set_
     if catalog:
         p.add_argument("--catalog", metavar="FILE.toml",
                        help="the hardware catalogue (TOML: [plate] and [[element]] tables) a 3-2-1 / N-2-1 "
-                            "study builds its fixture from, instead of the shipped one; the same as --set "
-                            "hardware.catalog=FILE" + default("fixturekit/hardware/default_catalog.toml"))
+                            "study builds its fixture from, instead of the shipped ones, or 'default' or 'small' "
+                            "(the shipped 50 mm and 25 mm grid systems, alone); the same as --set "
+                            "hardware.catalog=FILE (default: the 50 mm grid system, then the 25 mm one for a "
+                            "part it cannot build)")
     p.add_argument("--baseplate", action=argparse.BooleanOptionalAction, default=None,
                    help="a baseplate under the part (below the set-up pose) that fixels must not cross"
                         + default("on for the schemes, off for free"))
@@ -159,6 +161,11 @@ def config_from_args(args: argparse.Namespace) -> StudyConfig:
     return with_catalog(config)
 
 
+#: the names of the catalogues shipped in the package (``fixturekit.hardware.catalog.SHIPPED``,
+#: not imported here: a missing file must fail before numpy loads)
+SHIPPED_CATALOGS = ("default", "small", "default_catalog.toml", "small_catalog.toml")
+
+
 def with_catalog(config: StudyConfig) -> StudyConfig:
     """The configuration, its catalogue file (``hardware.catalog``, from ``--catalog``, ``--set`` or
     the TOML file) read and checked now.
@@ -174,7 +181,8 @@ def with_catalog(config: StudyConfig) -> StudyConfig:
     path = config.hardware.catalog
     if not path:
         return config
-    need_file(path, "catalogue")
+    if path not in SHIPPED_CATALOGS:
+        need_file(path, "catalogue")
     # imported here: numpy is for the commands that get this far, not for `fixturekit --help`
     from ..hardware.catalog import load_catalog
 

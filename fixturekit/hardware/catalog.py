@@ -32,6 +32,7 @@ The grid: holes at ``(i * pitch, j * pitch)`` for ``i = 0 .. nx - 1``, ``j = 0 .
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -44,7 +45,7 @@ import numpy as np
 from ..config import read_toml
 from ..errors import ConfigError
 
-__all__ = ["DIRECTIONS", "ROLES", "Catalog", "Element", "Plate", "catalog_from_dict", "load_catalog"]
+__all__ = ["DIRECTIONS", "ROLES", "SHIPPED", "SMALL_CATALOG", "Catalog", "Element", "Plate", "catalog_from_dict", "load_catalog"]
 
 #: element roles, as contacts.csv's ``role``
 ROLES = ("locator", "clamp")
@@ -52,6 +53,12 @@ ROLES = ("locator", "clamp")
 DIRECTIONS = ("up", "side", "down")
 #: the package resource holding the default catalogue
 DEFAULT_CATALOG = "default_catalog.toml"
+#: the package resource holding the small-parts catalogue (a 25 mm grid plate): by default a study
+#: builds a part the default catalogue cannot build from it
+SMALL_CATALOG = "small_catalog.toml"
+#: the catalogues shipped in the package, by name (``--catalog default``, ``--catalog small``)
+SHIPPED = {"default": DEFAULT_CATALOG, "small": SMALL_CATALOG, DEFAULT_CATALOG: DEFAULT_CATALOG,
+           SMALL_CATALOG: SMALL_CATALOG}
 
 _PLATE_KEYS = {"pitch", "hole_diameter", "size", "thickness", "id", "description"}
 _ELEMENT_KEYS = {"id", "role", "direction", "height", "reach", "diameter", "tip_radius", "force_max",
@@ -323,7 +330,8 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
     ----------
     path : str or Path, optional
         A TOML catalogue; None or "" reads the default shipped in the package
-        (``fixturekit/hardware/default_catalog.toml``).
+        (``fixturekit/hardware/default_catalog.toml``), "default" and "small" (when no such file
+        exists) the shipped default and small-parts (``small_catalog.toml``) catalogues.
 
     Returns
     -------
@@ -335,7 +343,14 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
         A missing or unreadable file, bad TOML, or a bad field: one line naming the file, the
         element and the field.
     """
-    if path is None or str(path) == "":
-        ref = resources.files(__package__).joinpath(DEFAULT_CATALOG)
-        return catalog_from_dict(tomllib.loads(ref.read_text(encoding="utf-8")), source=DEFAULT_CATALOG)
+    name = DEFAULT_CATALOG if path is None or str(path) == "" else SHIPPED.get(str(path))
+    if name is not None and not Path(str(path or "")).is_file():
+        return _shipped(name)
     return catalog_from_dict(read_toml(path, "catalogue"), source=str(path))
+
+
+@functools.lru_cache(maxsize=4)
+def _shipped(name: str) -> Catalog:
+    """A catalogue shipped in the package (read once: catalogues are immutable)."""
+    ref = resources.files(__package__).joinpath(name)
+    return catalog_from_dict(tomllib.loads(ref.read_text(encoding="utf-8")), source=name)

@@ -23,7 +23,7 @@ from ..closure.ray_shooting import check_solver_health
 from ..config import StudyConfig
 from ..errors import ConfigError
 from ..fixture.columns import fixture_columns, fixture_details, load_wrenches
-from ..hardware.catalog import load_catalog
+from ..hardware.catalog import SMALL_CATALOG, load_catalog
 from ..planning.refine import FaceSurface
 from ..planning.schemes import scheme_layouts
 from ..planning.search import search_layouts
@@ -37,7 +37,7 @@ from .refining import RefineContext, refine_and_rescore, refine_choice
 from .results import StudyResult
 from .seeds import best_layouts, extend_layouts, seed_contacts, snap_to_candidates
 from .setup import candidate_poses, setup_transform, with_pose
-from .snapping import snap_fixtures
+from .snapping import footprint, setup_mm, snap_fixtures
 from .tabulate import (
     faces_table,
     layout_tables,
@@ -120,9 +120,7 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     timer = Timer()
     t0 = time.perf_counter()
     # read before the part and the search, so that a bad catalogue file fails at once
-    catalog = None
-    if config.fixture.scheme != "free" and config.hardware.build_top:
-        catalog = load_catalog(config.hardware.catalog or None)
+    catalogs = _catalogs(config)
     part, config, faces, candidates, kept = prepare_part(part_or_path, config, timer, face_ids=face_ids)
     log.debug("%s: %d triangles, %d faces, %d candidates", part.name, len(part.mesh.faces),
               len(faces.area), len(candidates.face_id))
@@ -159,24 +157,24 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     _, pose, config, cand_access, usable, run, ctx = best
     # only the chosen pose is refined (the poses are compared by their scheme layouts' best)
     run = _refined_run(ctx, config, run)
-    if catalog is not None:
-        with timer("snap"):
-            run = _snapped_run(ctx, config, run, pose, catalog)
     timer.timings["search"] = time.perf_counter() - t_search
     # a broken solver is an error, not "no layout found"
     check_solver_health(int(lp[0]), int(lp[1]), config.closure)
-    reference = part_reference(part)
-    with timer("rank"):
-        table, contacts = layout_tables(run.records, config, reference)
-    with timer("fixture"):
-        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, faces, starmap=pool.starmap)
-        table, contacts = rerank_analysed(table, contacts, config)
-    shop, hardware = None, None
-    if catalog is not None:
-        with timer("build"):
-            table, contacts, hardware, shop = build_fixtures(part, table, contacts, config, pose.up, catalog,
-                                                             placements=run.placements, starmap=pool.starmap)
-            hardware["snapped"] = run.scheme.get("snapped", 0) if run.scheme else 0
+    # the catalogues in turn (the default, then the small-parts plate for a part it cannot build)
+    # until rank 1 is built: each snaps the best fixtures to its own grid
+    staged, tried_catalogs = None, []
+    for k, catalog in enumerate(catalogs or [None]):
+        if k and not _fits_small_plate(part, pose.up, catalog):
+            break
+        stage = _fixture_stage(ctx, config, run, pose, catalog, t_search)
+        tried_catalogs.append(catalog)
+        if staged is None or stage[-1] is not None:
+            staged = stage
+        if stage[-1] is not None:
+            break
+    run, table, contacts, fixture_info, hardware, shop = staged
+    if hardware is not None:
+        hardware["catalogs_tried"] = [c.source for c in tried_catalogs]
     with timer("fixture"):
         fixture_info = fixture_details(table, fixture_info)
     face_rows = faces_table(faces, candidates, kept)
@@ -336,6 +334,50 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     fit = np.flatnonzero(keys < UNFIT)
     top = fit[np.argsort(keys[fit], kind="stable")[: min(sc.refine_top, _FIXTURE_REFINE_TOP)]]
     return _Run(out, lp, scheme=info, to_refine=(built.layouts[top], built.roles[top], loads))
+
+
+def _catalogs(config: StudyConfig) -> list:
+    """The catalogues a scheme study builds from: ``hardware.catalog``'s, or (by default, "") the
+    default catalogue and then the small-parts one (read now: a bad file fails at once)."""
+    if config.fixture.scheme == "free" or not config.hardware.build_top:
+        return []
+    if config.hardware.catalog:
+        return [load_catalog(config.hardware.catalog)]
+    return [load_catalog(None), load_catalog(SMALL_CATALOG)]
+
+
+#: a part goes on to the small-parts plate only when its outline is at most this share of that
+#: plate's shorter side (room round it for the elements)
+_SMALL_SHARE = 0.5
+
+
+def _fits_small_plate(part, up, catalog) -> bool:
+    """Whether the part, in its set-up pose, is small enough for the small-parts plate of ``catalog``."""
+    outline = footprint(part, setup_mm(part, up))
+    return float(np.ptp(outline, axis=0).max()) <= _SMALL_SHARE * min(catalog.plate.size)
+
+
+def _fixture_stage(ctx: RefineContext, config: StudyConfig, run: _Run, pose, catalog, t_search: float):
+    """Snapping, the tables, the fixture analysis and the build with one catalogue (None: no build):
+    (run, table, contacts, fixture info, hardware, shop), shop None unless rank 1 was built."""
+    timer, pool, part = ctx.timer, ctx.workers, ctx.part
+    if catalog is not None:
+        with timer("snap"):
+            run = _snapped_run(ctx, config, run, pose, catalog)
+        timer.timings["search"] = time.perf_counter() - t_search
+    with timer("rank"):
+        table, contacts = layout_tables(run.records, config, part_reference(part))
+    with timer("fixture"):
+        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, ctx.faces,
+                                                        starmap=pool.starmap)
+        table, contacts = rerank_analysed(table, contacts, config)
+    shop, hardware = None, None
+    if catalog is not None:
+        with timer("build"):
+            table, contacts, hardware, shop = build_fixtures(part, table, contacts, config, pose.up, catalog,
+                                                             placements=run.placements, starmap=pool.starmap)
+            hardware["snapped"] = run.scheme.get("snapped", 0) if run.scheme else 0
+    return run, table, contacts, fixture_info, hardware, shop
 
 
 def _refined_run(ctx: RefineContext, config: StudyConfig, run: _Run) -> _Run:

@@ -466,7 +466,9 @@ def _hardware_sentence(row, hardware: dict | None) -> str:
     if hardware.get("transform") is not None and bool(row.get("buildable", False)):
         n = hardware.get("elements")
         what = f"{int(n)} elements" if n else "catalogue elements"
-        return f" Built from {catalogue}: {what} on the baseplate grid (setup.html, fixture.csv, bom.csv)."
+        before = [c for c in hardware.get("catalogs_tried") or [] if c != catalogue]
+        why = f" ({', '.join(before)} built none of the best layouts: the part is small for its grid)" if before else ""
+        return f" Built from {catalogue}{why}: {what} on the baseplate grid (setup.html, fixture.csv, bom.csv)."
     reason = str(row.get("build_reason") or "")
     if not reason:
         rejected = hardware.get("rejected") or {}
