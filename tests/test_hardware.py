@@ -23,7 +23,15 @@ from fixturekit.hardware.catalog import catalog_from_dict, load_catalog
 from fixturekit.hardware.checks import check_realised, loading_check
 from fixturekit.hardware.placing import snap_contacts
 from fixturekit.hardware.realise import grid_label, realise_contacts, seat_lift
-from fixturekit.hardware.shop import bom_table, datum_groups, fixture_table, setup_html
+from fixturekit.hardware.shop import (
+    bom_table,
+    clamp_order,
+    datum_groups,
+    datum_labels,
+    face_side,
+    fixture_table,
+    setup_html,
+)
 
 # -- the block of the paper derivation ----------------------------------------------------------
 
@@ -287,11 +295,103 @@ def test_the_hardware_configuration_section():
 # -- the setup sheet ---------------------------------------------------------------------------
 
 def test_the_setup_sheet_names_holes_heights_datums_and_clamp_forces(block_fixture, block_plate):
+    """The block's datums by where they are on the plate (bottom outward -z, the y = 0 face -y, the
+    x = 0 face -x), and its one clamp (the toggle clamp in E3, 1500 N of 2000, its pad touching the
+    top face at 65 mm) by its hole, id, force and setting."""
     page = setup_html(block_plate, block_fixture, part_name="block", datums=["face 1", "face 3", "face 5"])
-    for text in ("C3", "25.0 mm", "E3", "1500 N", "face 1", "Rest the part on the primary locators",
-                 "Push it against the secondary locators", "Close clamp 6", "<svg"):
+    for text in ("C3", "25.0 mm", "E3", "1500 N", "<svg",
+                 "A: the underside (face 1)", "B: the −y side face (face 3)", "C: the −x side face (face 5)",
+                 "Rest datum <b>A</b>, the underside (face 1), on locators 0 (C3), 1 (D3), 2 (D4).",
+                 "Push datum <b>B</b>, the −y side face (face 3), against locators 3 (C2), 4 (D2).",
+                 "Close clamp 6, <b>FK-TC-2000 at E3</b>, onto A: holds with <b>1500 N</b> (rated 2000 N). "
+                 "Toggle clamps are set by the spindle's pad height: set the pad to touch at 65.0 mm, then close."):
         assert text in page, text
     assert "<script" not in page and "http" not in page.split("</style>", 1)[1]
+    assert datum_labels(block_fixture) == ["A: the underside", "B: the −y side face", "C: the −x side face"]
+
+
+@pytest.mark.parametrize(("outward", "words"), [
+    ((0, 0, -1), "the underside"), ((0.1, 0, 1), "the top face"), ((-1, 0, 0), "the −x side face"),
+    ((0, 1, 0.2), "the +y side face"), ((np.cos(np.radians(120)), np.sin(np.radians(120)), 0),
+                                        "the side face facing 120° from +x"),
+    ((np.sin(np.radians(30)), 0, -np.cos(np.radians(30))), "the underside"),     # 30° off vertical: 60° tilt
+    ((np.cos(np.radians(45)), 0, -np.sin(np.radians(45))), "the face sloping down towards +x"),
+])
+def test_a_faces_side_is_named_from_its_outward_normal_on_the_plate(outward, words):
+    """Within 20° of vertical the underside or the top; within 20° of horizontal a side face named by
+    the grid axis it faces (within 10°) or its angle; between, a sloped face."""
+    if words == "the underside" and outward[0]:
+        words = "the face sloping down towards +x"               # 60° from the horizontal is not 70°
+    assert face_side(outward) == words
+
+
+def _side_and_down_clamps(catalog, block_plate):
+    """The block with a down clamp on its top (contact 6) and a push clamp on its y = 60 face at
+    (100, 140, 45) on the plate, pushing -y against the secondary datum from C5 (100, 200), 60 mm
+    behind (contact 7, after the down clamp in contact order)."""
+    points = np.vstack([_to_plate(PART_POINTS, SETUP), _to_plate([[20, 60, 20]], SETUP)])
+    normals = np.vstack([NORMALS, [[0, -1.0, 0]]])
+    return realise_contacts(points, normals, [*ROLES, "clamp"], [*PRELOAD, 400.0], catalog, part_mesh=block_plate)
+
+
+def test_side_clamps_close_before_down_clamps(catalog, block_plate):
+    """Once a down clamp holds, the part cannot slide onto its side stops: the sheet's numbered clamp
+    steps list the push clamp (contact 7) before the toggle clamp (contact 6), every clamp once, and
+    say how each is set."""
+    r = _side_and_down_clamps(catalog, block_plate)
+    assert r.buildable, r.reason
+    assert r.catalog.element(r.element[7]).direction == "side"
+    assert clamp_order(r) == [7, 6]
+    page = setup_html(block_plate, r, part_name="block")
+    steps = re.findall(r'<li><span class="clamp" data-contact="(\d+)">Close clamp (\d+), <b>([^<]+) at ([A-Z]+\d+)</b>',
+                       page)
+    fx = fixture_table(r)
+    clamps = fx[fx["role"] == "clamp"]
+    assert [int(c) for c, _, _, _ in steps] == [7, 6]
+    assert sorted(int(n) for _, n, _, _ in steps) == sorted(clamps["contact"])
+    for c, _, element, hole in steps:
+        row = fx.loc[int(c)]
+        assert (element, hole) == (row["element"], row["hole"])
+    assert "side clamps first" in page
+    assert ("<b>FK-PC-3000 at C5</b>, against B: holds with <b>400 N</b> (rated 3000 N). Push clamps are set by "
+            "the spindle: set the pad to touch 60.0 mm from the hole's centre at 45.0 mm, then close.") in page
+
+
+def test_the_elevation_tags_do_not_overlap_and_point_at_their_contacts(catalog, block_plate):
+    """One numbered tag per element above the elevation, no two closer than their diameter, each
+    with a leader line ending at its contact (x, z), drawn to the view's scale."""
+    r = _side_and_down_clamps(catalog, block_plate)
+    page = setup_html(block_plate, r, part_name="block")
+    elevation = page[page.index('aria-label="Elevation'):]
+    elevation = elevation[:elevation.index("</svg>")]
+    tags = [(float(x), int(n)) for x, n in re.findall(
+        r'<circle class="tag" cx="([\d.]+)"[^>]*/><text class="tagtext"[^>]*>(\d+)</text>', elevation)]
+    assert sorted(n for _, n in tags) == list(range(len(r)))
+    xs = np.sort([x for x, _ in tags])
+    assert np.diff(xs).min() >= 2 * 8.0 - 0.1
+    ends = np.array([[float(a), float(b)] for a, b in re.findall(
+        r'<polyline class="leader"[^>]*points="[^"]* ([\d.]+),([\d.]+)"/>', elevation)])
+    assert len(ends) == len(r)
+    # the leader ends are the contacts' (x, z) under one affine map (scale s, y flipped): fit and check
+    xz = r.points[:, [0, 2]]
+    A = np.column_stack([xz[:, 0], np.ones(len(r))])
+    (sx, ox), *_ = np.linalg.lstsq(A, ends[:, 0], rcond=None)
+    B = np.column_stack([xz[:, 1], np.ones(len(r))])
+    (sz, oz), *_ = np.linalg.lstsq(B, ends[:, 1], rcond=None)
+    assert sx > 0 and sz == pytest.approx(-sx, rel=5e-3)       # SVG coordinates to 0.1
+    np.testing.assert_allclose(ends[:, 0], sx * xz[:, 0] + ox, atol=0.15)
+    np.testing.assert_allclose(ends[:, 1], sz * xz[:, 1] + oz, atol=0.15)
+
+
+def test_spread_keeps_the_gap_and_moves_no_tag_that_need_not_move():
+    from fixturekit.hardware.shop import _spread
+
+    xs = np.array([100.0, 101.0, 102.0, 300.0, 50.0])
+    got = _spread(xs, 19.0, 0.0, 1000.0)
+    np.testing.assert_allclose(got, [82.0, 101.0, 120.0, 300.0, 50.0])     # the cluster centred on its mean
+    assert np.diff(np.sort(got)).min() >= 19.0 - 1e-9
+    np.testing.assert_allclose(_spread(np.array([10.0, 50.0, 90.0]), 19.0, 0.0, 100.0), [10.0, 50.0, 90.0])
+    np.testing.assert_allclose(_spread(np.array([99.0, 98.0]), 19.0, 0.0, 100.0), [100.0, 81.0])
 
 
 @pytest.mark.browser

@@ -12,6 +12,7 @@ clamps put two on side faces, which no element of that catalogue pushes on).
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -289,11 +290,42 @@ def test_the_setup_sheet_says_what_each_step_does(held_out_study):
     fx = pd.read_csv(held_out_study / "fixture.csv")
     assert "datum face face" not in page
     assert "3-2-1 + 1 clamp · 7 elements" in page
-    assert "facing down); keep it against them." in page            # the primary datum rests on the rests
+    assert "Rest datum <b>A</b>, the underside (face " in page      # the primary datum rests on the rests
     (clamp,) = fx.index[fx["role"] == "clamp"]
-    assert (f"Close clamp {clamp} ({fx.loc[clamp, 'hole']}, HX-CL-1200) to at least <b>{fx.loc[clamp, 'force']:.0f} N"
-            f"</b> (rated 1200 N), pressing it onto the primary locators.") in page
+    assert (f"Close clamp {clamp}, <b>HX-CL-1200 at {fx.loc[clamp, 'hole']}</b>, onto A: holds with "
+            f"<b>{fx.loc[clamp, 'force']:.0f} N</b> (rated 1200 N).") in page
     assert "the part lowers onto its locators from" in page
+
+
+def _side_words(outward: np.ndarray) -> str:
+    """The side a plate-frame outward normal names, by its largest component (the sheet's words)."""
+    k = int(np.argmax(np.abs(outward)))
+    if k == 2:
+        return "the underside" if outward[2] < 0 else "the top face"
+    return f"the {'+' if outward[k] > 0 else '−'}{'xy'[k]} side face"
+
+
+@pytest.mark.slow
+def test_each_datum_is_named_by_the_side_its_face_normal_faces_on_the_plate(held_out_study):
+    """The sheet's "A: the underside (face 5)": face 5's outward normal (faces.csv, part frame)
+    mapped by setup.transform points the way the words say; A, B, C are the faces of rank 1's
+    locators (contacts.csv) in scheme order, primary first."""
+    out = held_out_study
+    page = (out / "setup.html").read_text(encoding="utf-8")
+    T = np.array(json.loads((out / "summary.json").read_text())["setup"]["transform"])
+    faces = pd.read_csv(out / "faces.csv").set_index("face_id")
+    named = re.findall(r"<b>([ABC]): (the [^<(]+?) \(face (\d+)\)</b>", page)
+    assert [letter for letter, _, _ in named] == ["A", "B", "C"]
+    layouts = pd.read_csv(out / "layouts.csv")
+    contacts = pd.read_csv(out / "contacts.csv")
+    mine = contacts[(contacts["layout_id"] == layouts.loc[layouts["rank"] == 1, "layout_id"].iloc[0])
+                    & (contacts["role"] == "locator")].sort_values("contact")
+    assert [int(f) for _, _, f in named] == list(dict.fromkeys(mine["face_id"]))
+    for _, words, face in named:
+        normal = np.array([float(v) for v in str(faces.loc[int(face), "normal"]).strip("[]() ").replace(",", " ").split()])
+        outward = T[:3, :3] @ normal
+        assert words == _side_words(outward), (face, outward)
+    assert named[0][1] == "the underside"
 
 
 @pytest.mark.slow

@@ -22,7 +22,8 @@ from scipy.spatial import ConvexHull, QhullError
 from .checks import BuildCheck, LoadingCheck
 from .realise import Realisation, grid_label
 
-__all__ = ["BOM_COLUMNS", "FIXTURE_COLUMNS", "bom_table", "datum_groups", "fixture_table", "setup_html"]
+__all__ = ["BOM_COLUMNS", "FIXTURE_COLUMNS", "bom_table", "clamp_order", "datum_groups", "datum_labels",
+           "face_side", "fixture_table", "setup_html"]
 
 #: fixture.csv: one row per contact. hole_x, hole_y: the hole's centre; height: the element's
 #: setting (the contact's height above the plate); reach: the contact's horizontal distance from
@@ -36,6 +37,8 @@ FIXTURE_COLUMNS = {"contact": "int64", "role": "object", "element": "object", "h
 BOM_COLUMNS = {"element": "object", "description": "object", "quantity": "int64"}
 
 _DATUM_NAMES = ("primary", "secondary", "tertiary")
+#: the datums' letters on the sheet (primary A, secondary B, tertiary C)
+_DATUM_LETTERS = ("A", "B", "C")
 
 
 def _check(realisation) -> None:
@@ -159,7 +162,7 @@ class _View:
 
 
 def _window(part: trimesh.Trimesh, r: Realisation) -> tuple[np.ndarray, np.ndarray]:
-    """The plan window: part and elements plus one pitch, within the plate, snapped to the grid."""
+    """The plan window: part and elements, snapped out to the grid, plus one pitch, within the plate."""
     plate = r.catalog.plate
     pts = [part.vertices[:, :2]]
     ok = r.hole_index[:, 0] >= 0
@@ -167,8 +170,8 @@ def _window(part: trimesh.Trimesh, r: Realisation) -> tuple[np.ndarray, np.ndarr
         pts.append(r.hole_xy[ok])
     allp = np.vstack(pts)
     p = plate.pitch
-    lo = np.floor(allp.min(axis=0) / p) * p - p / 2 - p * 0.5
-    hi = np.ceil(allp.max(axis=0) / p) * p + p / 2 + p * 0.5
+    lo = np.floor(allp.min(axis=0) / p) * p - p
+    hi = np.ceil(allp.max(axis=0) / p) * p + p
     b = plate.bounds
     return np.maximum(lo, b[0, :2]), np.minimum(hi, b[1, :2])
 
@@ -270,18 +273,58 @@ def _plan_svg(part: trimesh.Trimesh, r: Realisation, groups: np.ndarray) -> str:
     return "".join(out)
 
 
+#: mm of the plate's thickness the elevation shows
+_PLATE_SHOWN = 8.0
+#: the elevation's numbered tags: their radius and the least distance between two tags' centres (SVG units)
+_TAG_R, _TAG_GAP = 8.0, 19.0
+
+
+def _spread(xs: np.ndarray, gap: float, lo: float, hi: float) -> np.ndarray:
+    """Positions nearest ``xs`` (least squares) with at least ``gap`` between neighbours, kept within
+    [lo, hi] where they fit; returned in the order of ``xs``.
+
+    With q_k = p_k - gap k over the sorted wishes the spacing is q non-decreasing, so the nearest
+    positions are the isotonic regression of the shifted wishes (pool adjacent violators).
+    """
+    order = np.argsort(xs, kind="stable")
+    steps = gap * np.arange(len(xs))
+    shifted = np.clip(np.asarray(xs, dtype=float)[order], lo, hi) - steps
+    blocks: list[list[float]] = []              # [mean, count] of each pooled run
+    for value in shifted:
+        blocks.append([value, 1.0])
+        while len(blocks) > 1 and blocks[-2][0] > blocks[-1][0]:
+            (m1, n1), (m2, n2) = blocks.pop(-2), blocks.pop()
+            blocks.append([(m1 * n1 + m2 * n2) / (n1 + n2), n1 + n2])
+    placed = np.repeat([m for m, _ in blocks], [int(n) for _, n in blocks]) + steps
+    placed = np.maximum(np.minimum(placed, hi - steps[::-1]), lo + steps)   # the edges
+    result = np.empty_like(placed)
+    result[order] = placed
+    return result
+
+
 def _elevation_svg(part: trimesh.Trimesh, r: Realisation) -> str:
-    lo2, hi2 = _window(part, r)
     plate = r.catalog.plate
-    tops = [float(p.bounds[1, 2]) for i in range(len(r)) for p in r.pieces(i)]
-    ztop = max([float(part.bounds[1, 2]), *tops]) + 10.0
-    zlow = -plate.thickness
-    v = _View(np.array([lo2[0], zlow]), np.array([hi2[0], ztop]), 700.0, 230.0, 22.0)
-    out = [f'<svg class="view" viewBox="0 0 {v.width:.0f} {v.height:.0f}" role="img" '
-           'aria-label="Elevation of the part on the plate, looking along +y">']
+    pieces = [p for i in range(len(r)) for p in r.pieces(i)]
+    # the window along x: the part and the elements' bodies, a margin either side, within the plate
+    xs = np.concatenate([part.vertices[:, 0], *(p.vertices[:, 0] for p in pieces)])
+    margin = plate.pitch / 5
+    lo2 = np.array([max(xs.min() - margin, plate.bounds[0, 0])])
+    hi2 = np.array([min(xs.max() + margin, plate.bounds[1, 0])])
+    tops = [float(p.bounds[1, 2]) for p in pieces]
+    ztop = max([float(part.bounds[1, 2]), *tops]) + 5.0
+    # the plate cut below its top: its full thickness would only take height from the part
+    zlow = -min(plate.thickness, _PLATE_SHOWN)
+    width, height, pad = 700.0, 250.0, 22.0
+    # a band above the drawing holds each contact's numbered tag, with a leader line to its contact
+    # and a margin on the left the z figures
+    band, left = 2 * _TAG_R + 14.0, 34.0
+    v = _View(np.array([lo2[0], zlow]), np.array([hi2[0], ztop]), width - left, height - band, pad)
+    out = [f'<svg class="view" viewBox="0 0 {v.width + left:.0f} {v.height + band:.0f}" role="img" '
+           'aria-label="Elevation of the part on the plate, looking along +y">',
+           f'<g transform="translate({left:.0f} {band:.0f})">']
     x0, y0 = v(lo2[0], 0.0)
     out.append(f'<rect class="plate" x="{x0:.1f}" y="{y0:.1f}" width="{(hi2[0] - lo2[0]) * v.scale:.1f}" '
-               f'height="{plate.thickness * v.scale:.1f}"/>')
+               f'height="{-zlow * v.scale:.1f}"/>')
     # draw the far elements first, so the nearest (smallest y) are on top, as seen from -y
     order = sorted((i for i in range(len(r)) if r.element[i]), key=lambda i: -r.hole_xy[i, 1])
     out.append(f'<polygon class="part" points="{v.poly(_hull(part.vertices[:, [0, 2]]))}"/>')
@@ -289,72 +332,183 @@ def _elevation_svg(part: trimesh.Trimesh, r: Realisation) -> str:
         colour = _COLOURS[r.roles[i]]
         for p in r.pieces(i):
             out.append(f'<polygon class="piece" fill="{colour}" points="{v.poly(_hull(p.vertices[:, [0, 2]]))}"/>')
-        cx, cz = v(r.points[i, 0], r.points[i, 2])
-        out.append(f'<text class="elabel" x="{cx:.1f}" y="{cz - 6:.1f}">{i}</text>')
+    dims = []
     for z in (0.0, float(part.bounds[0, 2]), float(part.bounds[1, 2])):
         _, yz = v(lo2[0], z)
-        out.append(f'<text class="dim" x="4" y="{yz + 3:.1f}">z {_mm(z)}</text>')
+        out.append(f'<line class="zline" x1="{-left + 2:.1f}" y1="{yz:.1f}" x2="{v.width:.1f}" y2="{yz:.1f}"/>')
+        dims.append(f'<text class="dim" x="2" y="{yz + band - 2:.1f}">z {_mm(z)}</text>')
+    out.append("</g>")
+    out += dims
+    # the tags: one per element, above its contact, spread so that none overlaps another
+    shown = [i for i in range(len(r)) if r.element[i]]
+    if shown:
+        at = np.array([v(r.points[i, 0], r.points[i, 2]) for i in shown]) + np.array([left, band])
+        tx = _spread(at[:, 0], _TAG_GAP, left + _TAG_R, v.width + left - _TAG_R - 2)
+        ty = _TAG_R + 2
+        for i, (cx, cy), x in zip(shown, at, tx, strict=True):
+            colour = _COLOURS[r.roles[i]]
+            out.append(f'<polyline class="leader" stroke="{colour}" points="{x:.1f},{ty + _TAG_R:.1f} '
+                       f'{x:.1f},{band - 4:.1f} {cx:.1f},{cy:.1f}"/>'
+                       f'<circle class="dot" cx="{cx:.1f}" cy="{cy:.1f}" r="2.2" fill="{colour}"/>'
+                       f'<circle class="tag" cx="{x:.1f}" cy="{ty:.1f}" r="{_TAG_R:.0f}" fill="{colour}"/>'
+                       f'<text class="tagtext" x="{x:.1f}" y="{ty + 3.6:.1f}">{i}</text>')
     out.append("</svg>")
     return "".join(out)
 
 
 def _loading_steps(r: Realisation, groups: np.ndarray, datums: Sequence[str] | None) -> list[str]:
-    """The loading order in words (HTML)."""
+    """The loading order in words (HTML): rest, push to the side datums, then each clamp in
+    :func:`clamp_order`, one numbered step each."""
     def names(idx) -> str:
         return ", ".join(f"{i} ({_esc(r.labels[i])})" for i in idx)
 
-    def face(k: int) -> str:
-        if datums and k < len(datums) and str(datums[k]).strip():
-            return f" (datum <b>{_esc(datums[k])}</b>, {_facing(r, groups, k)})"
-        return ""
-
+    labels = datum_labels(r, datums)
     steps = []
-    verbs = ("Rest the part on the primary locators", "Push it against the secondary locators",
-             "Push it against the tertiary locator")
-    for k in range(3):
+    verbs = ("Rest", "Push", "Push")
+    for k in range(min(3, len(labels))):
         idx = np.flatnonzero(groups == k)
-        if len(idx):
-            verb = verbs[k] if k < 2 or len(idx) == 1 else "Push it against the tertiary locators"
-            steps.append(f"{verb} {names(idx)}{face(k)}; keep it against them.")
-    clamps = _clamp_order(r)
-    for i in clamps:
-        e = r.catalog.element(r.element[i])
-        steps.append(f"Close clamp {i} ({_esc(r.labels[i])}, {_esc(e.id)}) to at least <b>{r.preload[i]:.0f} N</b> "
-                     f"(rated {e.force_max:.0f} N){_presses(r, groups, i)}.")
+        letter, where = labels[k].split(": ", 1)
+        onto = "on" if k == 0 else "against"
+        steps.append(f"{verbs[k]} datum <b>{_esc(letter)}</b>, {_esc(where)}, {onto} "
+                     f"locator{'s' if len(idx) > 1 else ''} {names(idx)}"
+                     f"{'; keep the part against A, B and C' if k == 2 else ''}.")
+    order = clamp_order(r)
+    directions = {r.catalog.element(r.element[i]).direction for i in order}
+    if "side" in directions and "down" in directions:
+        steps.append("Clamp in this order: side clamps first, while the part can still slide onto its side "
+                     "stops; down clamps last.")
+    steps += [_clamp_step(r, groups, i) for i in order]
     return steps
 
 
-def _facing(r: Realisation, groups: np.ndarray, k: int) -> str:
-    """Where datum ``k``'s face looks in the set-up, in words: "facing down", "facing −y", "facing 120°"."""
-    outward = -r.normals[groups == k].mean(axis=0)
-    outward = outward / np.linalg.norm(outward)
-    if abs(outward[2]) > np.cos(np.radians(20)):
-        return "facing down" if outward[2] < 0 else "facing up"
-    a = np.degrees(np.arctan2(outward[1], outward[0]))
+def _clamp_step(r: Realisation, groups: np.ndarray, i: int) -> str:
+    """One clamp's step: which clamp (hole, id), the force it must hold, its rating, what the operator sets."""
+    e = r.catalog.element(r.element[i])
+    return (f'<span class="clamp" data-contact="{i}">Close clamp {i}, <b>{_esc(e.id)} at {_esc(r.labels[i])}</b>'
+            f"{_presses(r, groups, i)}: holds with <b>{r.preload[i]:.0f} N</b> (rated {e.force_max:.0f} N). "
+            f"{_operation(r, i)}</span>")
+
+
+#: how a clamp's force is set, by the kind of clamp its description or id names (first match)
+_OPERATIONS = (
+    ("push", "push clamps are set by the spindle: set the pad to touch {at}, then close"),
+    ("toggle", "toggle clamps are set by the spindle's pad height: set the pad to touch {at}, then close"),
+    ("swing", "swing clamps are set by the supply pressure: set it for {force} N (the clamp's chart), "
+              "the pad to touch {at}, then close"),
+    ("strap", "strap clamps are set by the nut: set the pad to touch {at}, then tighten to the chart's torque "
+              "for {force} N"),
+    ("screw", "screw clamps are set by the screw: bring the pad to touch {at}, then tighten to the chart's "
+              "torque for {force} N"),
+)
+
+
+def _operation(r: Realisation, i: int) -> str:
+    """What the operator does to set clamp ``i`` (a sentence, capitalised)."""
+    e = r.catalog.element(r.element[i])
+    if e.direction == "side":
+        at = f"{_mm(r.reach[i])} mm from the hole's centre at {_mm(r.height[i])} mm"
+    else:
+        at = f"at {_mm(r.height[i])} mm"
+    words = f"{e.description} {e.id}".lower()
+    for key, text in _OPERATIONS:
+        if key in words:
+            sentence = text.format(at=at, force=f"{r.preload[i]:.0f}")
+            break
+    else:
+        sentence = f"set the pad to touch {at}, then close it to at least {r.preload[i]:.0f} N"
+    return sentence[0].upper() + sentence[1:] + "."
+
+
+def face_side(outward) -> str:
+    """Where a face is in the set-up, in a shop's words, from its outward normal (plate coordinates).
+
+    Parameters
+    ----------
+    outward : (3,) float
+        The face's outward normal in plate coordinates (+z up).
+
+    Returns
+    -------
+    str
+        "the underside" or "the top face" (within 20° of vertical); "the −x side face" (within 20° of
+        horizontal and 10° of a grid axis); "the side face facing 120° from +x"; else a sloped
+        face: "the face sloping down towards −y".
+    """
+    n = np.asarray(outward, dtype=float)
+    n = n / np.linalg.norm(n)
+    tilt = np.degrees(np.arcsin(np.clip(n[2], -1.0, 1.0)))   # + up, - down
+    if abs(tilt) >= 70.0:
+        return "the underside" if tilt < 0 else "the top face"
+    a = np.degrees(np.arctan2(n[1], n[0]))
+    towards = f"{a:.0f}° from +x"
     for name, axis in (("+x", 0.0), ("+y", 90.0), ("−x", 180.0), ("−y", -90.0)):
         if abs((a - axis + 180) % 360 - 180) <= 10:
-            return f"facing {name}"
-    return f"facing {a:.0f}° from +x"
+            towards = name
+            break
+    if abs(tilt) <= 20.0:
+        return f"the {towards} side face" if towards[0] in "+−" else f"the side face facing {towards}"
+    return f"the face sloping {'down' if tilt < 0 else 'up'} towards {towards}"
+
+
+def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None) -> list[str]:
+    """Each datum as the operator finds it: "A: the underside (face 2)", "B: the −x side face (face 0)".
+
+    Parameters
+    ----------
+    realisation : Realisation
+    datums : sequence of str, optional
+        The primary, secondary and tertiary datum faces' names in the study ("face 2"), kept in brackets.
+
+    Returns
+    -------
+    list of str
+        One per datum whose locators are realised (:func:`datum_groups`), in order A, B, C: the
+        letter, the side its locators' mean outward normal (plate coordinates) names
+        (:func:`face_side`), and the given name.
+    """
+    _check(realisation)
+    groups = datum_groups(realisation)
+    out = []
+    for k, letter in enumerate(_DATUM_LETTERS):
+        if not (groups == k).any():
+            break
+        side = face_side(-realisation.normals[groups == k].mean(axis=0))
+        name = str(datums[k]).strip() if datums and k < len(datums) else ""
+        out.append(f"{letter}: {side}" + (f" ({name})" if name else ""))
+    return out
 
 
 def _presses(r: Realisation, groups: np.ndarray, i: int) -> str:
-    """", pressing it onto the primary locators": the datum a clamp pushes the part against ("" if none)."""
+    """", onto A": the datum a clamp presses the part onto or against ("" if none)."""
     best, word = np.cos(np.radians(30)), ""
-    for k, name in enumerate(_DATUM_NAMES):
+    for k in range(len(_DATUM_NAMES)):
         if not (groups == k).any():
             continue
         # a clamp pushing along the inward normal opposite to the datum's locators presses onto them
         against = -r.normals[groups == k].mean(axis=0)
         cos = float(r.normals[i] @ against / np.linalg.norm(against))
         if cos >= best:
-            best, word = cos, f", pressing it {'onto' if k == 0 else 'against'} the {name} locators"
+            best, word = cos, f", {'onto' if k == 0 else 'against'} {_DATUM_LETTERS[k]}"
     return word
 
 
-def _clamp_order(r: Realisation) -> list[int]:
-    """Clamps pressing towards the primary (down) first, then side clamps; each in contact order."""
+def clamp_order(realisation: Realisation) -> list[int]:
+    """The contacts of the realised clamps in the order the operator closes them.
+
+    Side clamps first (pushing the part onto its secondary and tertiary locators while it can still
+    slide), then clamps pushing up, then down clamps (once a down clamp presses the part onto the
+    primary locators, friction holds it where it is); within each, in contact order.
+
+    Returns
+    -------
+    list of int
+        Contact indices, every realised clamp once.
+    """
+    _check(realisation)
+    r = realisation
+    rank = {"side": 0, "up": 1, "down": 2}
     clamps = [i for i in range(len(r)) if r.roles[i] == "clamp" and r.element[i]]
-    return sorted(clamps, key=lambda i: (r.catalog.element(r.element[i]).direction != "down", i))
+    return sorted(clamps, key=lambda i: (rank[r.catalog.element(r.element[i]).direction], i))
 
 
 def _scheme(groups: np.ndarray) -> str:
@@ -404,7 +558,7 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
     groups = datum_groups(r)
     plate = r.catalog.plate
     rows = []
-    role_words = {0: "primary", 1: "secondary", 2: "tertiary", -1: "clamp"}
+    role_words = {0: "A primary", 1: "B secondary", 2: "C tertiary", -1: "clamp"}
     for i, e in enumerate(r.elements()):
         if e is None:
             rows.append(f'<tr class="bad"><td>{i}</td><td>{_esc(r.roles[i])}</td>'
@@ -418,8 +572,7 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
     bom_rows = "".join(f"<tr><td>{int(q)}</td><td>{_esc(el)}</td><td>{_esc(d)}</td></tr>"
                        for el, d, q in bom.itertuples(index=False))
     steps = "".join(f"<li>{s}</li>" for s in _loading_steps(r, groups, datums))
-    datum_text = ", ".join(f"{name}: <b>{_esc(d)}</b>" for name, d in zip(_DATUM_NAMES, datums or (), strict=False)
-                           if str(d).strip()) or "as the locators give them"
+    datum_text = "<br>".join(f"<b>{_esc(d)}</b>" for d in datum_labels(r, datums)) or "as the locators give them"
     checks = []
     if build is not None:
         checks.append("elements clear the part, the plate and each other" if build.status == "OK"
@@ -444,10 +597,10 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
 <section class="cols"><div>
 <h2>Elements</h2><table class="els"><thead><tr><th>#</th><th>datum</th><th>element</th><th>hole</th><th>height</th><th>reach</th><th>angle</th><th>force</th></tr></thead><tbody>{"".join(rows)}</tbody></table>
 <h2>Bill of materials</h2><table class="bom"><thead><tr><th>qty</th><th>element</th><th>description</th></tr></thead><tbody>{bom_rows}</tbody></table>
-</div><div>
-<h2>Datum faces</h2><p>{datum_text}{(" · " + _esc(setup_note)) if setup_note else ""}</p>
-<h2>Loading order</h2><ol class="steps"><li>Fit each element in its hole and set its height (table), tip towards the part.</li>{steps}</ol>
 <h2>Checks</h2><p>{" · ".join(checks) or "not run"}</p>
+</div><div>
+<h2>Datum faces</h2><p>{datum_text}{('<br><small>' + _esc(setup_note) + '</small>') if setup_note else ""}</p>
+<h2>Loading order</h2><ol class="steps"><li>Fit each element in its hole and set its height (table), tip towards the part.</li>{steps}</ol>
 </div></section>
 <footer>Lengths in mm, plate coordinates (x along columns A, B, …; y along rows 1, 2, …; z up from the plate's top face); angles in degrees from +x; forces in N. Element figures are the catalogue's nominal values.</footer>
 </main></body></html>
