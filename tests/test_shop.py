@@ -356,3 +356,71 @@ def test_the_plan_labels_overlap_nothing_but_the_plate(held_out_study):
                 assert not overlap(a, b), (i, j)
         for b in boxes["posts"]:
             assert not overlap(a, b), i
+
+
+# -- the report's 3-D view shows the fixture as built ----------------------------------------------
+
+def _report_scene(report: Path) -> trimesh.Scene:
+    """The GLB report.html embeds, loaded back."""
+    import base64
+    import io
+
+    text = report.read_text(encoding="utf-8")
+    data = re.search(r'src="data:model/gltf-binary;base64,([A-Za-z0-9+/=]+)"', text).group(1)
+    return trimesh.load(io.BytesIO(base64.b64decode(data)), file_type="glb", force="scene")
+
+
+@pytest.mark.slow
+def test_the_reports_3d_view_shows_the_built_fixture_not_fixels(held_out_study):
+    """The report's scene draws rank 1 as fixture-best.glb holds it: the plate and one body per row
+    of fixture.csv (same names, same bodies: the report's, turned into plate coordinates by
+    setup.transform and to glTF's y-up, are fixture-best.glb's), under rank 1's materials by role;
+    rank 1 has no fixel bodies, other layouts keep theirs."""
+    out = held_out_study
+    fx = pd.read_csv(out / "fixture.csv")
+    T = np.array(json.loads((out / "summary.json").read_text())["setup"]["transform"])
+    rank1 = int(pd.read_csv(out / "layouts.csv").set_index("rank").loc[1, "layout_id"])
+    scene = _report_scene(out / "report.html")
+    placed = _placed(scene)
+    elements = sorted((n for n in placed if n.startswith("element_")), key=lambda n: int(n.split("_")[1]))
+    assert len(elements) == len(fx)
+    assert [n.split("_", 2)[2] for n in elements] == [f"{e}_{h}" for e, h in zip(fx["element"], fx["hole"], strict=True)]
+    assert f"plate-{rank1}" in placed
+    assert f"layout-{rank1}" not in scene.geometry and f"clamps-{rank1}" not in scene.geometry   # no fixels
+    assert any(n.startswith("layout-") for n in scene.geometry), "the other layouts keep their fixels"
+    for name, row in zip(elements, fx.itertuples(), strict=True):
+        kind = "clamps" if row.role == "clamp" else "layout"
+        assert scene.geometry[name].visual.material.name == f"{kind}-{rank1}"
+    best = _placed(trimesh.load(out / "fixture-best.glb", force="scene"))
+    y_up = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1.0]])
+    for name in [*elements, "plate"]:
+        mine = placed[name if name != "plate" else f"plate-{rank1}"]
+        theirs = trimesh.transform_points(best[name].vertices, y_up @ T)
+        np.testing.assert_allclose(mine.bounds, [theirs.min(axis=0), theirs.max(axis=0)], atol=1e-3)
+    # the part stands on the plate: plate coordinates' +z is the view's +y
+    part = placed["part"]
+    assert part.bounds[0, 1] > placed[f"plate-{rank1}"].bounds[1, 1] - 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_the_built_fixture_is_shown_for_rank_1_and_hidden_for_the_others(held_out_study):
+    """In the browser: rank 1 opens with its plate, its elements (locators and the clamp) and its
+    force arrows visible; selecting another layout shows that layout's fixels and hides the plate."""
+    from browser import open_page, wait_for
+
+    layouts = pd.read_csv(held_out_study / "layouts.csv")
+    ranked = layouts[layouts["rank"].notna()].sort_values("rank")
+    best, other = (int(v) for v in ranked["layout_id"].iloc[:2])
+    visible = """() => document.getElementById('viewer').model.materials
+        .filter(m => /^(layout|clamps|normals|plate)-/.test(m.name) && m.pbrMetallicRoughness.baseColorFactor[3] > 0)
+        .map(m => m.name).filter((n, i, all) => all.indexOf(n) === i).sort()"""
+    with open_page((held_out_study / "report.html").as_uri()) as (page, log):
+        wait_for(page, "document.getElementById('viewer').dataset.loaded === 'true'", timeout_s=60)
+        wait_for(page, f"document.getElementById('viewer').dataset.shownLayout === '{best}'", timeout_s=10)
+        assert page.evaluate(visible) == sorted([f"clamps-{best}", f"layout-{best}", f"normals-{best}", f"plate-{best}"])
+        page.click(f'#ranked tr[data-layout="{other}"] td:nth-child(3)')
+        wait_for(page, f"document.getElementById('viewer').dataset.shownLayout === '{other}'", timeout_s=10)
+        assert set(page.evaluate(visible)) <= {f"clamps-{other}", f"layout-{other}", f"normals-{other}"}
+        assert f"layout-{other}" in page.evaluate(visible)
+    assert not log.page_errors and not log.console_errors

@@ -16,13 +16,10 @@ import json
 import logging
 from pathlib import Path
 
-import numpy as np
-
 from .._shared.files import atomic_write_bytes, atomic_write_text
 from ..access.fixels import export_assembly, fixture_assembly
-from ..config import UNITS
-from ..hardware.assembly import hardware_scene
 from .html import VIEWER_FILE, asset_relative, render_report, viewer_asset_bytes
+from .scene import BuiltFixture, built_fixture
 from .thumbnail import thumbnail_png
 from .units import report_view
 from .writers import (
@@ -72,19 +69,16 @@ REPORT_FILES = {
 _NEEDED = ("part", "faces", "config", "layouts", "contacts", "faces_table", "summary")
 
 
-def _write_best_fixture(result, out: Path) -> dict[str, Path]:
+def _write_best_fixture(result, out: Path, built: BuiltFixture | None) -> dict[str, Path]:
     """The rank-1 fixture as one assembly, GLB and STL (nothing if no rank 1): the part with the
-    plate and the catalogue elements where the study built it, else the part and its fixels."""
+    plate and the catalogue elements where the study built it (``built``), else the part and its fixels."""
     ranked = result.layouts[result.layouts["rank"] == 1]
     if ranked.empty:
         for name in FIXTURE_FILES.values():  # a rerun must not leave an old layout's assembly
             (out / name).unlink(missing_ok=True)
         return {}
-    shop = getattr(result, "shop", None) or {}
-    if shop.get("realisation") is not None and shop.get("solids") is not None:
-        # plate mm -> the part's frame in mm -> the unit of the (report-unit) mesh
-        to_part = np.diag([1 / UNITS[result.part.units]] * 3 + [1.0]) @ np.array(shop["solids"]["to_part"])
-        scene = hardware_scene(result.part.mesh, shop["realisation"], to_part)
+    if built is not None:
+        scene = built.assembly
     else:
         contacts = result.contacts[result.contacts["layout_id"] == int(ranked["layout_id"].iloc[0])]
         scene = fixture_assembly(result.part.mesh, contacts[["x", "y", "z"]].to_numpy(float),
@@ -165,7 +159,9 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline",
     write_table(contacts, paths["contacts"], CONTACT_COLUMNS, name="contacts")
     write_table(faces_for_csv(view.faces_table), paths["faces"], FACE_COLUMNS, name="faces_table")
     write_json(summary, paths["summary"])
-    paths.update(_write_best_fixture(view, out))
+    # the rank-1 fixture as built: fixture-best.glb and the report's 3-D view show the same bodies
+    built = built_fixture(view)
+    paths.update(_write_best_fixture(view, out, built))
     # the batch index's picture of the rank-1 fixture (made here, in the worker, without a browser)
     atomic_write_bytes(paths["thumbnail"], thumbnail_png(view))
     # plate coordinates and catalogue sizes are mm by definition (hardware/): not converted
@@ -186,6 +182,6 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline",
     else:
         solids.unlink(missing_ok=True)
     # the page last: a folder whose report.html is new has new tables too
-    atomic_write_text(paths["report"], render_report(view, viewer_src=viewer_src))
+    atomic_write_text(paths["report"], render_report(view, viewer_src=viewer_src, built=built))
     logger.debug("report written to %s", out)
     return paths

@@ -25,7 +25,7 @@ import pandas as pd
 from .. import status as st
 from ..tables import REJECTED_PER_STATUS
 from . import plots
-from .scene import MAX_SCENE_LAYOUTS, SceneInfo, scene_glb
+from .scene import MAX_SCENE_LAYOUTS, SceneInfo, built_fixture, scene_glb
 from .style import BASE_CSS, asset_text, esc, fmt_value, page
 from .writers import json_text
 
@@ -374,16 +374,29 @@ def _ranked_section(ranked: pd.DataFrame, n_ranked: int, scene: SceneInfo) -> tu
     return table, "".join(f"<p class=note>{esc(n)}</p>" for n in notes)
 
 
-def _viewer(part_name: str, glb: bytes, scene_notes: str) -> str:
-    """The 3-D view of the part and the selected layout's fixels, with its tools and details panel."""
-    glb_uri = "data:model/gltf-binary;base64," + base64.b64encode(glb).decode("ascii")
+def _viewer(part_name: str, scene: SceneInfo, scene_notes: str) -> str:
+    """The 3-D view of the part and the selected layout's fixels (or, for a layout built from the
+    catalogue, its plate and elements), with its tools and details panel."""
+    glb_uri = "data:model/gltf-binary;base64," + base64.b64encode(scene.glb).decode("ascii")
+    x, y, z = scene.frame_centre
+    # framed on the part and its elements: a whole baseplate in view would make the part a speck
+    framing = (f'camera-target="{x:.6g}m {y:.6g}m {z:.6g}m" camera-orbit="-35deg 65deg {2.0 * scene.frame_radius:.6g}m" '
+               if scene.built_layout is not None else 'camera-orbit="-35deg 65deg auto" ')
+    built = scene.built_layout is not None
+    shows = "the selected layout's fixels, or for the built one its plate and catalogue elements" if built \
+        else "the fixels of the selected layout"
+    key = ('rank 1 as built: the baseplate and the catalogue elements (<span class="key locator">locators</span>, '
+           '<span class="key clamp">clamps</span>), the bodies of fixture-best.glb; other layouts: fixels'
+           if built else
+           'fixels: <span class="key locator">locators</span>, <span class="key clamp">clamps</span>')
     return "".join([
-        '<div class="side"><model-viewer id="viewer" camera-controls interaction-prompt="none" camera-orbit="-35deg 65deg auto" '
+        '<div class="side"><model-viewer id="viewer" camera-controls interaction-prompt="none" ' + framing +
         'shadow-intensity="0.4" exposure="1.05" tone-mapping="neutral" '
-        f'alt="{esc(part_name)} with the fixels of the selected layout" src="{glb_uri}"></model-viewer>',
+        f'alt="{esc(part_name)} with {shows}" src="{glb_uri}"'
+        + (f' data-built-layout="{scene.built_layout}"' if built else "") + '></model-viewer>',
         '<div class="viewer-tools"><label><input type="checkbox" id="see-through" checked> see-through '
         'part</label> <span class=muted>drag to turn, scroll to zoom; faces coloured by face id; '
-        'fixels: <span class="key locator">locators</span>, <span class="key clamp">clamps</span>; '
+        f'{key}; '
         '<span class="key force">blue arrows</span>: contact forces along the inward normals, length '
         'proportional to the normal force</span></div>',
         scene_notes,
@@ -513,7 +526,11 @@ def _clamping_section(fx: dict, cl: dict, faces: np.ndarray) -> str:
             + "</div></div></section>")
 
 
-def render_report(result, *, viewer_src: str | None = None) -> str:
+#: render_report's default: the built fixture is worked out from the result
+_FROM_RESULT = object()
+
+
+def render_report(result, *, viewer_src: str | None = None, built=_FROM_RESULT) -> str:
     """The text of report.html for ``result``.
 
     Parameters
@@ -522,6 +539,10 @@ def render_report(result, *, viewer_src: str | None = None) -> str:
     viewer_src : str, optional
         A relative URL of the model-viewer bundle (a batch's shared assets folder); by default
         the bundle is inlined.
+    built : BuiltFixture or None, optional
+        The rank-1 fixture as built (:func:`~fixturekit.report.scene.built_fixture`, computed from
+        ``result`` by default): the 3-D view draws it, the plate and the catalogue elements, in
+        place of that layout's fixels.
 
     Returns
     -------
@@ -532,7 +553,9 @@ def render_report(result, *, viewer_src: str | None = None) -> str:
     units = str(part.units)
     ranked = layouts[layouts["rank"].notna()].sort_values("rank", kind="mergesort").head(int(config.ranking.report_top))
     selected = int(ranked["layout_id"].iloc[0]) if len(ranked) else None
-    scene: SceneInfo = scene_glb(result, ranked["layout_id"].to_numpy(), selected=selected)
+    if built is _FROM_RESULT:
+        built = built_fixture(result)
+    scene: SceneInfo = scene_glb(result, ranked["layout_id"].to_numpy(), selected=selected, built=built)
     ranked_html, scene_notes = _ranked_section(ranked, int(layouts["rank"].notna().sum()), scene)
     config_dict = summary.get("config") or config.to_dict()
     data = {"layouts": _layout_details(ranked, contacts), "selected": selected, "units": units,
@@ -551,7 +574,7 @@ def render_report(result, *, viewer_src: str | None = None) -> str:
         warnings=_warnings(summary, part, config),
         verdict=_verdict(summary, layouts, units),
         ranked=ranked_html,
-        viewer=_viewer(part.name, scene.glb, scene_notes),
+        viewer=_viewer(part.name, scene, scene_notes),
         fixture=_fixture_sections(summary, contacts, units),
         overview=_overview(layouts, summary),
         rejected=_rejected_section(layouts),

@@ -11,8 +11,15 @@ The GLB holds
   :data:`ARROW_FRACTION` of the part's diagonal; an arrow is never shorter than
   :data:`MIN_ARROW_SCALE` of that, so a small force stays visible).
 
+When the study built its rank-1 fixture from a catalogue (``result.shop``), that layout is drawn
+as built instead of as fixels: the baseplate (material ``plate-<id>``) and one body per catalogue
+element (geometry ``element_<contact>_<id>_<hole>``, under ``layout-<id>`` or ``clamps-<id>`` by
+role), the same bodies as ``fixture-best.glb`` (:func:`built_fixture`).
+
 Layout materials use alpha mode MASK, so the page hides a layout by setting its base colour's
-alpha to 0. The scene is turned from the part's z-up frame to glTF's y-up frame for display.
+alpha to 0. The scene is turned from the part's z-up frame to glTF's y-up frame for display; with a
+built fixture it is first put in plate coordinates (setup.transform), so the part stands on the
+plate as in the shop.
 """
 
 from __future__ import annotations
@@ -26,11 +33,13 @@ from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
 from ..access import fixels
+from ..config import UNITS
+from ..hardware.assembly import hardware_scene
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["ARROW_FRACTION", "ARROW_RGBA", "CLAMP_RGBA", "LOCATOR_RGBA", "MIN_ARROW_SCALE", "SceneInfo", "face_palette",
-           "scene_glb"]
+__all__ = ["ARROW_FRACTION", "ARROW_RGBA", "CLAMP_RGBA", "LOCATOR_RGBA", "MIN_ARROW_SCALE", "PLATE_RGBA",
+           "BuiltFixture", "SceneInfo", "built_fixture", "face_palette", "scene_glb"]
 
 #: the part mesh is simplified (vertex clustering) above this many triangles
 MAX_PART_TRIANGLES = 200_000
@@ -41,6 +50,8 @@ MAX_SCENE_LAYOUTS = 60
 #: any role but "clamp" is a locator
 LOCATOR_RGBA = (245, 148, 20, 255)
 CLAMP_RGBA = (219, 41, 41, 255)
+#: the baseplate of a built fixture
+PLATE_RGBA = (150, 158, 168, 255)
 #: the force arrows: a blue that neither role colour nor the face palette's soft tints resemble
 ARROW_RGBA = (25, 80, 230, 255)
 #: the longest arrow of a layout (its largest normal force), as a fraction of the part's diagonal
@@ -62,10 +73,55 @@ class SceneInfo:
     #: triangles of the part as embedded / in the part's mesh
     part_triangles: int
     source_triangles: int
+    #: the layout drawn as its built fixture (plate and catalogue elements), None if none
+    built_layout: int | None = None
+    #: (3,) centre and radius of what the view should frame (glTF y-up, the scene's unit): the part
+    #: and the built fixture's elements (a whole baseplate would make the part a speck)
+    frame_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    frame_radius: float = 1.0
 
     @property
     def simplified(self) -> bool:
         return self.part_triangles < self.source_triangles
+
+
+@dataclass(frozen=True)
+class BuiltFixture:
+    """A layout's catalogue hardware, in the part's frame and the result's unit."""
+
+    #: the layout it realises
+    layout_id: int
+    #: the baseplate with its bores
+    plate: trimesh.Trimesh
+    #: (name, mesh, role) per contact, in contact order: ``element_<contact>_<id>_<hole>``
+    elements: tuple[tuple[str, trimesh.Trimesh, str], ...]
+    #: :func:`~fixturekit.hardware.assembly.hardware_scene`: the part, the plate and the elements,
+    #: what fixture-best.glb and .stl hold
+    assembly: trimesh.Scene
+    #: (4, 4) rigid: the part's frame -> plate coordinates, both in the result's unit (setup.transform)
+    to_plate: np.ndarray
+
+
+def built_fixture(result) -> BuiltFixture | None:
+    """The rank-1 fixture as built (``result.shop``), or None when the study built none.
+
+    The bodies are :func:`fixturekit.hardware.assembly.hardware_scene`'s, which ``fixture-best.glb``
+    holds: the plate and one solid per element, placed in the frame and unit of ``result.part``.
+    """
+    shop = getattr(result, "shop", None) or {}
+    ranked = result.layouts[result.layouts["rank"] == 1]
+    if shop.get("realisation") is None or shop.get("solids") is None or ranked.empty:
+        return None
+    # plate mm -> the part's frame in mm -> the unit of the (report-unit) mesh
+    unit = np.diag([1 / UNITS[result.part.units]] * 3 + [1.0])
+    to_part = unit @ np.array(shop["solids"]["to_part"])
+    to_plate = unit @ np.linalg.inv(np.array(shop["solids"]["to_part"])) @ np.linalg.inv(unit)
+    scene = hardware_scene(result.part.mesh, shop["realisation"], to_part)
+    roles = [str(role) for role in shop["realisation"].roles]
+    names = sorted((n for n in scene.geometry if n.startswith("element_")), key=lambda n: int(n.split("_")[1]))
+    return BuiltFixture(layout_id=int(ranked["layout_id"].iloc[0]), plate=scene.geometry["plate"],
+                        elements=tuple((n, scene.geometry[n], roles[int(n.split("_")[1])]) for n in names),
+                        assembly=scene, to_plate=to_plate)
 
 
 def face_palette(n_faces: int) -> np.ndarray:
@@ -155,7 +211,7 @@ def _material(name: str, rgba: tuple[int, int, int, int], visible: bool) -> PBRM
 
 
 def scene_glb(result, layout_ids, *, selected: int | None = None,
-              max_triangles: int = MAX_PART_TRIANGLES) -> SceneInfo:
+              max_triangles: int = MAX_PART_TRIANGLES, built: BuiltFixture | None = None) -> SceneInfo:
     """Build the report's GLB.
 
     Parameters
@@ -169,6 +225,9 @@ def scene_glb(result, layout_ids, *, selected: int | None = None,
         The layout visible when the file opens (the others start hidden).
     max_triangles : int
         The part mesh is simplified above this many triangles.
+    built : BuiltFixture, optional
+        A layout's catalogue hardware (:func:`built_fixture`): that layout is drawn as its plate and
+        elements, not as fixels (its force arrows stay).
 
     Returns
     -------
@@ -181,7 +240,9 @@ def scene_glb(result, layout_ids, *, selected: int | None = None,
                          f"got {len(tri_face)}")
     scene = trimesh.Scene()
     part = _part_mesh(mesh, tri_face, max_triangles)
-    scene.add_geometry(part, geom_name="part", node_name="part", transform=_Z_UP_TO_Y_UP)
+    # with a built fixture everything stands as on the plate (its +z up), else the part's +z is up
+    root = _Z_UP_TO_Y_UP @ built.to_plate if built is not None else _Z_UP_TO_Y_UP
+    scene.add_geometry(part, geom_name="part", node_name="part", transform=root)
 
     ids = tuple(int(i) for i in list(layout_ids)[:MAX_SCENE_LAYOUTS])
     contacts = result.contacts
@@ -195,10 +256,15 @@ def scene_glb(result, layout_ids, *, selected: int | None = None,
         forces = rows["normal_force"].to_numpy(dtype=float)
         clamp = (rows["role"].astype(str).str.strip().str.lower() == "clamp").to_numpy() \
             if "role" in rows else np.zeros(len(rows), bool)
-        body = fixels.fixel_solids(result.config.fixel).full
-        poses = fixels.fixel_transforms(points, normals)
-        parts = [("layout", (body, poses[~clamp]), LOCATOR_RGBA), ("clamps", (body, poses[clamp]), CLAMP_RGBA),
-                 ("normals", _normal_arrows(points, normals, forces, arrow_length), ARROW_RGBA)]
+        arrows = ("normals", _normal_arrows(points, normals, forces, arrow_length), ARROW_RGBA)
+        if built is not None and layout_id == built.layout_id:
+            _add_built(scene, built, visible, root)
+            parts = [arrows]
+        else:
+            body = fixels.fixel_solids(result.config.fixel).full
+            poses = fixels.fixel_transforms(points, normals)
+            parts = [("layout", (body, poses[~clamp]), LOCATOR_RGBA), ("clamps", (body, poses[clamp]), CLAMP_RGBA),
+                     arrows]
         for kind, (mesh_k, poses), rgba in parts:
             if not len(poses):
                 continue
@@ -207,10 +273,32 @@ def scene_glb(result, layout_ids, *, selected: int | None = None,
             mesh_k = mesh_k.copy()
             mesh_k.visual = TextureVisuals(material=_material(name, rgba, visible))
             scene.add_geometry(mesh_k, geom_name=name, node_name=f"{name}-0",
-                               transform=_Z_UP_TO_Y_UP @ poses[0])
+                               transform=root @ poses[0])
             for i in range(1, len(poses)):
                 scene.graph.update(frame_to=f"{name}-{i}", frame_from=scene.graph.base_frame,
-                                   matrix=_Z_UP_TO_Y_UP @ poses[i], geometry=name)
+                                   matrix=root @ poses[i], geometry=name)
     glb = scene.export(file_type="glb", include_normals=True)
+    shown = built is not None and built.layout_id in contacts["layout_id"].to_numpy()
+    # frame the part and the elements (glTF y-up): the plate is context, not the subject
+    framed = [np.asarray(mesh.bounds)] + ([m.bounds for _, m, _ in built.elements] if shown else [])
+    corners = trimesh.transform_points(np.vstack([trimesh.bounds.corners(b) for b in framed]), root)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
     return SceneInfo(glb=glb, layout_ids=ids, part_triangles=len(part.faces),
-                     source_triangles=len(mesh.faces))
+                     source_triangles=len(mesh.faces), built_layout=built.layout_id if shown else None,
+                     frame_centre=tuple(float(c) for c in (lo + hi) / 2),
+                     frame_radius=float(np.linalg.norm(hi - lo) / 2) or 1.0)
+
+
+def _add_built(scene: trimesh.Scene, built: BuiltFixture, visible: bool, root: np.ndarray) -> None:
+    """The plate and each element of a built layout, each its own mesh (placed in the part's frame;
+    the nodes hold ``root``), under the layout's materials."""
+    lid = built.layout_id
+    plate = built.plate.copy()
+    plate.unmerge_vertices()   # flat faces: averaged normals streak across the bored top face
+    plate.visual = TextureVisuals(material=_material(f"plate-{lid}", PLATE_RGBA, visible))
+    scene.add_geometry(plate, geom_name=f"plate-{lid}", node_name=f"plate-{lid}", transform=root)
+    for name, body, role in built.elements:
+        kind, rgba = ("clamps", CLAMP_RGBA) if role == "clamp" else ("layout", LOCATOR_RGBA)
+        body = body.copy()
+        body.visual = TextureVisuals(material=_material(f"{kind}-{lid}", rgba, visible))
+        scene.add_geometry(body, geom_name=name, node_name=name, transform=root)

@@ -76,11 +76,12 @@
       "the LP's dual solution; ξ bound is the inclination bound of eq. (36) of Zheng & Qian (2006).", 'muted'));
   }
 
-  // -- the 3-D view: only the selected layout's fixels (locators, clamps) and force arrows are opaque --
+  // -- the 3-D view: only the selected layout's fixels (locators, clamps; a built layout's plate and
+  //    elements) and force arrows are opaque --
   function applyView() {
     if (!viewer.loaded || !viewer.model) return;
     for (const m of viewer.model.materials) {
-      const match = /^(layout|clamps|normals)-(.+)$/.exec(m.name || '');
+      const match = /^(layout|clamps|normals|plate)-(.+)$/.exec(m.name || '');
       const pbr = m.pbrMetallicRoughness;
       const c = pbr.baseColorFactor;
       if (match) {
