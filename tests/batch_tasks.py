@@ -67,3 +67,29 @@ def seeding_digest_task(part_path: str, config_dict: dict, out_dir: str, assets:
     record = digest_task(part_path, config_dict, out_dir, assets)
     record["top_layouts"] = [{"layout_id": 1, "contact": k, "x": float(k), "y": 0.0, "z": 0.0} for k in range(4)]
     return record
+
+
+def fixture_digest_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "inline") -> dict:
+    """:func:`digest_task` for a scheme study: its summary.json also holds the rank-1 fixture's
+    figures (locating, clamping, the catalogue build: every other part built, the others not, with
+    a reason), and the record carries them as ``study_task`` does, read back from that file."""
+    from fixturekit.runs.tasks import fixture_figures
+
+    record = digest_task(part_path, config_dict, out_dir, assets)
+    if record["status"] != "ok":
+        return record
+    h = int(hashlib.sha256(Path(part_path).read_bytes()).hexdigest()[:8], 16)
+    built = h % 2 == 0
+    summary = {"part": Path(part_path).name, "units": "mm", "report_units": "mm", "counts": {"ranked": 3},
+               "best": {"p": record["best_p"], "layout_id": record["best_layout_id"]},
+               "fixture": {"layout": {"layout_id": record["best_layout_id"],
+                                      "locating": {"deterministic": h % 3 != 0, "worst_error": (h % 997) / 1000 + 1e-4},
+                                      "clamping": {"holds": True, "total_clamp_force": 100 + h % 500 + 0.3125}}},
+               "hardware": {"catalog": "c.toml", "transform": [[1.0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+                            if built else None, "elements": 7 + h % 3 if built else None,
+                            "rank_1": {"buildable": built, "reason": "" if built else
+                                       "contact 2: no free grid hole within reach of an element that fits"}}}
+    path = Path(out_dir) / "summary.json"
+    path.write_text(json.dumps(summary))
+    record.update(fixture_figures(json.loads(path.read_text())))
+    return record

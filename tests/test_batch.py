@@ -253,6 +253,60 @@ def test_progress_lines_count_and_estimate(tmp_path, caplog):
     assert "ETA" in lines[0] and "ETA" not in lines[-1] and "best p" in lines[0]
 
 
+def _index_cells(page: str) -> dict[str, dict[str, str]]:
+    """index.html's keyed cells per part: {part: {data-key: data-v}} (and the text of each, as "key:text")."""
+    rows = {}
+    for part, body in re.findall(r'<tr class="ok" data-part="([^"]+)">(.*?)</tr>', page, flags=re.S):
+        cells = dict(re.findall(r'<td data-key="([a-z_]+)" data-v="([^"]*)"', body))
+        cells |= {f"{k}:text": t for k, t in re.findall(r'<td data-key="([a-z_]+)"[^>]*>([^<]*)</td>', body)}
+        rows[part] = cells
+    return rows
+
+
+def test_a_scheme_batch_index_leads_with_each_parts_fixture_from_its_summary_json(tmp_path, caplog):
+    """For a 3-2-1 batch the index's first figures are rank 1's, and each equals its part's
+    summary.json: locates (locator rank 6), buildable (hardware.rank_1, with the reason), elements,
+    total clamp force N, position error; p comes after them. batch.csv holds the same, and the
+    progress lines give clamp force and buildable, not p."""
+    paths = _parts(tmp_path / "in", {f"p{i}.stl": f"part {i}".encode() for i in range(4)})
+    out = tmp_path / "out"
+    with caplog.at_level(logging.INFO, logger="fixturekit"):
+        table = run_batch(paths, out, workers=1, task=batch_tasks.fixture_digest_task)
+    page = (out / "index.html").read_text()
+    header = re.findall(r"<th>([^<]+)</th>", page)
+    assert header[:8] == ["fixture", "part", "status", "locates", "buildable", "elements", "clamp force",
+                          "position error"]
+    assert header.index("best p") > header.index("position error")
+    cells = _index_cells(page)
+    csv = pd.read_csv(out / "batch.csv", keep_default_na=False).set_index("part")
+    built = set()
+    for row in table.itertuples():
+        summary = json.loads((out / row.report).parent.joinpath("summary.json").read_text())
+        layout, hardware = summary["fixture"]["layout"], summary["hardware"]
+        mine = cells[row.part]
+        assert mine["locates"] == ("locates" if layout["locating"]["deterministic"] else "does not locate")
+        assert float(mine["clamp_force"]) == layout["clamping"]["total_clamp_force"]
+        assert mine["clamp_force:text"] == f"{layout['clamping']['total_clamp_force']:.0f} N"
+        assert float(mine["position_error"]) == layout["locating"]["worst_error"]
+        assert mine["buildable"] == str(hardware["rank_1"]["buildable"]).lower()
+        if hardware["rank_1"]["buildable"]:
+            built.add(row.part)
+            assert mine["buildable:text"] == "yes" and int(mine["elements"]) == hardware["elements"]
+        else:
+            assert mine["buildable:text"] == f"no: {hardware['rank_1']['reason']}" and mine["elements"] == ""
+        assert csv.loc[row.part, "clamp_force"] == layout["clamping"]["total_clamp_force"]
+        assert csv.loc[row.part, "build_reason"] == hardware["rank_1"]["reason"]
+    assert 0 < len(built) < len(table), "the parts cover both outcomes"
+    lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("[")]
+    assert len(lines) == 4 and not any("best p" in line for line in lines)
+    for line in lines:
+        part = line.split("] ", 1)[1].split(":", 1)[0]
+        force = json.loads((out / table.set_index("part").loc[part, "report"]).parent.joinpath("summary.json")
+                           .read_text())["fixture"]["layout"]["clamping"]["total_clamp_force"]
+        assert f"clamps {force:.0f} N" in line
+        assert ("buildable (" in line) if part in built else ("not buildable (contact 2: no free grid hole" in line)
+
+
 def test_cli_progress_bar_on_a_terminal_lines_otherwise_none_when_quiet(monkeypatch, capsys):
     logger = logging.getLogger("fixturekit")
     level = logger.level

@@ -424,3 +424,22 @@ def test_the_built_fixture_is_shown_for_rank_1_and_hidden_for_the_others(held_ou
         assert set(page.evaluate(visible)) <= {f"clamps-{other}", f"layout-{other}", f"normals-{other}"}
         assert f"layout-{other}" in page.evaluate(visible)
     assert not log.page_errors and not log.console_errors
+
+
+@pytest.mark.slow
+def test_a_study_tasks_fixture_figures_are_its_summary_jsons(tmp_path):
+    """What a batch row shows of a real scheme study (the held-out part and catalogue, one clamp)
+    is what its summary.json says: locates, built, elements, total clamp force, position error."""
+    from fixturekit.runs.tasks import study_task
+
+    config = _config("study", INCH_BLOCK, "--out", tmp_path, "--catalog", HELD_OUT, "--clamps", "1")
+    record = study_task(str(INCH_BLOCK), config.to_dict(), str(tmp_path))
+    assert record["status"] == "ok", record["error"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    layout = summary["fixture"]["layout"]
+    assert record["locates"] == ("locates" if layout["locating"]["deterministic"] else "does not locate")
+    assert record["buildable"] is True and summary["hardware"]["rank_1"] == {"buildable": True, "reason": ""}
+    assert record["elements"] == summary["hardware"]["elements"] == len(pd.read_csv(tmp_path / "fixture.csv"))
+    assert record["clamp_force"] == layout["clamping"]["total_clamp_force"]
+    assert record["position_error"] == layout["locating"]["worst_error"]
+    assert record["length_unit"] == summary["report_units"] == "mm"

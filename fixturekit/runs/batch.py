@@ -44,16 +44,19 @@ from ..progress import Progress
 from ..report.batch_page import index_html
 from .engines import Engine, failed_record, make_engine
 from .store import ASSETS, ResultStore, TaskKey, canonical_json, config_sha256, file_sha256
-from .tasks import _best_words, _write_files, portable_task, study_task
+from .tasks import FIXTURE_FIELDS, _best_words, _write_files, portable_task, study_task
 
 __all__ = ["BATCH_COLUMNS", "Job", "LogProgress", "check_paths", "is_url", "local_out", "make_job", "open_engine",
            "portable_task", "publish", "rows_frame", "run_batch", "run_jobs", "run_on_engine", "study_task"]
 
 log = logging.getLogger(__name__)
 
-#: columns of batch.csv, in order
+#: columns of batch.csv, in order: then the rank-1 fixture's figures from the part's summary.json
+#: (:func:`fixturekit.runs.tasks.fixture_figures`: locates, buildable, build_reason, elements,
+#: clamp_force N, position_error and its length_unit)
 BATCH_COLUMNS = ["part", "path", "status", "error", "faces", "candidates", "layouts", "force_closure",
-                 "ranked", "best_p", "best_layout_id", "verdict", "seconds", "cached", "report", "thumbnail"]
+                 "ranked", "best_p", "best_layout_id", "verdict", "seconds", "cached", "report", "thumbnail",
+                 *FIXTURE_FIELDS]
 
 
 #: names a study folder may not take (the batch's and sweep's own files)
@@ -221,6 +224,9 @@ def _row(job: Job, record: dict, cached: bool) -> dict[str, Any]:
            "error": record.get("error") or ""}
     for name in ("faces", "candidates", "layouts", "force_closure", "ranked", "best_p", "best_layout_id"):
         row[name] = record.get(name) if ok else None
+    # a record from before the fixture's figures were recorded has none (empty cells)
+    for name in FIXTURE_FIELDS:
+        row[name] = record.get(name) if ok else None
     # a record from before verdicts were recorded: the same words from its best p
     row["verdict"] = (record.get("verdict") or _best_words(record.get("best_p"), record.get("best_layout_id"),
                                                            record.get("layouts"))) if ok else ""
@@ -246,15 +252,29 @@ class LogProgress:
         eta = ""
         if self.computed and done < total:
             eta = f", ETA {_duration(elapsed / self.computed * (total - done))}"
-        if row["status"] != "ok":
-            what = row["error"]
-        elif row["best_p"] is None:
-            what = "no accessible force-closure layout"
-        else:
-            what = f"best p {row['best_p']:.4g}"
+        what = _progress_words(row)
         seconds = f", {row['seconds']:.1f} s" if row["seconds"] is not None else ""
         log.info("[%d/%d] %s: %s%s, %s%s%s", done, total, row.get("variant") or row["part"], row["status"],
                  " (cached)" if row["cached"] else "", what, seconds, eta)
+
+
+def _progress_words(row: dict) -> str:
+    """A finished part in a few words: a scheme study's fixture ("locates, clamps 304 N, buildable
+    (9 elements)"), a grasp study's best p, or the error."""
+    if row["status"] != "ok":
+        return row["error"]
+    if row.get("locates") or row.get("buildable") is not None:
+        words = [row.get("locates") or "locating not analysed"]
+        force = row.get("clamp_force")
+        words.append(f"clamps {force:.0f} N" if force is not None else "does not hold")
+        if row.get("buildable") is True:
+            words.append(f"buildable ({row['elements']} elements)" if row.get("elements") else "buildable")
+        elif row.get("buildable") is False:
+            words.append("not buildable" + (f" ({row['build_reason']})" if row.get("build_reason") else ""))
+        return ", ".join(words)
+    if row["best_p"] is None:
+        return "no accessible force-closure layout"
+    return f"best p {row['best_p']:.4g}"
 
 
 def _duration(seconds: float) -> str:
@@ -410,7 +430,16 @@ def rows_frame(rows: list[dict], columns: Sequence[str]):
     table["best_p"] = pd.to_numeric(table["best_p"], errors="coerce").astype("float64")
     table["seconds"] = pd.to_numeric(table["seconds"], errors="coerce").astype("float64")
     table["cached"] = table["cached"].astype(bool)
-    for name in ("part", "path", "status", "error", "report", "verdict", "thumbnail"):
+    for name in ("elements",):
+        if name in table:
+            table[name] = pd.array(table[name], dtype="Int64")
+    for name in ("clamp_force", "position_error"):
+        if name in table:
+            table[name] = pd.to_numeric(table[name], errors="coerce").astype("float64")
+    if "buildable" in table:
+        table["buildable"] = pd.array(table["buildable"], dtype="boolean")
+    for name in ("part", "path", "status", "error", "report", "verdict", "thumbnail", "locates", "build_reason",
+                 "length_unit"):
         if name in table:
             table[name] = table[name].fillna("").astype(str)
     return table

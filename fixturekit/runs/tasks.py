@@ -6,6 +6,7 @@ whose workers share no filesystem with the client) and the record's verdict line
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import tempfile
@@ -22,7 +23,7 @@ from ..errors import ConfigError, PartError, SolverFailed
 from .engines import failed_record
 from .store import ASSETS
 
-__all__ = ["TOP_LAYOUTS", "portable_task", "study_task", "verdict_line"]
+__all__ = ["FIXTURE_FIELDS", "TOP_LAYOUTS", "fixture_figures", "portable_task", "study_task", "verdict_line"]
 
 log = logging.getLogger(__name__)
 
@@ -57,8 +58,10 @@ def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "i
         ``error_kind`` ("part" | "config" | "internal" | None), ``part``, ``counts`` (the
         summary's counts), ``faces``, ``candidates``, ``layouts``, ``force_closure``,
         ``n_force_closure``, ``ranked``, ``best_p``, ``best_layout_id``, ``best_safety_factor``
-        (None when no layout is ranked), ``seconds`` (wall clock of the study and the report) and
-        ``report`` (path of report.html). Never raises for a bad part or configuration.
+        (None when no layout is ranked), the rank-1 fixture's :data:`FIXTURE_FIELDS`
+        (:func:`fixture_figures` of the summary.json written), ``seconds`` (wall clock of the study
+        and the report) and ``report`` (path of report.html). Never raises for a bad part or
+        configuration.
     """
     try:
         # imported here, in the worker: the parent never needs cvxpy or fcl. The first task of a
@@ -85,6 +88,8 @@ def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "i
         record = failed_record(f"internal error: {type(exc).__name__}: {exc}")
     else:
         summary = result.summary
+        # the fixture's figures as the part's summary.json holds them (in the report's unit)
+        written = json.loads(Path(paths["summary"]).read_text(encoding="utf-8"))
         counts = dict(summary.get("counts", {}))
         best = summary.get("best") or {}
         record = {"status": "ok", "error": "", "error_kind": None, "counts": counts,
@@ -92,11 +97,55 @@ def study_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "i
                   "n_force_closure": counts.get("force_closure"),
                   "best_p": best.get("p"), "best_layout_id": best.get("layout_id"),
                   "best_safety_factor": best.get("safety_factor"),
-                  "top_layouts": _top_layouts(result), "verdict": verdict_line(summary),
+                  "top_layouts": _top_layouts(result), "verdict": verdict_line(summary), **fixture_figures(written),
                   "report": str(paths.get("report", Path(out_dir) / "report.html"))}
     record["part"] = Path(part_path).name
     record["seconds"] = time.perf_counter() - t0
     return record
+
+
+#: the rank-1 fixture's figures a record carries (:func:`fixture_figures`), in batch.csv's order
+FIXTURE_FIELDS = ("locates", "buildable", "build_reason", "elements", "clamp_force", "position_error", "length_unit")
+
+
+def fixture_figures(summary: dict) -> dict[str, Any]:
+    """What a fixture engineer reads first about a part, from its summary.json.
+
+    Returns
+    -------
+    dict
+        ``locates``: "locates" or "does not locate" (the rank-1 layout's locator rank is 6 or
+        not), "" without a ranked layout or a locating analysis; ``buildable``: True or False
+        (``hardware.rank_1``), None without a catalogue; ``build_reason``: why not, short
+        ("contact 2: no free grid hole within reach of an element that fits"), "" when built;
+        ``elements``: how many catalogue elements the built fixture has (None if not built);
+        ``clamp_force``: the rank-1 layout's total clamp preload, N (None unless it holds every
+        load case); ``position_error``: its worst position error for the locator tolerance, in
+        ``length_unit`` (the summary's report unit).
+    """
+    layout = ((summary.get("fixture") or {}).get("layout") or {}) if (summary.get("counts") or {}).get("ranked") \
+        else {}
+    locating = layout.get("locating") or {}
+    clamping = layout.get("clamping") or {}
+    hardware = summary.get("hardware") or None
+    built = (hardware or {}).get("rank_1")
+    if hardware and built is None and (summary.get("counts") or {}).get("ranked"):
+        # a summary from before rank_1 was recorded: built iff the plate transform is given
+        built = {"buildable": hardware.get("transform") is not None, "reason": ""}
+
+    def number(value):
+        return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
+
+    deterministic = locating.get("deterministic")
+    return {
+        "locates": "" if deterministic is None else ("locates" if deterministic else "does not locate"),
+        "buildable": None if built is None else bool(built["buildable"]),
+        "build_reason": "" if built is None else str(built.get("reason") or ""),
+        "elements": int(hardware["elements"]) if built and built["buildable"] and hardware.get("elements") else None,
+        "clamp_force": number(clamping.get("total_clamp_force")) if clamping.get("holds") else None,
+        "position_error": number(locating.get("worst_error")),
+        "length_unit": str(summary.get("report_units") or summary.get("units") or ""),
+    }
 
 
 def verdict_line(summary: dict) -> str:

@@ -42,6 +42,7 @@ from .tabulate import (
     faces_table,
     layout_tables,
     part_reference,
+    rank1_build,
     scheme_stop_reason,
     search_info,
     study_counts,
@@ -199,7 +200,7 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
                         "frame": "plate (mm)" if hardware and hardware["transform"] else "set-up",
                         "baseplate": config.on_baseplate(), "material": config.setup.material}
     if hardware is not None:
-        summary["hardware"] = hardware
+        summary["hardware"] = {**hardware, "rank_1": rank1_build(table, hardware)}
     summary["verdict"] = verdict(table, contacts, summary, config)
     log.debug("%s: %d layouts evaluated, %d accessible force-closure", part.name, len(table), counts["ranked"])
     return StudyResult(part, faces, candidates, cand_access, config, table, contacts, face_rows, summary, shop)

@@ -23,7 +23,7 @@ from .evaluate import INACCESSIBLE
 from .ranking import final_status, rank_layouts, tie_margins
 from .records import LayoutRecords
 
-__all__ = ["contact_roles", "faces_table", "layout_tables", "scheme_stop_reason", "search_info", "study_counts",
+__all__ = ["contact_roles", "faces_table", "layout_tables", "rank1_build", "scheme_stop_reason", "search_info", "study_counts",
            "study_summary"]
 
 
@@ -458,18 +458,38 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
     return "; ".join(parts) + "." + _hardware_sentence(row, summary.get("hardware"))
 
 
+def rank1_build(table: pd.DataFrame, hardware: dict | None) -> dict | None:
+    """summary.json's ``hardware.rank_1``: whether the rank-1 layout was built, and if not, why.
+
+    Returns
+    -------
+    dict or None
+        ``{"buildable": bool, "reason": str}``: the reason is its first contact's, without the
+        figures ("contact 2: no free grid hole within reach of an element that fits"; "" when
+        built). None without a build or a ranked layout.
+    """
+    ranked = table[table["rank"].notna()].sort_values("rank")
+    if not hardware or ranked.empty:
+        return None
+    row = ranked.iloc[0]
+    if hardware.get("transform") is not None and bool(row.get("buildable", False)):
+        return {"buildable": True, "reason": ""}
+    reason = str(row.get("build_reason") or "")
+    if not reason:
+        rejected = hardware.get("rejected") or {}
+        reason = next(iter(rejected), "") if rejected else ""
+    return {"buildable": False, "reason": reason.split("; ")[0].split(" (")[0]}
+
+
 def _hardware_sentence(row, hardware: dict | None) -> str:
     """" Built from <catalogue>: ..." or " Not buildable from <catalogue>: <reason>." ("" without a build)."""
     if not hardware:
         return ""
     catalogue = str(hardware.get("catalog") or "the catalogue")
-    if hardware.get("transform") is not None and bool(row.get("buildable", False)):
+    built = rank1_build(pd.DataFrame([row]), hardware)
+    if built["buildable"]:
         n = hardware.get("elements")
         what = f"{int(n)} elements" if n else "catalogue elements"
         return f" Built from {catalogue}: {what} on the baseplate grid (setup.html, fixture.csv, bom.csv)."
-    reason = str(row.get("build_reason") or "")
-    if not reason:
-        rejected = hardware.get("rejected") or {}
-        reason = next(iter(rejected), "") if rejected else ""
-    reason = reason.split("; ")[0].split(" (")[0]          # its first contact's reason, without the figures
+    reason = built["reason"]
     return f" Not buildable from {catalogue}" + (f": {reason}." if reason else ".")
