@@ -71,8 +71,9 @@ def seeding_digest_task(part_path: str, config_dict: dict, out_dir: str, assets:
 
 def fixture_digest_task(part_path: str, config_dict: dict, out_dir: str, assets: str = "inline") -> dict:
     """:func:`digest_task` for a scheme study: its summary.json also holds the rank-1 fixture's
-    figures (locating, clamping, the catalogue build: every other part built, the others not, with
-    a reason), and the record carries them as ``study_task`` does, read back from that file."""
+    figures ("best": locator rank, clamp force, position error; the catalogue build: every other
+    part built, the others not, with a reason), and the record carries them as ``study_task``
+    does, read back from that file."""
     from fixturekit.runs.tasks import fixture_figures
 
     record = digest_task(part_path, config_dict, out_dir, assets)
@@ -81,10 +82,9 @@ def fixture_digest_task(part_path: str, config_dict: dict, out_dir: str, assets:
     h = int(hashlib.sha256(Path(part_path).read_bytes()).hexdigest()[:8], 16)
     built = h % 2 == 0
     summary = {"part": Path(part_path).name, "units": "mm", "report_units": "mm", "counts": {"ranked": 3},
-               "best": {"p": record["best_p"], "layout_id": record["best_layout_id"]},
-               "fixture": {"layout": {"layout_id": record["best_layout_id"],
-                                      "locating": {"deterministic": h % 3 != 0, "worst_error": (h % 997) / 1000 + 1e-4},
-                                      "clamping": {"holds": True, "total_clamp_force": 100 + h % 500 + 0.3125}}},
+               "best": {"p": record["best_p"], "layout_id": record["best_layout_id"],
+                        "locating_rank": 6.0 if (h >> 8) % 2 else 5.0, "position_error": (h % 997) / 1000 + 1e-4,
+                        "min_clamp_force": 100 + h % 500 + 0.3125},
                "hardware": {"catalog": "c.toml", "transform": [[1.0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
                             if built else None, "elements": 7 + h % 3 if built else None,
                             "rank_1": {"buildable": built, "reason": "" if built else

@@ -265,8 +265,8 @@ def _index_cells(page: str) -> dict[str, dict[str, str]]:
 
 def test_a_scheme_batch_index_leads_with_each_parts_fixture_from_its_summary_json(tmp_path, caplog):
     """For a 3-2-1 batch the index's first figures are rank 1's, and each equals its part's
-    summary.json: locates (locator rank 6), buildable (hardware.rank_1, with the reason), elements,
-    total clamp force N, position error; p comes after them. batch.csv holds the same, and the
+    summary.json: locates (best.locating_rank 6), buildable (hardware.rank_1, with the reason),
+    elements, total clamp force N (best.min_clamp_force), position error; p comes after them. batch.csv holds the same, and the
     progress lines give clamp force and buildable, not p."""
     paths = _parts(tmp_path / "in", {f"p{i}.stl": f"part {i}".encode() for i in range(4)})
     out = tmp_path / "out"
@@ -282,27 +282,29 @@ def test_a_scheme_batch_index_leads_with_each_parts_fixture_from_its_summary_jso
     built = set()
     for row in table.itertuples():
         summary = json.loads((out / row.report).parent.joinpath("summary.json").read_text())
-        layout, hardware = summary["fixture"]["layout"], summary["hardware"]
+        best, hardware = summary["best"], summary["hardware"]
         mine = cells[row.part]
-        assert mine["locates"] == ("locates" if layout["locating"]["deterministic"] else "does not locate")
-        assert float(mine["clamp_force"]) == layout["clamping"]["total_clamp_force"]
-        assert mine["clamp_force:text"] == f"{layout['clamping']['total_clamp_force']:.0f} N"
-        assert float(mine["position_error"]) == layout["locating"]["worst_error"]
+        assert mine["locates"] == ("locates" if best["locating_rank"] == 6 else "does not locate")
+        assert float(mine["clamp_force"]) == best["min_clamp_force"]
+        assert mine["clamp_force:text"] == f"{best['min_clamp_force']:.0f} N"
+        assert float(mine["position_error"]) == best["position_error"]
+        assert mine["position_error:text"] == f"{best['position_error']:.3g} mm"
         assert mine["buildable"] == str(hardware["rank_1"]["buildable"]).lower()
         if hardware["rank_1"]["buildable"]:
             built.add(row.part)
             assert mine["buildable:text"] == "yes" and int(mine["elements"]) == hardware["elements"]
         else:
             assert mine["buildable:text"] == f"no: {hardware['rank_1']['reason']}" and mine["elements"] == ""
-        assert csv.loc[row.part, "clamp_force"] == layout["clamping"]["total_clamp_force"]
+        assert csv.loc[row.part, "clamp_force"] == best["min_clamp_force"]
         assert csv.loc[row.part, "build_reason"] == hardware["rank_1"]["reason"]
     assert 0 < len(built) < len(table), "the parts cover both outcomes"
+    assert {c["locates"] for c in cells.values()} == {"locates", "does not locate"}
     lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("[")]
     assert len(lines) == 4 and not any("best p" in line for line in lines)
     for line in lines:
         part = line.split("] ", 1)[1].split(":", 1)[0]
         force = json.loads((out / table.set_index("part").loc[part, "report"]).parent.joinpath("summary.json")
-                           .read_text())["fixture"]["layout"]["clamping"]["total_clamp_force"]
+                           .read_text())["best"]["min_clamp_force"]
         assert f"clamps {force:.0f} N" in line
         assert ("buildable (" in line) if part in built else ("not buildable (contact 2: no free grid hole" in line)
 

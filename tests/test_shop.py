@@ -436,10 +436,10 @@ def test_a_study_tasks_fixture_figures_are_its_summary_jsons(tmp_path):
     record = study_task(str(INCH_BLOCK), config.to_dict(), str(tmp_path))
     assert record["status"] == "ok", record["error"]
     summary = json.loads((tmp_path / "summary.json").read_text())
-    layout = summary["fixture"]["layout"]
-    assert record["locates"] == ("locates" if layout["locating"]["deterministic"] else "does not locate")
+    best, layout = summary["best"], summary["fixture"]["layout"]
+    assert record["locates"] == "locates" and best["locating_rank"] == 6 and layout["locating"]["deterministic"]
     assert record["buildable"] is True and summary["hardware"]["rank_1"] == {"buildable": True, "reason": ""}
     assert record["elements"] == summary["hardware"]["elements"] == len(pd.read_csv(tmp_path / "fixture.csv"))
-    assert record["clamp_force"] == layout["clamping"]["total_clamp_force"]
-    assert record["position_error"] == layout["locating"]["worst_error"]
+    assert record["clamp_force"] == best["min_clamp_force"] == pytest.approx(layout["clamping"]["total_clamp_force"])
+    assert record["position_error"] == best["position_error"] == pytest.approx(layout["locating"]["worst_error"])
     assert record["length_unit"] == summary["report_units"] == "mm"

@@ -163,7 +163,7 @@ def write_report(result, out_dir: str | Path, *, assets: str | Path = "inline",
     built = built_fixture(view)
     paths.update(_write_best_fixture(view, out, built))
     # the batch index's picture of the rank-1 fixture (made here, in the worker, without a browser)
-    atomic_write_bytes(paths["thumbnail"], thumbnail_png(view))
+    atomic_write_bytes(paths["thumbnail"], thumbnail_png(view, built=built))
     # plate coordinates and catalogue sizes are mm by definition (hardware/): not converted
     shop = getattr(result, "shop", None)
     if shop is not None:

@@ -2,9 +2,10 @@
 thumbnail (``thumbnail.png`` in each report folder).
 
 A software renderer of the meshes: the part (simplified above :data:`MAX_TRIANGLES`) and the
-rank-1 layout's fixel bodies, coloured by role as in the 3-D view (locators orange, clamps red),
-seen from the report's default camera direction, flat-shaded with one light and drawn back to
-front (painter's algorithm) with Pillow's polygon filling.
+rank-1 layout's fixel bodies, or where the study built it the catalogue elements standing on the
+plate (the plate itself left out: it would dwarf the part), coloured by role as in the 3-D view
+(locators orange, clamps red), seen from the report's default camera direction, flat-shaded with
+one light and drawn back to front (painter's algorithm) with Pillow's polygon filling.
 """
 
 from __future__ import annotations
@@ -56,7 +57,17 @@ def _fixel_triangles(result) -> tuple[list[np.ndarray], list[np.ndarray]]:
     return tris, colours
 
 
-def thumbnail_png(result, size: tuple[int, int] = THUMBNAIL_SIZE) -> bytes:
+def _built_triangles(built) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """A built fixture's element bodies as (t, 3, 3) triangles in plate coordinates, an RGB per body."""
+    tris, colours = [], []
+    for _, body, role in built.elements:
+        v = body.vertices @ built.to_plate[:3, :3].T + built.to_plate[:3, 3]
+        tris.append(v[np.asarray(body.faces)])
+        colours.append(np.array((CLAMP_RGBA if role == "clamp" else LOCATOR_RGBA)[:3]))
+    return tris, colours
+
+
+def thumbnail_png(result, size: tuple[int, int] = THUMBNAIL_SIZE, *, built=None) -> bytes:
     """The PNG bytes of the study's rank-1 fixture (the part alone when nothing is ranked).
 
     Parameters
@@ -65,6 +76,9 @@ def thumbnail_png(result, size: tuple[int, int] = THUMBNAIL_SIZE) -> bytes:
         Uses ``part.mesh``, ``config.fixel``, ``layouts`` (rank) and ``contacts``.
     size : (2,) int
         Width and height in pixels.
+    built : BuiltFixture, optional
+        Rank 1 as built (:func:`~fixturekit.report.scene.built_fixture`): its elements are drawn,
+        and the part stands as on the plate, instead of the fixels.
 
     Returns
     -------
@@ -75,9 +89,11 @@ def thumbnail_png(result, size: tuple[int, int] = THUMBNAIL_SIZE) -> bytes:
     vertices, faces = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
     if len(faces) > MAX_TRIANGLES:
         vertices, faces, _ = _cluster_vertices(vertices, faces, np.zeros(len(faces), np.int64), MAX_TRIANGLES)
+    if built is not None:  # as on the plate: its +z up
+        vertices = vertices @ built.to_plate[:3, :3].T + built.to_plate[:3, 3]
     groups = [vertices[faces]]
     colours = [np.tile(_PART_RGB, (len(faces), 1))]
-    fixel_tris, fixel_rgb = _fixel_triangles(result)
+    fixel_tris, fixel_rgb = _fixel_triangles(result) if built is None else _built_triangles(built)
     groups += fixel_tris
     colours += [np.tile(c, (len(t), 1)) for t, c in zip(fixel_tris, fixel_rgb, strict=True)]
     tris = np.concatenate(groups)                                    # (T, 3, 3)

@@ -111,39 +111,38 @@ FIXTURE_FIELDS = ("locates", "buildable", "build_reason", "elements", "clamp_for
 def fixture_figures(summary: dict) -> dict[str, Any]:
     """What a fixture engineer reads first about a part, from its summary.json.
 
+    The figures are rank 1's, as ``summary["best"]`` (its row of layouts.csv) and
+    ``summary["hardware"]["rank_1"]`` hold them.
+
     Returns
     -------
     dict
-        ``locates``: "locates" or "does not locate" (the rank-1 layout's locator rank is 6 or
-        not), "" without a ranked layout or a locating analysis; ``buildable``: True or False
-        (``hardware.rank_1``), None without a catalogue; ``build_reason``: why not, short
-        ("contact 2: no free grid hole within reach of an element that fits"), "" when built;
-        ``elements``: how many catalogue elements the built fixture has (None if not built);
-        ``clamp_force``: the rank-1 layout's total clamp preload, N (None unless it holds every
-        load case); ``position_error``: its worst position error for the locator tolerance, in
-        ``length_unit`` (the summary's report unit).
+        ``locates``: "locates" or "does not locate" (locator rank 6 or less), "" without a ranked
+        layout or a locating analysis; ``buildable``: True or False (``hardware.rank_1``), None
+        without a catalogue; ``build_reason``: why not, short ("contact 2: no free grid hole within
+        reach of an element that fits"), "" when built; ``elements``: the built fixture's catalogue
+        elements (None if not built); ``clamp_force``: the least total clamp preload that holds
+        every load case, N (None if none holds); ``position_error``: the worst position error for
+        the locator tolerance, in ``length_unit`` (the summary's report unit).
     """
-    layout = ((summary.get("fixture") or {}).get("layout") or {}) if (summary.get("counts") or {}).get("ranked") \
-        else {}
-    locating = layout.get("locating") or {}
-    clamping = layout.get("clamping") or {}
+    best = summary.get("best") or {}
     hardware = summary.get("hardware") or None
     built = (hardware or {}).get("rank_1")
-    if hardware and built is None and (summary.get("counts") or {}).get("ranked"):
+    if hardware and built is None and best:
         # a summary from before rank_1 was recorded: built iff the plate transform is given
         built = {"buildable": hardware.get("transform") is not None, "reason": ""}
 
     def number(value):
         return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
 
-    deterministic = locating.get("deterministic")
+    rank = number(best.get("locating_rank"))
     return {
-        "locates": "" if deterministic is None else ("locates" if deterministic else "does not locate"),
+        "locates": "" if rank is None else ("locates" if rank == 6 else "does not locate"),
         "buildable": None if built is None else bool(built["buildable"]),
         "build_reason": "" if built is None else str(built.get("reason") or ""),
         "elements": int(hardware["elements"]) if built and built["buildable"] and hardware.get("elements") else None,
-        "clamp_force": number(clamping.get("total_clamp_force")) if clamping.get("holds") else None,
-        "position_error": number(locating.get("worst_error")),
+        "clamp_force": number(best.get("min_clamp_force")),
+        "position_error": number(best.get("position_error")),
         "length_unit": str(summary.get("report_units") or summary.get("units") or ""),
     }
 
