@@ -309,6 +309,16 @@ def test_a_scheme_batch_index_leads_with_each_parts_fixture_from_its_summary_jso
         assert ("buildable (" in line) if part in built else ("not buildable (contact 2: no free grid hole" in line)
 
 
+def test_a_progress_line_without_a_fixture_gives_the_verdicts_first_words(caplog):
+    row = {"part": "jar.stl", "status": "ok", "cached": False, "seconds": 1.5, "best_p": None,
+           "verdict": "No fixture found: no 3-2-1 layout: the part has 3 flat datum(s) ...",
+           "locates": "", "buildable": None}
+    with caplog.at_level(logging.INFO, logger="fixturekit"):
+        LogProgress()(1, 2, row)
+    (line,) = [r.getMessage() for r in caplog.records]
+    assert line.startswith("[1/2] jar.stl: ok, No fixture found: no 3-2-1 layout, 1.5 s") and "flat datum" not in line
+
+
 def test_cli_progress_bar_on_a_terminal_lines_otherwise_none_when_quiet(monkeypatch, capsys):
     logger = logging.getLogger("fixturekit")
     level = logger.level

@@ -35,8 +35,12 @@ def _fixture_cells(r) -> str:
     unit = esc(str(getattr(r, "length_unit", "") or ""))
     err = getattr(r, "position_error", None)
     force = getattr(r, "clamp_force", None)
+    locates = str(getattr(r, "locates", "") or "")
+    ranked = getattr(r, "ranked", None)
+    # a study that ranked nothing has no fixture to locate with
+    shown = locates or ("no fixture" if r.status == "ok" and fmt_cell(ranked) == "0" else "")
     cells = [
-        ("locates", esc(getattr(r, "locates", "") or ""), esc(getattr(r, "locates", "") or ""), ""),
+        ("locates", esc(shown), esc(locates), ""),
         ("buildable", built, "" if built == "" else str(bool(buildable)).lower(), ""),
         ("elements", fmt_cell(getattr(r, "elements", None)), _value(getattr(r, "elements", None)), "num"),
         ("clamp_force", fmt_cell(force, ".0f") + (" N" if fmt_cell(force) else ""), _value(force), "num"),

@@ -293,8 +293,8 @@ def _add_built(scene: trimesh.Scene, built: BuiltFixture, visible: bool, root: n
     """The plate and each element of a built layout, each its own mesh (placed in the part's frame;
     the nodes hold ``root``), under the layout's materials."""
     lid = built.layout_id
-    plate = built.plate.copy()
-    plate.unmerge_vertices()   # flat faces: averaged normals streak across the bored top face
+    # split at its sharp edges: normals averaged across them streak over the bored top face
+    plate = built.plate.smooth_shaded
     plate.visual = TextureVisuals(material=_material(f"plate-{lid}", PLATE_RGBA, visible))
     scene.add_geometry(plate, geom_name=f"plate-{lid}", node_name=f"plate-{lid}", transform=root)
     for name, body, role in built.elements:

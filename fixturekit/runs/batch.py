@@ -272,8 +272,8 @@ def _progress_words(row: dict) -> str:
         elif row.get("buildable") is False:
             words.append("not buildable" + (f" ({row['build_reason']})" if row.get("build_reason") else ""))
         return ", ".join(words)
-    if row["best_p"] is None:  # the verdict says why (a scheme's "No fixture found: ...")
-        return row.get("verdict") or "no accessible force-closure layout"
+    if row["best_p"] is None:  # the verdict's first words say why ("No fixture found: no 3-2-1 layout")
+        return ": ".join(str(row.get("verdict") or "no accessible force-closure layout").split(": ")[:2])
     return f"best p {row['best_p']:.4g}"
 
 
