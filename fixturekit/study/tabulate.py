@@ -471,7 +471,11 @@ def rank1_build(table: pd.DataFrame, hardware: dict | None) -> dict | None:
     ranked = table[table["rank"].notna()].sort_values("rank")
     if not hardware or ranked.empty:
         return None
-    row = ranked.iloc[0]
+    return _build_outcome(ranked.iloc[0], hardware)
+
+
+def _build_outcome(row, hardware: dict) -> dict:
+    """:func:`rank1_build` for the rank-1 layout's ``row``."""
     if hardware.get("transform") is not None and bool(row.get("buildable", False)):
         return {"buildable": True, "reason": ""}
     reason = str(row.get("build_reason") or "")
@@ -486,7 +490,7 @@ def _hardware_sentence(row, hardware: dict | None) -> str:
     if not hardware:
         return ""
     catalogue = str(hardware.get("catalog") or "the catalogue")
-    built = rank1_build(pd.DataFrame([row]), hardware)
+    built = _build_outcome(row, hardware)
     if built["buildable"]:
         n = hardware.get("elements")
         what = f"{int(n)} elements" if n else "catalogue elements"
