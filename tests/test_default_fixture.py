@@ -197,6 +197,7 @@ def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_
         fit = t["rank"].notna() & (t["locating_rank"] == 6) & t["clamp_holds"].fillna(False).astype(bool)
         return float(t.loc[fit & (t["origin"] != "snapped"), "min_clamp_force"].min())
 
+    assert total == pytest.approx(float(result.best["min_clamp_force"]), rel=1e-6)     # the files' rank 1
     totals = [searched_best(result)]
     for path, cfg in ((moved, StudyConfig(units="mm")), (part, StudyConfig(units="in", seed=1)),
                       (part, StudyConfig(units="in").replace(**{"search.max_layouts": 4 * config.search.max_layouts}))):

@@ -12,6 +12,7 @@ clamps put two on side faces, which no element of that catalogue pushes on).
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -289,11 +290,42 @@ def test_the_setup_sheet_says_what_each_step_does(held_out_study):
     fx = pd.read_csv(held_out_study / "fixture.csv")
     assert "datum face face" not in page
     assert "3-2-1 + 1 clamp · 7 elements" in page
-    assert "facing down); keep it against them." in page            # the primary datum rests on the rests
+    assert "Rest datum <b>A</b>, the underside (face " in page      # the primary datum rests on the rests
     (clamp,) = fx.index[fx["role"] == "clamp"]
-    assert (f"Close clamp {clamp} ({fx.loc[clamp, 'hole']}, HX-CL-1200) to at least <b>{fx.loc[clamp, 'force']:.0f} N"
-            f"</b> (rated 1200 N), pressing it onto the primary locators.") in page
+    assert (f"Close clamp {clamp}, <b>HX-CL-1200 at {fx.loc[clamp, 'hole']}</b>, onto A: holds with "
+            f"<b>{fx.loc[clamp, 'force']:.0f} N</b> (rated 1200 N).") in page
     assert "the part lowers onto its locators from" in page
+
+
+def _side_words(outward: np.ndarray) -> str:
+    """The side a plate-frame outward normal names, by its largest component (the sheet's words)."""
+    k = int(np.argmax(np.abs(outward)))
+    if k == 2:
+        return "the underside" if outward[2] < 0 else "the top face"
+    return f"the {'+' if outward[k] > 0 else '−'}{'xy'[k]} side face"
+
+
+@pytest.mark.slow
+def test_each_datum_is_named_by_the_side_its_face_normal_faces_on_the_plate(held_out_study):
+    """The sheet's "A: the underside (face 5)": face 5's outward normal (faces.csv, part frame)
+    mapped by setup.transform points the way the words say; A, B, C are the faces of rank 1's
+    locators (contacts.csv) in scheme order, primary first."""
+    out = held_out_study
+    page = (out / "setup.html").read_text(encoding="utf-8")
+    T = np.array(json.loads((out / "summary.json").read_text())["setup"]["transform"])
+    faces = pd.read_csv(out / "faces.csv").set_index("face_id")
+    named = re.findall(r"<b>([ABC]): (the [^<(]+?) \(face (\d+)\)</b>", page)
+    assert [letter for letter, _, _ in named] == ["A", "B", "C"]
+    layouts = pd.read_csv(out / "layouts.csv")
+    contacts = pd.read_csv(out / "contacts.csv")
+    mine = contacts[(contacts["layout_id"] == layouts.loc[layouts["rank"] == 1, "layout_id"].iloc[0])
+                    & (contacts["role"] == "locator")].sort_values("contact")
+    assert [int(f) for _, _, f in named] == list(dict.fromkeys(mine["face_id"]))
+    for _, words, face in named:
+        normal = np.array([float(v) for v in str(faces.loc[int(face), "normal"]).strip("[]() ").replace(",", " ").split()])
+        outward = T[:3, :3] @ normal
+        assert words == _side_words(outward), (face, outward)
+    assert named[0][1] == "the underside"
 
 
 @pytest.mark.slow
@@ -324,3 +356,90 @@ def test_the_plan_labels_overlap_nothing_but_the_plate(held_out_study):
                 assert not overlap(a, b), (i, j)
         for b in boxes["posts"]:
             assert not overlap(a, b), i
+
+
+# -- the report's 3-D view shows the fixture as built ----------------------------------------------
+
+def _report_scene(report: Path) -> trimesh.Scene:
+    """The GLB report.html embeds, loaded back."""
+    import base64
+    import io
+
+    text = report.read_text(encoding="utf-8")
+    data = re.search(r'src="data:model/gltf-binary;base64,([A-Za-z0-9+/=]+)"', text).group(1)
+    return trimesh.load(io.BytesIO(base64.b64decode(data)), file_type="glb", force="scene")
+
+
+@pytest.mark.slow
+def test_the_reports_3d_view_shows_the_built_fixture_not_fixels(held_out_study):
+    """The report's scene draws rank 1 as fixture-best.glb holds it: the plate and one body per row
+    of fixture.csv (same names, same bodies: the report's, turned into plate coordinates by
+    setup.transform and to glTF's y-up, are fixture-best.glb's), under rank 1's materials by role;
+    rank 1 has no fixel bodies, other layouts keep theirs."""
+    out = held_out_study
+    fx = pd.read_csv(out / "fixture.csv")
+    T = np.array(json.loads((out / "summary.json").read_text())["setup"]["transform"])
+    rank1 = int(pd.read_csv(out / "layouts.csv").set_index("rank").loc[1, "layout_id"])
+    scene = _report_scene(out / "report.html")
+    placed = _placed(scene)
+    elements = sorted((n for n in placed if n.startswith("element_")), key=lambda n: int(n.split("_")[1]))
+    assert len(elements) == len(fx)
+    assert [n.split("_", 2)[2] for n in elements] == [f"{e}_{h}" for e, h in zip(fx["element"], fx["hole"], strict=True)]
+    assert f"plate-{rank1}" in placed
+    assert f"layout-{rank1}" not in scene.geometry and f"clamps-{rank1}" not in scene.geometry   # no fixels
+    assert any(n.startswith("layout-") for n in scene.geometry), "the other layouts keep their fixels"
+    for name, row in zip(elements, fx.itertuples(), strict=True):
+        kind = "clamps" if row.role == "clamp" else "layout"
+        assert scene.geometry[name].visual.material.name == f"{kind}-{rank1}"
+    best = _placed(trimesh.load(out / "fixture-best.glb", force="scene"))
+    y_up = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1.0]])
+    for name in [*elements, "plate"]:
+        mine = placed[name if name != "plate" else f"plate-{rank1}"]
+        theirs = trimesh.transform_points(best[name].vertices, y_up @ T)
+        np.testing.assert_allclose(mine.bounds, [theirs.min(axis=0), theirs.max(axis=0)], atol=1e-3)
+    # the part stands on the plate: plate coordinates' +z is the view's +y
+    part = placed["part"]
+    assert part.bounds[0, 1] > placed[f"plate-{rank1}"].bounds[1, 1] - 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_the_built_fixture_is_shown_for_rank_1_and_hidden_for_the_others(held_out_study):
+    """In the browser: rank 1 opens with its plate, its elements (locators and the clamp) and its
+    force arrows visible; selecting another layout shows that layout's fixels and hides the plate."""
+    from browser import open_page, wait_for
+
+    layouts = pd.read_csv(held_out_study / "layouts.csv")
+    ranked = layouts[layouts["rank"].notna()].sort_values("rank")
+    best, other = (int(v) for v in ranked["layout_id"].iloc[:2])
+    visible = """() => document.getElementById('viewer').model.materials
+        .filter(m => /^(layout|clamps|normals|plate)-/.test(m.name) && m.pbrMetallicRoughness.baseColorFactor[3] > 0)
+        .map(m => m.name).filter((n, i, all) => all.indexOf(n) === i).sort()"""
+    with open_page((held_out_study / "report.html").as_uri()) as (page, log):
+        wait_for(page, "document.getElementById('viewer').dataset.loaded === 'true'", timeout_s=60)
+        wait_for(page, f"document.getElementById('viewer').dataset.shownLayout === '{best}'", timeout_s=10)
+        assert page.evaluate(visible) == sorted([f"clamps-{best}", f"layout-{best}", f"normals-{best}", f"plate-{best}"])
+        page.click(f'#ranked tr[data-layout="{other}"] td:nth-child(3)')
+        wait_for(page, f"document.getElementById('viewer').dataset.shownLayout === '{other}'", timeout_s=10)
+        assert set(page.evaluate(visible)) <= {f"clamps-{other}", f"layout-{other}", f"normals-{other}"}
+        assert f"layout-{other}" in page.evaluate(visible)
+    assert not log.page_errors and not log.console_errors
+
+
+@pytest.mark.slow
+def test_a_study_tasks_fixture_figures_are_its_summary_jsons(tmp_path):
+    """What a batch row shows of a real scheme study (the held-out part and catalogue, one clamp)
+    is what its summary.json says: locates, built, elements, total clamp force, position error."""
+    from fixturekit.runs.tasks import study_task
+
+    config = _config("study", INCH_BLOCK, "--out", tmp_path, "--catalog", HELD_OUT, "--clamps", "1")
+    record = study_task(str(INCH_BLOCK), config.to_dict(), str(tmp_path))
+    assert record["status"] == "ok", record["error"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    best, layout = summary["best"], summary["fixture"]["layout"]
+    assert record["locates"] == "locates" and best["locating_rank"] == 6 and layout["locating"]["deterministic"]
+    assert record["buildable"] is True and summary["hardware"]["rank_1"] == {"buildable": True, "reason": ""}
+    assert record["elements"] == summary["hardware"]["elements"] == len(pd.read_csv(tmp_path / "fixture.csv"))
+    assert record["clamp_force"] == best["min_clamp_force"] == pytest.approx(layout["clamping"]["total_clamp_force"])
+    assert record["position_error"] == best["position_error"] == pytest.approx(layout["locating"]["worst_error"])
+    assert record["length_unit"] == summary["report_units"] == "mm"
