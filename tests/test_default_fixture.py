@@ -170,11 +170,34 @@ def test_the_rank_keys_do_not_change_under_translation_and_units(tmp_path):
     assert b["p"] == pytest.approx(a["p"], rel=1e-6, abs=1e-9)
 
 
+def _built_on_the_small_parts_plate(out, summary) -> None:
+    """The angle block (33 x 25 x 36 mm) is too small for two side stops on one face on a 50 mm grid:
+    by default it is built on the shipped small-parts plate (a 25 mm grid), the verdict says so,
+    its files obey that catalogue, and the elements' tips are the contacts mapped by setup.transform."""
+    from shop_files import assert_obeys_catalog, element_tips
+
+    from fixturekit.hardware.catalog import load_catalog
+
+    hardware = summary["hardware"]
+    assert hardware["catalogs_tried"] == ["default_catalog.toml", "small_catalog.toml"]
+    assert hardware["catalog"] == "small_catalog.toml" and hardware["buildable"] >= 1
+    assert "Built from small_catalog.toml (default_catalog.toml built none" in summary["verdict"]
+    small = load_catalog("small")
+    fx, bom = pd.read_csv(out / "fixture.csv"), pd.read_csv(out / "bom.csv")
+    assert_obeys_catalog(fx, small, 0.01 + 1e-3, bom)
+    layouts, contacts = pd.read_csv(out / "layouts.csv"), pd.read_csv(out / "contacts.csv")
+    first = layouts[layouts["rank"] == 1].iloc[0]
+    assert bool(first["buildable"])
+    mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
+    T = np.array(summary["setup"]["transform"])
+    np.testing.assert_allclose(element_tips(fx), mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3], atol=0.02)
+
+
 @pytest.mark.slow
 def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_path, realparts_dir):
     """angle_block.STL (inches), a default study: rank 1 locates (rank 6), has a clamp, is force
     closure by qhull, holds every listed load case with its reported preloads, and its total is
-    the least an independent LP finds. The same part moved and given in millimetres, another seed
+    the least an independent LP finds; it is built on the small-parts plate. The same part moved and given in millimetres, another seed
     and a 4x layout budget give the same least total of the searched fixtures within 5% (rank 1
     is the best buildable one, whose total depends on the grid as well)."""
     part = realparts_dir / "angle_block.STL"
@@ -185,7 +208,7 @@ def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_
     total, summary = _check_from_files(out, config.mu, config.cone_sides)
     assert summary["verdict"].startswith("Locates the part (3-2-1 on faces ")
     assert " N in total" in summary["verdict"] and summary["setup"]["pose"]
-    assert np.asarray(summary["setup"]["transform"]).shape == (4, 4)
+    _built_on_the_small_parts_plate(out, summary)
     # the same part moved and in millimetres
     mesh = trimesh.load(part, force="mesh")
     mesh.apply_scale(25.4)

@@ -5,12 +5,11 @@
   on the face instead.
 - The arrangement of elements: when one contact's preferred element blocks every choice of
   another, the search takes that contact's second choice; every pair it returns is clear.
-- Swivel pads, and a part too small for the default grid built on the small-parts plate.
+- Swivel pads, and the shipped catalogues by name (a small part built on the small-parts plate:
+  tests/test_default_fixture.py's angle block).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -145,44 +144,7 @@ def test_a_swivel_pad_clamps_a_slope_a_fixed_pad_cannot():
         _one_clamp_catalog(50.0)
 
 
-# -- a part too small for the 50 mm grid goes on the 25 mm grid plate ----------------------------
-
-CUBE = Path(__file__).parent / "data" / "realparts" / "20mm-xyz-cube.stl"
-
-
-@pytest.mark.slow
-def test_a_20_mm_cube_is_built_on_the_small_parts_plate_checked_from_its_files(tmp_path):
-    """A real 20 mm cube (tests/data/realparts): two side stops on a 20 mm face need two holes
-    behind it, which a 50 mm grid does not have. By default the study then builds it from the
-    shipped small-parts catalogue (a 25 mm grid), and says so; its files obey that catalogue and
-    the elements' tips are the contacts mapped by setup.transform."""
-    import json
-
-    import pandas as pd
-    from shop_files import assert_obeys_catalog, element_tips
-
-    import fixturekit as fk
-    from fixturekit.hardware.catalog import load_catalog
-    from fixturekit.report import write_report
-
-    result = fk.run_study(CUBE, fk.StudyConfig().replace(**{"setup.poses": 1}))
-    write_report(result, tmp_path)
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    hardware = summary["hardware"]
-    assert hardware["catalogs_tried"] == ["default_catalog.toml", "small_catalog.toml"]
-    assert hardware["catalog"] == "small_catalog.toml" and hardware["buildable"] >= 1
-    assert "Built from small_catalog.toml (default_catalog.toml built none" in summary["verdict"]
-    small = load_catalog("small")
-    assert small.plate.pitch == 25.0
-    fx, bom = pd.read_csv(tmp_path / "fixture.csv"), pd.read_csv(tmp_path / "bom.csv")
-    assert_obeys_catalog(fx, small, 0.01 + 1e-3, bom)
-    layouts, contacts = pd.read_csv(tmp_path / "layouts.csv"), pd.read_csv(tmp_path / "contacts.csv")
-    first = layouts[layouts["rank"] == 1].iloc[0]
-    assert bool(first["buildable"]) and first["locating_rank"] == 6
-    mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
-    T = np.array(summary["setup"]["transform"])
-    np.testing.assert_allclose(element_tips(fx), mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3], atol=0.02)
-
+# -- the shipped catalogues ---------------------------------------------------------------------
 
 def test_the_shipped_catalogues_by_name():
     from fixturekit.cli.common import SHIPPED_CATALOGS

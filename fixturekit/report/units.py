@@ -107,6 +107,10 @@ def _summary_in(summary: dict, factor: float, report_units: str) -> dict:
         # part -> set-up frame: its translation is a length (the plate frame is mm by definition)
         setup["transform"] = [[*row[:3], _scale_json(row[3], factor)] if i < 3 else row
                               for i, row in enumerate(setup["transform"])]
+    elif isinstance(setup, dict) and setup.get("transform"):
+        # part -> plate (mm): it takes the part's coordinates as the report's files give them
+        setup["transform"] = [[*_scale_json(list(row[:3]), 1.0 / factor), row[3]] if i < 3 else row
+                              for i, row in enumerate(setup["transform"])]
     return out
 
 
