@@ -161,11 +161,11 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     timer.timings["search"] = time.perf_counter() - t_search
     # a broken solver is an error, not "no layout found"
     check_solver_health(int(lp[0]), int(lp[1]), config.closure)
-    # the catalogues in turn (the default, then the small-parts plate for a part it cannot build)
-    # until rank 1 is built: each snaps the best fixtures to its own grid
+    # the catalogues in turn (the default, then the small-parts plate for a small part it cannot
+    # build, when something was ranked) until rank 1 is built: each snaps the best fixtures to its grid
     staged, tried_catalogs = None, []
     for k, catalog in enumerate(catalogs or [None]):
-        if k and not _fits_small_plate(part, pose.up, catalog):
+        if k and (not _fits_small_plate(part, pose.up, catalog) or staged[1]["rank"].notna().sum() == 0):
             break
         stage = _fixture_stage(ctx, config, run, pose, catalog, t_search)
         tried_catalogs.append(catalog)
