@@ -154,3 +154,41 @@ def test_the_shipped_catalogues_by_name():
     assert load_catalog("small").source == "small_catalog.toml"
     assert load_catalog("default").source == load_catalog().source == "default_catalog.toml"
     assert load_catalog("small").plate.pitch < load_catalog().plate.pitch
+
+
+def _pocket_clamp_catalog(spindle: float):
+    from fixturekit.hardware.catalog import catalog_from_dict
+
+    clamp = {"id": "CL", "role": "clamp", "direction": "down", "height": [10.0, 80.0], "reach": [45.0, 55.0],
+             "diameter": 16.0, "tip_radius": 6.0, "tip": "flat", "arm_width": 12.0, "arm_thickness": 8.0,
+             "force_max": 2000.0, "spindle": spindle}
+    plate = {"pitch": 50.0, "hole_diameter": 12.0, "size": [300.0, 300.0], "thickness": 20.0}
+    return catalog_from_dict({"plate": plate, "element": [clamp]}, source="c.toml")
+
+
+def test_a_clamp_on_a_pockets_floor_reaches_over_the_wall_on_its_spindle():
+    """An 80 x 80 x 40 mm block centred on the hole at (100, 100) with a 50 x 50 x 20 mm pocket: a
+    clamp on the pocket's floor at the centre (z = 20) must come from a hole 50 mm away, beyond the
+    pocket's walls (25 to 40 mm from the centre, 40 mm high). With its arm on its 6 mm pad (28 to
+    36 mm high) every arm meets a wall; on a spindle the arm rises over it (its underside at
+    20 + 6 + lift >= 40: a lift of 14 mm at least)."""
+    from fixturekit.hardware.bodies import element_primitives, part_model, piece_hits_part
+    from fixturekit.hardware.realise import realise_contacts
+    from fixturekit.hardware.shop import fixture_table
+
+    block = trimesh.creation.box(extents=(80.0, 80.0, 40.0))
+    block.apply_translation((100.0, 100.0, 20.0))
+    pocket = trimesh.creation.box(extents=(50.0, 50.0, 20.0 + 1.0))
+    pocket.apply_translation((100.0, 100.0, 30.5))
+    part = block.difference(pocket)
+    assert part.is_watertight and part.volume == pytest.approx(80 * 80 * 40 - 50 * 50 * 20)
+    point, normal = np.array([[100.0, 100.0, 20.0]]), np.array([[0.0, 0.0, -1.0]])
+    flat = realise_contacts(point, normal, ["clamp"], [300.0], _pocket_clamp_catalog(0.0), part_mesh=part)
+    assert not flat.buildable and "meets the part" in flat.reason
+    hung = realise_contacts(point, normal, ["clamp"], [300.0], _pocket_clamp_catalog(40.0), part_mesh=part)
+    assert hung.buildable and 14.0 <= hung.lift[0] <= 40.0
+    assert not piece_hits_part(hung.pieces(0, backoff=0.05), part_model(part))    # the pad backed off its touch
+    pad = element_primitives(hung.catalog.element("CL"), hung.hole_xy[0], hung.height[0], hung.reach[0],
+                             hung.angle[0], normal=normal[0], lift=hung.lift[0])[0]
+    np.testing.assert_allclose(pad.pose[:3, 3], [100.0, 100.0, 26.0], atol=1e-9)   # the pad stands on the contact
+    assert fixture_table(hung)["spindle"].iloc[0] == pytest.approx(hung.lift[0])

@@ -97,7 +97,8 @@ def fixture_solids(realisation: Realisation, transform, *, mm_per_unit: float = 
     elements = []
     labels = r.labels
     for i, element in enumerate(r.elements()):
-        pieces = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i])
+        pieces = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i],
+                                    lift=r.lift[i])
         elements.append({
             "contact": i, "element": str(r.element[i]), "hole": str(labels[i]), "role": str(r.roles[i]),
             "height": float(r.height[i]), "reach": float(r.reach[i]), "angle": float(r.angle[i]),
@@ -151,7 +152,8 @@ def hardware_scene(part_mesh: trimesh.Trimesh, realisation: Realisation, to_part
     scene.add_geometry(plate, geom_name="plate", node_name="plate")
     labels = r.labels
     for i, element in enumerate(r.elements()):
-        body = element_solid(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i])
+        body = element_solid(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i],
+                             lift=r.lift[i])
         body.apply_transform(to_part)
         body.visual.face_colors = _ROLE_COLORS[str(r.roles[i])]
         name = f"element_{i}_{r.element[i]}_{labels[i]}"

@@ -15,7 +15,8 @@ Shapes (``D`` the body diameter, ``r`` the tip radius, ``t`` the arm thickness, 
   of radius r whose top is the contact (a sphere, or a flat pad r high); with a reach, the post
   stops t below the tip and an arm of w x t runs out to the tip;
 - ``down`` (clamp): a pad of radius r standing on the contact (r high), an arm of w x t above it
-  back to the hole, and a post of diameter D from the plate up to the arm's top;
+  back to the hole, and a post of diameter D from the plate up to the arm's top; with a lift, the
+  arm is that far higher and a spindle (of diameter min(r, w / 2)) joins it to the pad;
 - ``side``: a post of diameter D from the plate to ``max(D / 2, r)`` above the contact height, a
   horizontal plunger from the post's axis to the tip, whose far end is the contact.
 
@@ -139,7 +140,8 @@ def _tip(element: Element, contact: np.ndarray, push: np.ndarray, normal=None) -
 
 @functools.lru_cache(maxsize=4096)
 def _primitives_cached(element: Element, hx: float, hy: float, height: float, reach: float,
-                       angle_deg: float, normal: tuple[float, float, float] | None = None) -> tuple[Primitive, ...]:
+                       angle_deg: float, normal: tuple[float, float, float] | None = None,
+                       lift: float = 0.0) -> tuple[Primitive, ...]:
     hole = np.array([hx, hy])
     a = np.radians(angle_deg)
     u = np.array([np.cos(a), np.sin(a)])
@@ -158,6 +160,9 @@ def _primitives_cached(element: Element, hx: float, hy: float, height: float, re
             out.append(_cylinder(D / 2, 0.0, base, hole))
     elif element.direction == "down":
         top = height + r
+        if lift > 0:                       # the pad on a spindle hanging ``lift`` below the arm
+            out.append(_cylinder(min(r, w / 2) / 2, top, top + lift, contact_xy))
+            top += lift
         out += [_bar(hole, contact_xy, w, top, top + t) if reach > 0 else None,
                 _cylinder(D / 2, 0.0, top + t, hole)]
     else:
@@ -182,14 +187,14 @@ def _key(normal) -> tuple[float, float, float] | None:
 
 
 def element_primitives(element: Element, hole_xy: np.ndarray, height: float, reach: float,
-                       angle_deg: float, *, normal=None) -> tuple[Primitive, ...]:
+                       angle_deg: float, *, normal=None, lift: float = 0.0) -> tuple[Primitive, ...]:
     """The element's convex pieces as primitive solids placed in plate coordinates (the tip first).
 
     Arguments as :func:`element_pieces`, whose meshes are these primitives faceted: a CAD tool
     builds the exact solids from them (sphere, cylinder, box and a rigid pose each).
     """
     return _primitives_cached(element, float(hole_xy[0]), float(hole_xy[1]), float(height), float(reach),
-                              float(angle_deg), _key(normal))
+                              float(angle_deg), _key(normal), float(lift))
 
 
 def _mesh(piece: Primitive) -> trimesh.Trimesh:
@@ -207,12 +212,12 @@ def _mesh(piece: Primitive) -> trimesh.Trimesh:
 
 @functools.lru_cache(maxsize=4096)
 def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach: float,
-                   angle_deg: float, normal=None) -> tuple[trimesh.Trimesh, ...]:
-    return tuple(_mesh(p) for p in _primitives_cached(element, hx, hy, height, reach, angle_deg, normal))
+                   angle_deg: float, normal=None, lift: float = 0.0) -> tuple[trimesh.Trimesh, ...]:
+    return tuple(_mesh(p) for p in _primitives_cached(element, hx, hy, height, reach, angle_deg, normal, lift))
 
 
 def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: float, angle_deg: float,
-                   *, backoff: float = 0.0, normal=None) -> tuple[trimesh.Trimesh, ...]:
+                   *, backoff: float = 0.0, normal=None, lift: float = 0.0) -> tuple[trimesh.Trimesh, ...]:
     """The element's convex pieces, placed in plate coordinates.
 
     Parameters
@@ -234,6 +239,9 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
         The contact's unit inward normal: a spherical tip is centred on it (a side element may
         push up to ``hardware.angle_tol_deg`` off the normal; its ball still touches the face at
         the contact, not beside it).
+    lift : float
+        A down clamp's arm raised this far above its pad, the pad on a spindle (mm, at most the
+        element's ``spindle``): the arm passes over a wall between the hole and the contact.
 
     Returns
     -------
@@ -241,7 +249,7 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
         Closed convex meshes (read-only; cached), the tip first.
     """
     pieces = _pieces_cached(element, float(hole_xy[0]), float(hole_xy[1]), float(height), float(reach),
-                            float(angle_deg), _key(normal))
+                            float(angle_deg), _key(normal), float(lift))
     if backoff == 0:
         return pieces
     shift = -backoff * push_direction(element, angle_deg)
@@ -249,14 +257,14 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
 
 
 def element_solid(element: Element, hole_xy: np.ndarray, height: float, reach: float,
-                  angle_deg: float, *, normal=None) -> trimesh.Trimesh:
+                  angle_deg: float, *, normal=None, lift: float = 0.0) -> trimesh.Trimesh:
     """The element as one closed solid (the union of its pieces), plate coordinates, mm.
 
     Arguments as :func:`element_pieces` (``normal``: the contact's inward normal, on which a
     spherical tip is centred).
     """
     pieces = [solids.from_trimesh(p) for p in element_pieces(element, hole_xy, height, reach, angle_deg,
-                                                             normal=normal)]
+                                                             normal=normal, lift=lift)]
     return solids.to_trimesh(solids.union(*pieces))
 
 

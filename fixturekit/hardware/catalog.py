@@ -23,7 +23,9 @@ realisation prefers fewer), ``tip`` ("sphere" or "flat": a spherical tip or a fl
 ``tip_radius``), ``arm_width`` and ``arm_thickness`` (mm, of an arm that carries the contact away
 from the post; by default the tip's diameter and half the body diameter), ``swivel`` (degrees, 0 by
 default: a flat pad on a swivel, which turns to sit flat on a face whose normal is up to this far
-from the element's push direction, as swivel-pad clamps and screw supports do). Other fields are kept
+from the element's push direction, as swivel-pad clamps and screw supports do), ``spindle`` (mm, 0
+by default: how far a down clamp's pad may hang below its arm, so that the arm passes over a wall
+between the hole and a contact on a pocket's floor). Other fields are kept
 in ``extra`` (:attr:`Plate.extra`, :attr:`Element.extra`) and otherwise ignored, so a vendor's file may carry its own data.
 
 The grid: holes at ``(i * pitch, j * pitch)`` for ``i = 0 .. nx - 1``, ``j = 0 .. ny - 1`` with
@@ -62,7 +64,7 @@ SHIPPED = {"default": DEFAULT_CATALOG, "small": SMALL_CATALOG, DEFAULT_CATALOG: 
 
 _PLATE_KEYS = {"pitch", "hole_diameter", "size", "thickness", "id", "description"}
 _ELEMENT_KEYS = {"id", "role", "direction", "height", "reach", "diameter", "tip_radius", "force_max",
-                 "description", "parts", "tip", "arm_width", "arm_thickness", "swivel"}
+                 "description", "parts", "tip", "arm_width", "arm_thickness", "swivel", "spindle"}
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,8 @@ class Element:
     arm_thickness: float = 0.0
     #: degrees a flat swivel pad turns to sit on a face off the push direction (0: a fixed tip)
     swivel: float = 0.0
+    #: mm a down clamp's pad may hang below its arm on its spindle (0: the arm sits on the pad)
+    spindle: float = 0.0
     #: fields of the file this package does not read, as (name, value) pairs
     extra: tuple[tuple[str, Any], ...] = ()
 
@@ -264,16 +268,19 @@ def _element(data: Any, i: int, source: str) -> Element:
         _fail(source, where, f"'height' must start at least at 'tip_radius' {tip_radius:g} mm, got {list(height)!r}")
     arm_width = _length(data, "arm_width", source, where, required=False, default=2 * tip_radius)
     arm_thickness = _length(data, "arm_thickness", source, where, required=False, default=diameter / 2)
-    swivel = _length(data, "swivel", source, where, required=False, default=0.0)
+    swivel = _length(data, "swivel", source, where, required=False, default=0.0, positive=False)
     if swivel >= 45.0 or (swivel > 0 and tip != "flat"):
         _fail(source, where, f"'swivel' must be below 45 degrees, on a flat tip (tip = \"flat\"), got {swivel!r}"
                              + ("" if tip == "flat" else f" on a {tip} tip"))
+    spindle = _length(data, "spindle", source, where, required=False, default=0.0, positive=False)
+    if spindle > 0 and direction != "down":
+        _fail(source, where, f"'spindle' is for a clamp pressing down (direction = \"down\"), got direction {direction!r}")
     extra = tuple(sorted((k, _frozen(v)) for k, v in data.items() if k not in _ELEMENT_KEYS))
     return Element(id=eid, role=role, direction=direction, height=height, reach=reach, diameter=diameter,
                    tip_radius=tip_radius, force_max=force_max,
                    description=_text(data, "description", source, where, required=False),
                    parts=parts, tip=tip, arm_width=arm_width, arm_thickness=arm_thickness, swivel=swivel,
-                   extra=extra)
+                   spindle=spindle, extra=extra)
 
 
 def _frozen(value: Any) -> Any:

@@ -49,6 +49,8 @@ _AXIS_SAMPLES = 12
 _OPTIONS, _SCANNED = 8, 40
 #: the arrangement search's budget: options tried in all
 _NODES = 4000
+#: a down clamp's arm heights tried above its pad: its spindle in this many equal steps
+_LIFTS = 4
 
 #: a layout every contact of which has an element and a hole
 BUILDABLE = "OK"
@@ -120,6 +122,9 @@ class Realisation:
     angle : (m,) float
         Direction from the hole's centre to the contact (a side element's push direction),
         degrees from +x in (-180, 180]; 0 where the reach is 0.
+    lift : (m,) float
+        How far a down clamp's arm stands above its pad, the pad hanging on its spindle (mm; 0
+        where the arm sits on the pad, and for other elements).
     contact_status : (m,) object
         One of :data:`CONTACT_STATUSES`.
     contact_reason : (m,) object
@@ -139,13 +144,14 @@ class Realisation:
     height: np.ndarray
     reach: np.ndarray
     angle: np.ndarray
+    lift: np.ndarray
     contact_status: np.ndarray
     contact_reason: np.ndarray
     catalog: Catalog
 
     def __post_init__(self) -> None:
         for name in ("points", "normals", "roles", "preload", "element", "hole_index", "hole_xy", "height",
-                     "reach", "angle", "contact_status", "contact_reason"):
+                     "reach", "angle", "lift", "contact_status", "contact_reason"):
             getattr(self, name).flags.writeable = False
 
     def __len__(self) -> int:
@@ -178,7 +184,8 @@ class Realisation:
         if not self.element[i]:
             return ()
         return element_pieces(self.catalog.element(self.element[i]), self.hole_xy[i], self.height[i],
-                              self.reach[i], self.angle[i], backoff=backoff, normal=self.normals[i])
+                              self.reach[i], self.angle[i], backoff=backoff, normal=self.normals[i],
+                              lift=self.lift[i])
 
 
 def _check_contacts(points, normals, roles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -373,6 +380,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     out_h = np.full(m, -1, dtype=np.int64)
     out_reach = np.full(m, np.nan)
     out_angle = np.full(m, np.nan)
+    out_lift = np.zeros(m)
     status = np.full(m, "OK", dtype=object)
     reason = np.full(m, "", dtype=object)
 
@@ -406,6 +414,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
         if i in chosen:
             o = opts[chosen[i]]
             out_e[i], out_h[i], out_reach[i], out_angle[i] = catalog.elements[o.element].id, o.hole, o.reach, o.angle
+            out_lift[i] = o.lift
         else:
             status[i] = "COLLIDES"
             clash = sorted(stuck.get(i, ()))
@@ -419,7 +428,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     return Realisation(status=BUILDABLE if not bad else NOT_BUILDABLE, reason="; ".join(bad),
                        points=points, normals=normals, roles=roles, preload=preload, element=out_e,
                        hole_index=idx, hole_xy=xy, height=np.where(ok, points[:, 2], np.nan),
-                       reach=out_reach, angle=out_angle, contact_status=status, contact_reason=reason,
+                       reach=out_reach, angle=out_angle, lift=out_lift, contact_status=status, contact_reason=reason,
                        catalog=catalog)
 
 
@@ -439,13 +448,14 @@ def _post_tops(elements: list[Element], height: float) -> np.ndarray:
 @dataclass(eq=False)
 class _Option:
     """One (element, hole) pair that realises a contact: catalogue index, hole index, reach (mm),
-    angle (degrees) and the BVH model of its body (None without a part)."""
+    angle (degrees), the BVH model of its body (None without a part) and a down clamp's lift (mm)."""
 
     element: int
     hole: int
     reach: float
     angle: float
     model: collision.Model | None
+    lift: float = 0.0
 
 
 def _hole_reason(i: int, point, normal, fits: np.ndarray, table, nearest: float, cfg) -> str:
@@ -472,12 +482,15 @@ def _clear_options(catalog, e_idx, h_i, reach, angle, hole_xy, point, normal, pa
     out: list[_Option] = []
     for k in np.flatnonzero(~screened)[:_SCANNED]:
         element = catalog.elements[e_idx[k]]
-        pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k], backoff=cfg.backoff,
-                                normal=normal)
-        if piece_hits_part(pieces, part):
-            continue
-        out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]),
-                           collision.bvh_model(trimesh.util.concatenate(list(pieces)))))
+        # a down clamp's arm may rise on its spindle over a wall between the hole and the contact
+        lifts = [0.0] + ([element.spindle * (j + 1) / _LIFTS for j in range(_LIFTS)] if element.spindle > 0 else [])
+        for lift in lifts:
+            pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k], backoff=cfg.backoff,
+                                    normal=normal, lift=lift)
+            if not piece_hits_part(pieces, part):
+                out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]),
+                                   collision.bvh_model(trimesh.util.concatenate(list(pieces))), lift))
+                break
         if len(out) == _OPTIONS:
             break
     return out

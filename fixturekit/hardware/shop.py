@@ -32,7 +32,7 @@ __all__ = ["BOM_COLUMNS", "FIXTURE_COLUMNS", "bom_table", "clamp_order", "datum_
 FIXTURE_COLUMNS = {"contact": "int64", "role": "object", "element": "object", "hole_x": "float64",
                    "hole_y": "float64", "height": "float64", "reach": "float64", "hole": "object",
                    "angle": "float64", "x": "float64", "y": "float64", "z": "float64", "force": "float64",
-                   "status": "object", "reason": "object"}
+                   "spindle": "float64", "status": "object", "reason": "object"}
 #: bom.csv: the plate first, then each element used, in catalogue order
 BOM_COLUMNS = {"element": "object", "description": "object", "quantity": "int64"}
 
@@ -58,7 +58,8 @@ def fixture_table(realisation: Realisation) -> pd.DataFrame:
     DataFrame
         ``contact, role, element, hole_x, hole_y, height, reach`` (mm, plate coordinates; the hole
         on the grid) then ``hole`` ("C4"), ``angle`` (degrees), ``x, y, z`` (the contact, mm),
-        ``force`` (a clamp's preload, N; NaN for locators), ``status``, ``reason``.
+        ``force`` (a clamp's preload, N; NaN for locators), ``spindle`` (how far a down clamp's
+        pad hangs below its arm, mm; 0 elsewhere), ``status``, ``reason``.
     """
     _check(realisation)
     r = realisation
@@ -66,7 +67,7 @@ def fixture_table(realisation: Realisation) -> pd.DataFrame:
         "contact": np.arange(len(r), dtype=np.int64), "role": r.roles, "element": r.element,
         "hole_x": r.hole_xy[:, 0], "hole_y": r.hole_xy[:, 1], "height": r.height, "reach": r.reach,
         "hole": r.labels, "angle": r.angle, "x": r.points[:, 0], "y": r.points[:, 1], "z": r.points[:, 2],
-        "force": r.preload, "status": r.contact_status, "reason": r.contact_reason,
+        "force": r.preload, "spindle": r.lift, "status": r.contact_status, "reason": r.contact_reason,
     })
     return df.astype(FIXTURE_COLUMNS)
 
