@@ -174,7 +174,7 @@ def test_a_clamp_on_a_pockets_floor_reaches_over_the_wall_on_its_spindle():
     20 + 6 + lift >= 40: a lift of 14 mm at least)."""
     from fixturekit.hardware.bodies import element_primitives, part_model, piece_hits_part
     from fixturekit.hardware.realise import realise_contacts
-    from fixturekit.hardware.shop import fixture_table
+    from fixturekit.hardware.shop import _operation, fixture_table
 
     block = trimesh.creation.box(extents=(80.0, 80.0, 40.0))
     block.apply_translation((100.0, 100.0, 20.0))
@@ -192,3 +192,5 @@ def test_a_clamp_on_a_pockets_floor_reaches_over_the_wall_on_its_spindle():
                              hung.angle[0], normal=normal[0], lift=hung.lift[0])[0]
     np.testing.assert_allclose(pad.pose[:3, 3], [100.0, 100.0, 26.0], atol=1e-9)   # the pad stands on the contact
     assert fixture_table(hung)["spindle"].iloc[0] == pytest.approx(hung.lift[0])
+    # the setup sheet's step says how far the arm stands up
+    assert f"the arm {hung.lift[0]:.1f} mm above the pad" in _operation(hung, 0)

@@ -410,6 +410,8 @@ def _operation(r: Realisation, i: int) -> str:
         at = f"{_mm(r.reach[i])} mm from the hole's centre at {_mm(r.height[i])} mm"
     else:
         at = f"at {_mm(r.height[i])} mm"
+        if r.lift[i] > 0:                  # the arm raised over a wall: the pad hangs on its spindle
+            at += f", the arm {_mm(r.lift[i])} mm above the pad (its spindle out that far)"
     words = f"{e.description} {e.id}".lower()
     for key, text in _OPERATIONS:
         if key in words:
