@@ -474,10 +474,10 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         placement must keep it on the plate.
     regions : list of (k, 3) or (k, 3, 3) float, optional
         Each contact's face, set-up frame, mm: as points (its vertices), and a contact moves only
-        within the face's extent along the directions it moves in, less ``inset``; or as
-        triangles, and it moves within the largest box round it that the face covers (an
-        L-shaped face keeps it in its own arm), less ``inset``. (A box, not the face: the caller
-        projects the snapped contacts back onto their faces.)
+        within the face's extent along the directions it moves in, less its inset; or as
+        triangles, and it also stays on the face itself (a raster of the triangles ``inset`` in
+        from their edges, :func:`_face_raster`: off an L-shaped face's notch and a face's holes).
+        (To within a raster cell: the caller projects the snapped contacts back onto their faces.)
     inset : float
         mm; each contact keeps at least half its elements' largest tip radius from the extent's edge.
     steps : int

@@ -395,7 +395,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
         e_idx, h_i, reach, angle, nearest = _pairs(points[i], normals[i], fits[i], table, hole_xy, all_free, cfg)
         if not len(e_idx):
             status[i] = "NO_HOLE"
-            reason[i] = _hole_reason(i, points[i], normals[i], fits[i], table, nearest, cfg)
+            reason[i] = _hole_reason(i, fits[i], table, nearest, cfg)
             continue
         if part is None:
             options[i] = [_Option(int(e), int(h), float(a), float(b), None)
@@ -458,14 +458,15 @@ class _Option:
     lift: float = 0.0
 
 
-def _hole_reason(i: int, point, normal, fits: np.ndarray, table, nearest: float, cfg) -> str:
+def _hole_reason(i: int, fits: np.ndarray, table, nearest: float, cfg) -> str:
     """Why no grid hole holds an element that fits contact ``i``, in words."""
     r = table["r"][fits]
     side = table["direction"][fits] == "side"
     why = (f"contact {i}: no grid hole within reach of an element that fits (the nearest hole is {nearest:.1f} mm "
            f"away horizontally; those elements reach {r[:, 0].min():.1f} to {r[:, 1].max():.1f} mm")
     if side.all():
-        why += f", and a side element's hole must lie behind the contact within {cfg.angle_tol_deg:g}° of its normal"
+        widest = float(_tolerance(table, cfg)[fits].max())
+        why += f", and a side element's hole must lie behind the contact within {widest:g}° of its normal"
     return why + ")"
 
 
