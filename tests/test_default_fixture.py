@@ -74,7 +74,7 @@ def test_a_block_needs_exactly_the_clamp_force_that_balances_the_lift(tmp_path):
     from fixturekit.study.check import check_layouts_given
 
     path = _block(tmp_path)
-    config = StudyConfig.from_dict({"mu": 0.0, "setup": {"up": "+z"},
+    config = StudyConfig.from_dict({"mu": 0.0, "setup": {"up": "+z"}, "hardware": {"build_top": 0},
                                     "loads": [{"name": "lift", "force": [0, 0, 500.0], "point": [50, 30, 20]}]})
     weight = STEEL * 100 * 60 * 40 * 1e-9 * G
     pts = np.array([[20, 10, 0], [80, 10, 0], [50, 50, 0], [0, 15, 20], [0, 45, 20], [30, 0, 20],
@@ -222,9 +222,11 @@ def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_
 
     assert total == pytest.approx(float(result.best["min_clamp_force"]), rel=1e-6)     # the files' rank 1
     totals = [searched_best(result)]
+    # the search, not the grid, in the pose the default study chose (moving the part does not turn it)
+    searched = {"hardware.build_top": 0, "setup.up": ",".join(str(u) for u in summary["setup"]["up"])}
     for path, cfg in ((moved, StudyConfig(units="mm")), (part, StudyConfig(units="in", seed=1)),
                       (part, StudyConfig(units="in").replace(**{"search.max_layouts": 4 * config.search.max_layouts}))):
-        other = run_study(path, cfg.replace(**{"hardware.build_top": 0}))      # the search, not the grid
+        other = run_study(path, cfg.replace(**searched))
         assert other.best is not None and other.best["locating_rank"] == 6
         totals.append(searched_best(other))
     assert max(totals) <= 1.05 * min(totals), totals

@@ -432,7 +432,9 @@ def test_a_study_tasks_fixture_figures_are_its_summary_jsons(tmp_path):
     is what its summary.json says: locates, built, elements, total clamp force, position error."""
     from fixturekit.runs.tasks import study_task
 
-    config = _config("study", INCH_BLOCK, "--out", tmp_path, "--catalog", HELD_OUT, "--clamps", "1")
+    # no clamp refinement: what is checked is the record against the files
+    config = _config("study", INCH_BLOCK, "--out", tmp_path, "--catalog", HELD_OUT, "--clamps", "1",
+                     "--set", "search.refine_rounds=0")
     record = study_task(str(INCH_BLOCK), config.to_dict(), str(tmp_path))
     assert record["status"] == "ok", record["error"]
     summary = json.loads((tmp_path / "summary.json").read_text())

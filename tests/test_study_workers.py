@@ -25,7 +25,7 @@ from fixturekit.study.prepare import prepare_part
 from fixturekit.study.workers import StudyWorkers
 
 #: a cheap default (3-2-1) study: a few refinement rounds, the best two fixtures snapped and built
-CHEAP = StudyConfig().replace(**{"search.refine_rounds": 4, "hardware.build_top": 2, "hardware.snap_top": 2,
+CHEAP = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 4, "hardware.build_top": 2, "hardware.snap_top": 2,
                                  "search.max_seconds": 1e4})
 REL = 1e-9
 
