@@ -412,19 +412,29 @@ def _face_raster(tris: np.ndarray, inset: float) -> tuple[np.ndarray, float, np.
     h = max(float((hi - lo).max()) / _RASTER_CELLS, 1e-9)
     n = np.maximum(np.ceil((hi - lo) / h).astype(int), 1)
     cx, cy = lo[0] + (np.arange(n[0]) + 0.5) * h, lo[1] + (np.arange(n[1]) + 0.5) * h
-    centres = np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1).reshape(-1, 2)
-    covered = np.zeros(len(centres), dtype=bool)
+    covered = np.zeros(n[0] * n[1], dtype=bool)
     a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
     det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
     keep = np.abs(det) > 1e-12 * h * h
     a, b, c, det = a[keep], b[keep], c[keep], det[keep]
-    for k in range(0, len(a), 256):                        # (256, cells) at a time
-        sl = slice(k, k + 256)
-        rx = centres[None, :, 0] - a[sl, None, 0]
-        ry = centres[None, :, 1] - a[sl, None, 1]
-        u = ((c[sl, None, 1] - a[sl, None, 1]) * rx - (c[sl, None, 0] - a[sl, None, 0]) * ry) / det[sl, None]
-        w = ((b[sl, None, 0] - a[sl, None, 0]) * ry - (b[sl, None, 1] - a[sl, None, 1]) * rx) / det[sl, None]
-        covered |= np.any((u >= -1e-9) & (w >= -1e-9) & (u + w <= 1 + 1e-9), axis=0)
+    # each triangle against the cells of its bounding box only (a cell more on each side), as
+    # (triangle, cell) pairs: a finely meshed face has many triangles, each over a few cells
+    t_lo = np.minimum(np.minimum(a, b), c)
+    t_hi = np.maximum(np.maximum(a, b), c)
+    i0 = np.clip(np.floor((t_lo - lo) / h - 0.5).astype(np.int64) - 1, 0, n - 1)
+    i1 = np.clip(np.ceil((t_hi - lo) / h - 0.5).astype(np.int64) + 1, 0, n - 1)
+    span = i1 - i0 + 1                                      # (t, 2) cells along x and y
+    count = span[:, 0] * span[:, 1]
+    tri = np.repeat(np.arange(len(a)), count)
+    k = np.arange(len(tri)) - np.repeat(np.cumsum(count) - count, count)
+    ix = i0[tri, 0] + k // span[tri, 1]
+    iy = i0[tri, 1] + k % span[tri, 1]
+    rx = cx[ix] - a[tri, 0]
+    ry = cy[iy] - a[tri, 1]
+    u = ((c[tri, 1] - a[tri, 1]) * rx - (c[tri, 0] - a[tri, 0]) * ry) / det[tri]
+    w = ((b[tri, 0] - a[tri, 0]) * ry - (b[tri, 1] - a[tri, 1]) * rx) / det[tri]
+    inside = (u >= -1e-9) & (w >= -1e-9) & (u + w <= 1 + 1e-9)
+    covered[ix[inside] * n[1] + iy[inside]] = True
     cells = covered.reshape(n[0], n[1])
     k = int(np.floor(inset / h))
     if k > 0:
