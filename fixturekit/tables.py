@@ -143,6 +143,8 @@ LAYOUT_EXTRAS: dict[str, str] = {
 #: ``position_error`` the largest displacement of any part vertex over every locator error
 #: |dh_i| <= fixture.tolerance (length; worst case), ``rss_position_error`` its root-sum-square
 #: figure; ``free_motions`` the motions the locators leave free, in words (';'-joined);
+#: ``free_spin`` a body of revolution's spin about its axis that the locators leave free, in words
+#: ("" when they stop it or the part is not round): it moves no surface, so it is not counted;
 #: ``locating_warning`` over-constraint or non-determinism in words. Clamping (needs load cases):
 #: ``clamp_holds`` whether preloads (within fixture.clamp_rating) hold every load case,
 #: ``min_clamp_force`` the least total clamp preload that does (N), ``load_capacity`` the largest
@@ -158,6 +160,7 @@ FIXTURE_COLUMNS: dict[str, str] = {
     "position_error": "float64",
     "rss_position_error": "float64",
     "free_motions": "str",
+    "free_spin": "str",
     "locating_warning": "str",
     "clamp_holds": "boolean",
     "min_clamp_force": "float64",

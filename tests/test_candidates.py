@@ -45,7 +45,9 @@ def test_example_parts_candidates_on_surface_pointing_inward(parts_dir, name):
     faces = segment_faces(part)
     cands = sample_candidates(part, faces, StudyConfig())
     _check_on_surface_and_inward(part, cands)
-    assert np.all(cands.per_face() <= StudyConfig().candidates.max_per_face)
+    # a body of revolution's round side gets its rings besides: 24 a ring, at most 3 rings
+    rings = 3 * 24 if part.revolution is not None else 0
+    assert np.all(cands.per_face() <= StudyConfig().candidates.max_per_face + rings)
 
 
 def test_box_insets_spacing_and_normals_are_exact():

@@ -215,6 +215,7 @@ def test_the_readme_worked_example_configuration_is_valid():
 
 
 def test_a_scheme_the_part_cannot_take_is_reported_not_raised(parts_dir):
-    r = run_study(parts_dir / "jar.stl", StudyConfig().replace(**{"fixture.scheme": "3-2-1"}))
+    # the flange: round, but its bolt holes make it no body of revolution, and it has no three flat datums
+    r = run_study(parts_dir / "flange.stl", StudyConfig().replace(**{"fixture.scheme": "3-2-1"}))
     assert r.best is None and len(r.layouts) == 0
     assert r.summary["note"].startswith("no 3-2-1 layout") and "planar" in r.summary["note"]

@@ -128,7 +128,9 @@ class CandidateConfig:
     spacing: float | None = None
     #: inset from a face's boundary beyond the fixel tip radius (length; None: diagonal / 200)
     inset_margin: float | None = None
-    #: at most this many candidates per face (evenly thinned, deterministic)
+    #: at most this many candidates per face (evenly thinned, deterministic); a body of
+    #: revolution's round side gets its rings besides (a candidate every 15 degrees on up to 3
+    #: rings, where a V locates it)
     max_per_face: int = 32
     #: a face gets room for at least this many candidates: on a small face the spacing shrinks to
     #: sqrt(face area / min_per_face)

@@ -238,6 +238,12 @@ def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = N
         normals.append(n)
         face_ids.append(np.full(len(chosen), f, dtype=np.int64))
 
+    if part.revolution is not None:
+        ring = _ring_candidates(part, faces, usable, corner_normals, inset, spacing)
+        if ring is not None:
+            points.append(ring[0])
+            normals.append(ring[1])
+            face_ids.append(ring[2])
     if points:
         out = (np.concatenate(points), np.concatenate(normals), np.concatenate(face_ids))
     else:
@@ -249,6 +255,70 @@ def sample_candidates(part: Part, faces: FaceSet, config: StudyConfig | None = N
     log.debug("%s: %d candidates on %d of %d faces", part.name, len(result),
              len(np.unique(result.face_id)), len(faces))
     return result
+
+
+#: a body of revolution's round side gets candidates on rings this many degrees apart around
+#: its axis, at most this many rings (the widest first), where its normal is within this angle of
+#: square to the axis
+_RING_STEP_DEG, _RINGS, _RING_SQUARE_DEG = 15.0, 3, 5.0
+
+
+def _ring_candidates(part: Part, faces: FaceSet, usable: np.ndarray, corner_normals: np.ndarray, inset: float,
+                     spacing: float):
+    """Candidates around a body of revolution's round side: (points, inward normals, face ids) or None.
+
+    A turned part is located by a V on its round side (two stops 90 degrees apart at one height,
+    :mod:`fixturekit.planning.schemes`); the spread samples of a face rarely give such pairs, so
+    the rings where the side is square to the axis (a cylinder, a barrel's widest girth) get a
+    candidate every ``_RING_STEP_DEG``, on the surface hit by a ray towards the axis.
+    """
+    c, a = part.revolution
+    mesh = part.mesh
+    tri_n = np.asarray(mesh.face_normals, dtype=float)
+    square = np.abs(tri_n @ a) <= np.sin(np.radians(_RING_SQUARE_DEG))
+    square &= usable[faces.triangle_face]
+    if not square.any():
+        return None
+    centres = np.asarray(mesh.triangles_center, dtype=float)[square]
+    rel = centres - c
+    height = rel @ a
+    radius = np.linalg.norm(rel - height[:, None] * a, axis=1)
+    # rings: the heights of square triangles, a spacing apart, the widest first
+    order = np.lexsort((height, -np.round(radius, 6)))
+    rings: list[float] = []
+    for h in height[order]:
+        if all(abs(h - r) >= spacing for r in rings):
+            rings.append(float(h))
+        if len(rings) == _RINGS:
+            break
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    turns = np.radians(np.arange(0.0, 360.0, _RING_STEP_DEG))
+    spokes = np.cos(turns)[:, None] * u + np.sin(turns)[:, None] * v         # (t, 3) outward
+    far = 2.0 * float(np.max(np.linalg.norm(np.asarray(mesh.vertices) - c, axis=1))) + spacing
+    out_p, out_n, out_f = [], [], []
+    for h in rings:
+        origins = c + h * a + far * spokes
+        hits, rays, tris = mesh.ray.intersects_location(origins, -spokes, multiple_hits=False)
+        for hit, ray, tri in zip(hits, rays, tris, strict=True):
+            f = int(faces.triangle_face[tri])
+            if not usable[f]:
+                continue
+            segments = np.asarray(mesh.vertices)[faces.boundary[f]]
+            if len(segments) and _distance_to_segments(hit[None], segments)[0] < inset:
+                continue
+            bary = trimesh.triangles.points_to_barycentric(mesh.triangles[[tri]], hit[None])[0]
+            n = -(bary @ corner_normals[tri]) if faces.kind[f] != "planar" else np.asarray(faces.normal[f], float) * -1
+            norm = float(np.linalg.norm(n))
+            if not np.isfinite(norm) or norm == 0 or float(n / norm @ spokes[ray]) > -np.cos(np.radians(_RING_SQUARE_DEG)):
+                continue
+            out_p.append(hit)
+            out_n.append(n / norm)
+            out_f.append(f)
+    if not out_p:
+        return None
+    return np.array(out_p), np.array(out_n), np.array(out_f, dtype=np.int64)
 
 
 def face_widths(part: Part, faces: FaceSet, face_ids: np.ndarray, *, seed: int = 0) -> np.ndarray:

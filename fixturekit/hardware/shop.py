@@ -101,7 +101,8 @@ def datum_groups(realisation: Realisation) -> np.ndarray:
 
     Locators pushing up are the primary; side locators are grouped by push direction (within 30
     degrees), the larger group the secondary, the next the tertiary (down locators and any further
-    group count as tertiary).
+    group count as tertiary). Two side locators alone are one datum: the V a round part is pushed
+    into (:mod:`fixturekit.planning.schemes`).
     """
     _check(realisation)
     out = np.full(len(realisation), -1, dtype=np.int64)
@@ -122,6 +123,9 @@ def datum_groups(realisation: Realisation) -> np.ndarray:
                 side.append([i])
             continue
         out[i] = 2
+    if len(side) == 2 and len(side[0]) == len(side[1]) == 1 and not (out == 2).any():
+        # two side stops alone are the V a round part is pushed into: one datum
+        side = [side[0] + side[1]]
     side.sort(key=lambda g: (-len(g), g[0]))
     for rank, group in enumerate(side):
         out[group] = min(rank + 1, 2)

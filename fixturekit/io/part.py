@@ -30,6 +30,7 @@ What is a warning (:attr:`Part.warnings`, later in ``summary.json``)
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import logging
 from dataclasses import dataclass
@@ -136,6 +137,12 @@ class Part:
     surfaces: tuple | None = None
     file_units: str | None = None
 
+    @functools.cached_property
+    def revolution(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The axis (a point on it, a unit direction) about which the part is a body of revolution,
+        or None (:func:`revolution_axis`)."""
+        return revolution_axis(self.mesh)
+
     def summary(self) -> dict:
         """Plain values for ``summary.json``."""
         return {
@@ -147,6 +154,63 @@ class Part:
             "file_units": self.file_units,
             "faces_from": None if self.face_ids is None else ("brep" if self.surfaces is not None else "face_ids"),
         }
+
+
+#: a body of revolution: its two equal principal moments of inertia agree within this share of
+#: the largest, and its surface turned about the axis stays within this share of its radius
+#: (a 48-gon's facets stand 0.2 % off their circle)
+_REVOLUTION_RTOL = 0.01
+#: the turns (radians) the surface is tested at: none a divisor of a full turn that a polygon
+#: or a bolt circle of up to 24 would map onto itself
+_REVOLUTION_TURNS = (0.377, 1.311, 2.903)
+#: at most this many triangle centres are turned
+_REVOLUTION_SAMPLES = 1500
+
+
+def revolution_axis(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray] | None:
+    """The axis about which ``mesh`` is a body of revolution (a turned shaft, a jar), or None.
+
+    The axis is a principal axis of inertia through the centre of mass whose other two moments
+    are equal; the part is round about it when its triangle centres, turned about it by a few
+    angles, stay within ``_REVOLUTION_RTOL`` of its radius of the surface. A part's spin about
+    that axis moves no surface: the locating analysis does not ask locators to fix it.
+
+    Returns
+    -------
+    (point (3,), direction (3,)) or None
+    """
+    if not mesh.is_watertight or len(mesh.faces) < 8:
+        return None
+    com = np.asarray(mesh.center_mass, dtype=float)
+    moments, axes = np.linalg.eigh(np.asarray(mesh.moment_inertia, dtype=float))
+    if not np.all(np.isfinite(moments)) or moments[-1] <= 0:
+        return None
+    centres = np.asarray(mesh.triangles_center, dtype=float)
+    centres = centres[:: max(1, len(centres) // _REVOLUTION_SAMPLES)]
+    for i in range(3):
+        j, k = (x for x in range(3) if x != i)
+        if abs(moments[j] - moments[k]) > _REVOLUTION_RTOL * moments[-1]:
+            continue
+        axis = axes[:, i] / np.linalg.norm(axes[:, i])
+        rel = centres - com
+        along = rel @ axis
+        radial = rel - along[:, None] * axis
+        radius = float(np.max(np.linalg.norm(radial, axis=1)))
+        if radius <= 0:
+            continue
+        ortho = np.cross(axis, radial)
+        round_ = True
+        for turn in _REVOLUTION_TURNS:
+            turned = com + along[:, None] * axis + np.cos(turn) * radial + np.sin(turn) * ortho
+            _, dist, _ = trimesh.proximity.closest_point(mesh, turned)
+            if float(np.max(dist)) > _REVOLUTION_RTOL * radius:
+                round_ = False
+                break
+        if round_:
+            # + 0.0: no -0; the direction's largest component positive (a stable sign)
+            axis = axis if axis[np.argmax(np.abs(axis))] > 0 else -axis
+            return com + 0.0, axis + 0.0
+    return None
 
 
 # -- public entry points ----------------------------------------------------------------------

@@ -61,7 +61,8 @@ class ClampRefineOutcome:
 
 
 def refine_fixtures(surface: FaceSurface, points, normals, face_id, roles, loads, *, mu: float,
-                    cone_sides: int, step: float, min_step: float, iterations: int) -> ClampRefineOutcome:
+                    cone_sides: int, step: float, min_step: float, iterations: int,
+                    symmetry=None) -> ClampRefineOutcome:
     """Move each layout's contacts over their faces to lower its least total clamp preload.
 
     Parameters
@@ -83,6 +84,9 @@ def refine_fixtures(surface: FaceSurface, points, normals, face_id, roles, loads
         Stop once the step falls below this (length).
     iterations : int
         At most this many trial steps per layout.
+    symmetry : (point, direction), optional
+        The part's axis of revolution (``Part.revolution``): the locators must keep the part
+        located up to its spin.
 
     Returns
     -------
@@ -101,7 +105,7 @@ def refine_fixtures(surface: FaceSurface, points, normals, face_id, roles, loads
         x, n, f = points[k], normals[k], face_id[k]
         n_start = n.copy()
         locators = roles[k] == "locator"
-        floor = _CONDITIONING_KEPT * float(locator_conditioning(x[locators], n[locators]))
+        floor = _CONDITIONING_KEPT * float(locator_conditioning(x[locators], n[locators], symmetry))
         total, grad = clamp_force_gradient(x, n, roles[k], loads, mu=mu, cone_sides=cone_sides)
         evaluated += 1
         start[k] = final[k] = total
@@ -119,8 +123,8 @@ def refine_fixtures(surface: FaceSurface, points, normals, face_id, roles, loads
             # a contact whose normal would turn too far stays where it is
             ok &= np.sum(trial_n * n_start, axis=1) >= np.cos(np.radians(_NORMAL_KEPT_DEG))
             trial[~ok], trial_n[~ok] = x[~ok], n[~ok]
-            if not ok.any() or locator_rank(trial[locators], trial_n[locators]) != 6 or \
-                    locator_conditioning(trial[locators], trial_n[locators]) < floor:
+            if not ok.any() or locator_rank(trial[locators], trial_n[locators], symmetry) != 6 or \
+                    locator_conditioning(trial[locators], trial_n[locators], symmetry) < floor:
                 h *= 0.5
                 continue
             t_total, t_grad = clamp_force_gradient(trial, trial_n, roles[k], loads, mu=mu, cone_sides=cone_sides)

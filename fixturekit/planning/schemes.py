@@ -33,7 +33,7 @@ import numpy as np
 
 from ..config import StudyConfig
 from ..errors import ConfigError
-from ..fixture.locating import locator_jacobian
+from ..fixture.locating import locator_jacobian, locator_rank
 from ..geometry.candidates import keep_free_faces
 
 __all__ = ["SchemeLayouts", "scheme_layouts"]
@@ -120,7 +120,7 @@ def _widest_pairs(pts: np.ndarray, direction: np.ndarray, k: int) -> list[np.nda
     return [pairs[i] for i in order if gap[i] > 0]
 
 
-def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig) -> SchemeLayouts:
+def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, symmetry=None) -> SchemeLayouts:
     """3-2-1 or N-2-1 layouts with clamps over the usable candidates.
 
     Why one long function: the datum-face choice, the locator sets on them and the clamps over
@@ -135,6 +135,13 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig) -
     config : StudyConfig
         ``fixture.scheme`` "3-2-1" or "N-2-1", ``fixture.clamps``, ``fixture.locators``, the datum
         selectors and ``fixture.datum_angle``; at most ``search.max_layouts`` layouts are built.
+    symmetry : (point (3,), direction (3,)), optional
+        The part's axis of revolution (``Part.revolution``). Standing upright (the axis within
+        ``setup.primary_angle_deg`` of up), a round part gets 3-2 layouts instead (N-2 for N-2-1):
+        the primary as above and two side locators in a V on its round side (their inward normals
+        about 90 degrees apart, at one height), as a shop sets a turned part against a V-block or
+        two stops. Its spin about the axis moves no surface, so five locators locate it. A 3-2-1
+        layout whose tertiary does not stop that spin (a facet of the round side) is dropped.
 
     Returns
     -------
@@ -211,7 +218,25 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig) -
                 datums.append((face_of[f1], face_of[f2], face_of[f3]))
         if len(rows) >= config.search.max_layouts:
             break
+    if symmetry is not None and rows:
+        # on a round part a tertiary on its round side leaves the spin as good as free
+        stops_spin = locator_rank(candidates.points[np.stack(rows)[:, :n_loc]],
+                                  candidates.normals[np.stack(rows)[:, :n_loc]]) == 6
+        rows = [r for r, keep in zip(rows, stops_spin, strict=True) if keep]
+        datums = [d for d, keep in zip(datums, stops_spin, strict=True) if keep]
+    upright = symmetry is not None and abs(np.asarray(symmetry[1], float) @ up) >= cos_primary
+    if upright and not rows and not str(fx.secondary).strip() and not str(fx.tertiary).strip():
+        n_loc = n_primary + 2
+        m = n_loc + n_clamps
+        rows, datums, triples = _round_layouts(candidates, usable, prim, pools, face_of, symmetry, up, sin_side,
+                                               n_primary, n_clamps, cos_par, config)
     roles = np.array(["locator"] * n_loc + ["clamp"] * n_clamps, dtype=object)
+    if not rows and upright:
+        reason = (f"no {fx.scheme} layout: the part is round about its axis (a body of revolution) and gets "
+                  f"{n_primary}-2 layouts (a V on its round side), but no flat primary face looking down, or no "
+                  "two usable candidates 90 degrees apart on its round side, or no clamp candidates, were found")
+        return SchemeLayouts(np.zeros((0, m), dtype=np.int64), np.zeros((0, m), dtype=object),
+                             np.zeros((0, 3), dtype=np.int64), triples, reason)
     if not rows:
         reason = (f"no {fx.scheme} layout: the part has {len(planar)} flat datum(s) with usable candidates "
                   "(planar faces, or flat patches of curved ones); "
@@ -227,6 +252,84 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig) -
     first = np.sort(first)
     layouts, datums = layouts[first], datums[first]
     return SchemeLayouts(layouts, np.tile(roles, (len(layouts), 1)), datums, triples)
+
+
+#: a V's two inward normals lie this far from 90 degrees apart at most (degrees), their heights
+#: within this many candidate spacings, and each within this angle of radial (degrees)
+_VEE_ANGLE_DEG, _VEE_HEIGHT_SPACINGS, _RADIAL_DEG = 15.0, 1.5, 5.0
+#: V pairs tried per primary spread
+_VEE_VARIANTS = 3
+
+
+def _vee_pairs(candidates, usable: np.ndarray, symmetry, up: np.ndarray, sin_side: float, k: int) -> list[np.ndarray]:
+    """Up to k candidate pairs forming a V on a round part's side: inward normals horizontal (within
+    ``setup.side_angle_deg``), radial, about 90 degrees apart and at one height; the widest
+    (largest radius) first, then the lowest (nearest the primary), in distinct directions."""
+    c, a = (np.asarray(x, dtype=float) for x in symmetry)
+    pts, nrm = candidates.points[usable], candidates.normals[usable]
+    rel = pts - c
+    radial = rel - (rel @ a)[:, None] * a
+    r = np.linalg.norm(radial, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inward = -radial / r[:, None]
+    fit = (np.abs(nrm @ up) <= sin_side) & (r > 0) & (np.sum(nrm * inward, axis=1) >= np.cos(np.radians(_RADIAL_DEG)))
+    idx = np.flatnonzero(fit)
+    if len(idx) < 2:
+        return []
+    height = pts[idx] @ up
+    order = np.lexsort((height, -np.round(r[idx], 6)))[:4 * _FACE_POOL]
+    idx, height = idx[order], height[order]
+    spacing = float(candidates.spacing) if np.isfinite(candidates.spacing) else float(np.ptp(height)) or 1.0
+    n = nrm[idx]
+    cos = np.clip(n @ n.T, -1.0, 1.0)
+    off = np.abs(np.degrees(np.arccos(cos)) - 90.0)
+    same = np.abs(height[:, None] - height[None, :]) <= _VEE_HEIGHT_SPACINGS * spacing
+    ok = np.triu((off <= _VEE_ANGLE_DEG) & same, 1)
+    i, j = np.nonzero(ok)
+    if len(i) == 0:
+        return []
+    # the best-ranked pair first (the order above), then the nearest 90 degrees
+    pick = np.lexsort((off[i, j], np.maximum(i, j)))
+    out, bisectors = [], []
+    for q in pick:
+        b = n[i[q]] + n[j[q]]
+        b /= np.linalg.norm(b)
+        if any(float(b @ d) > np.cos(np.radians(30.0)) for d in bisectors):
+            continue
+        out.append(usable[idx[[i[q], j[q]]]])
+        bisectors.append(b)
+        if len(out) == k:
+            break
+    return out
+
+
+def _round_layouts(candidates, usable, primaries, pools, face_of, symmetry, up, sin_side, n_primary, n_clamps,
+                   cos_par, config: StudyConfig):
+    """A round part's N-2 layouts: (rows, datums, primaries tried) for :func:`scheme_layouts`."""
+    rows, datums = [], []
+    pairs = _vee_pairs(candidates, usable, symmetry, up, sin_side, _VEE_VARIANTS)
+    cos_straight = np.cos(np.radians(config.hardware.angle_tol_deg))
+    tried = 0
+    for f1 in primaries:
+        if len(pools[f1]) < n_primary or not pairs:
+            continue
+        tried += 1
+        for p_set in _spread(candidates.points[pools[f1]], n_primary, _PRIMARY_VARIANTS):
+            for pair in pairs:
+                locators = np.concatenate([pools[f1][p_set], pair])
+                if locator_rank(candidates.points[locators], candidates.normals[locators], symmetry) != 6:
+                    continue
+                # the further clamps press down (primary, V, primary, ...) or into the V again
+                for order in ([k % 2 for k in range(n_clamps)], [min(k, 1) for k in range(n_clamps)]):
+                    clamps = _clamps(candidates, usable, locators, None, n_primary, n_clamps, cos_par, cos_straight,
+                                     round_side=True, order=order)
+                    if clamps is None:
+                        continue
+                    rows.append(np.concatenate([locators, clamps]))
+                    datums.append((face_of[f1], int(candidates.face_id[pair[0]]), -1))
+        if len(rows) >= config.search.max_layouts:
+            break
+    return rows, datums, tried
 
 
 #: candidates of a curved face whose normals lie within this angle of each other form one flat
@@ -280,15 +383,26 @@ def _best_tertiary(candidates, base: np.ndarray, pool: np.ndarray) -> int | None
 
 
 def _clamps(candidates, usable, locators, datum_faces, n_primary, n_clamps, cos_par,
-            cos_straight: float = 1.0) -> np.ndarray | None:
-    """Clamp candidates opposing the datums in turn (primary, secondary, tertiary, primary ...)."""
+            cos_straight: float = 1.0, round_side: bool = False, order=None) -> np.ndarray | None:
+    """Clamp candidates opposing the datums in turn (primary, secondary, tertiary, primary ...).
+
+    ``round_side``: the secondary is a V on a round side (no tertiary): the clamps oppose the
+    primary and the V (along its bisector); ``order`` (n_clamps,) names the datum (0 or 1) each
+    clamp opposes (by default primary, V, primary, ...). A further clamp against a datum that has
+    one already stands away from the clamps there are."""
     groups = [locators[:n_primary], locators[n_primary:n_primary + 2], locators[n_primary + 2:]]
+    if round_side:
+        groups = groups[:2]
+    if order is None:
+        order = [k % len(groups) for k in range(n_clamps)]
     taken = set(int(i) for i in locators)
     out = []
     pts, nrm = candidates.points, candidates.normals
     for k in range(n_clamps):
-        g = groups[k % 3]
+        g = groups[order[k]]
         n_d = nrm[g[0]]
+        if round_side:
+            n_d = nrm[g].sum(axis=0) / np.linalg.norm(nrm[g].sum(axis=0))
         through = pts[g].mean(axis=0)
         free = np.array([i for i in usable if int(i) not in taken], dtype=np.int64)
         if len(free) == 0:
@@ -302,7 +416,7 @@ def _clamps(candidates, usable, locators, datum_faces, n_primary, n_clamps, cos_
         # distance from the line through the datum locators' centroid along the datum normal
         rel = pts[pool] - through
         off = np.linalg.norm(rel - (rel @ n_d)[:, None] * n_d, axis=1)
-        if k >= 3 and out:
+        if order[k] in order[:k]:
             # a further clamp on the same side: away from the clamps already there
             off = -np.min(np.linalg.norm(pts[pool][:, None] - pts[out][None], axis=2), axis=1)
         pick = int(pool[np.argmin(off)])

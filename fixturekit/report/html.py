@@ -453,6 +453,9 @@ def _locating_section(fx: dict, layout: dict, faces: np.ndarray, units: str) -> 
     free = loc["free_motions"]
     motions = ("<ul>" + "".join(f"<li>{esc(t)}</li>" for t in free) + "</ul>") if free else \
         "<p>None: the locators fix the part's position uniquely (deterministic location).</p>"
+    if loc.get("spin"):
+        motions += (f"<p>The part is a body of revolution: its spin ({esc(loc['spin'])}) moves no surface, so "
+                    "the locators leave it free and it is not counted (the clamps' friction holds it).</p>")
     tol = fx.get("tolerance")
     locs = [f"contact {i} (face {int(faces[i])})" for i in loc["locators"]]
     items = [

@@ -160,7 +160,7 @@ def evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stud
 
 
 def score_fixture(rec: LayoutRecords, points: np.ndarray, normals: np.ndarray, loads: np.ndarray,
-                  config: StudyConfig, *, workers: StudyWorkers | None = None) -> LayoutRecords:
+                  config: StudyConfig, *, workers: StudyWorkers | None = None, symmetry=None) -> LayoutRecords:
     """The records with each accessible force-closure layout's fixture scores.
 
     Parameters
@@ -174,6 +174,8 @@ def score_fixture(rec: LayoutRecords, points: np.ndarray, normals: np.ndarray, l
     config : StudyConfig
     workers : StudyWorkers, optional
         Where the clamping LPs run (this process by default).
+    symmetry : (point, direction), optional
+        The part's axis of revolution (``Part.revolution``), whose spin locators need not fix.
 
     Returns
     -------
@@ -191,9 +193,9 @@ def score_fixture(rec: LayoutRecords, points: np.ndarray, normals: np.ndarray, l
     roles = np.asarray(rec.roles)
     loc = roles[ok] == "locator"
     if (loc == loc[0]).all():   # one role pattern (a scheme's layouts): one batched SVD
-        lrank[ok] = locator_rank(points[ok][:, loc[0]], normals[ok][:, loc[0]])
+        lrank[ok] = locator_rank(points[ok][:, loc[0]], normals[ok][:, loc[0]], symmetry)
     else:
-        lrank[ok] = [int(locator_rank(points[k][m], normals[k][m])) for k, m in zip(ok, loc, strict=True)]
+        lrank[ok] = [int(locator_rank(points[k][m], normals[k][m], symmetry)) for k, m in zip(ok, loc, strict=True)]
     located = ok[lrank[ok] == 6]
     if len(located) and len(loads):
         workers = StudyWorkers(1) if workers is None else workers

@@ -302,7 +302,7 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     only when it is better, its locators still fix the part, and it passes every check again.
     """
     candidates = ctx.candidates
-    built = scheme_layouts(candidates, ctx.usable, ctx.faces, config)
+    built = scheme_layouts(candidates, ctx.usable, ctx.faces, config, symmetry=ctx.part.revolution)
     info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts),
             "refined": 0, "reason": built.reason, "clamp_lps": 0}
     evaluator = Evaluator(candidates, cand_access, config, ctx.timer, workers=ctx.workers)
@@ -328,7 +328,7 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     _, loads = load_wrenches(config, ctx.part)
     with ctx.timer("clamping"):
         rec = score_fixture(rec, candidates.points[built.layouts], candidates.normals[built.layouts], loads, config,
-                            workers=ctx.workers)
+                            workers=ctx.workers, symmetry=ctx.part.revolution)
     info["clamp_lps"] += int(np.isfinite(rec.clamp_total).sum() + np.isinf(rec.clamp_total).sum())
     out = [(rec, candidates, "scheme")]
     keys = fixture_keys(rec)
@@ -420,7 +420,7 @@ def _refine_fixtures(ctx: RefineContext, config: StudyConfig, layouts: np.ndarra
                                              cand.face_id[layouts], roles, loads, mu=config.mu,
                                              cone_sides=config.cone_sides, step=float(cand.spacing),
                                              min_step=sc.refine_min_step * ctx.part.diagonal,
-                                             iterations=sc.refine_rounds)
+                                             iterations=sc.refine_rounds, symmetry=ctx.part.revolution)
     better = result.total < result.total_start * (1 - 1e-6)
     if not better.any():
         return None, result.evaluated
@@ -429,7 +429,8 @@ def _refine_fixtures(ctx: RefineContext, config: StudyConfig, layouts: np.ndarra
                                               ctx.keep_free_triangles, "refined", ctx.workers)
     rec = rec.with_roles(roles[better])
     with ctx.timer("clamping"):
-        rec = score_fixture(rec, result.points[better], result.normals[better], loads, config, workers=ctx.workers)
+        rec = score_fixture(rec, result.points[better], result.normals[better], loads, config, workers=ctx.workers,
+                            symmetry=ctx.part.revolution)
     return (rec, contacts, origin), result.evaluated
 
 

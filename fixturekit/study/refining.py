@@ -110,7 +110,7 @@ def refine_and_rescore(ctx: RefineContext, config: StudyConfig, points: np.ndarr
     keep = result.p < result.p_start
     if roles is not None:
         locators = np.asarray(roles[0]) == "locator"
-        rank = np.array([locating_analysis(p[locators], n[locators]).rank
+        rank = np.array([locating_analysis(p[locators], n[locators], symmetry=ctx.part.revolution).rank
                          for p, n in zip(result.points, result.normals, strict=True)])
         keep &= rank == 6
     if not keep.any():

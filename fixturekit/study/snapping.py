@@ -130,13 +130,14 @@ def _snapped(surface, M: np.ndarray, placement, face_id, roles, catalog: Catalog
 
 
 def _refined(surface, config: StudyConfig, T: np.ndarray, points, normals, face_id, roles, loads,
-             catalog: Catalog, spacing: float, diagonal: float):
+             catalog: Catalog, spacing: float, diagonal: float, symmetry=None):
     """A snapped fixture refined towards a lighter clamping within the elements' ranges: (points, normals)."""
     sc = config.search
     on_grid = _GridSurface(surface, T, roles, catalog, config.hardware)
     out = refine_fixtures(on_grid, points[None], normals[None], face_id[None], roles[None], loads,
                           mu=config.mu, cone_sides=config.cone_sides, step=spacing,
-                          min_step=sc.refine_min_step * diagonal, iterations=max(1, sc.refine_rounds // _ROUNDS_SHARE))
+                          min_step=sc.refine_min_step * diagonal, iterations=max(1, sc.refine_rounds // _ROUNDS_SHARE),
+                          symmetry=symmetry)
     return out.points[0], out.normals[0]
 
 
@@ -162,7 +163,7 @@ def _snap_one(part, faces, surface, inset: float, spacing: float, M: np.ndarray,
             continue
         if config.search.refine_rounds:
             snapped = _refined(surface, config, placement.transform @ M, *snapped, face_id, roles, loads, catalog,
-                               spacing, part.diagonal)
+                               spacing, part.diagonal, part.revolution)
         # placements that differ only in the seat height give the same contacts on the part
         key = layout_key(snapped[0], part)
         if key in seen:
@@ -215,5 +216,5 @@ def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads:
                                               ctx.keep_free_triangles, "snapped", ctx.workers)
     rec = rec.with_roles(roles)
     with ctx.timer("clamping"):
-        rec = score_fixture(rec, pts, nrm, loads, config, workers=ctx.workers)
+        rec = score_fixture(rec, pts, nrm, loads, config, workers=ctx.workers, symmetry=ctx.part.revolution)
     return (rec, contacts, origin), placed
