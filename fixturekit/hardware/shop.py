@@ -479,7 +479,12 @@ def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None) 
     for k, letter in enumerate(_DATUM_LETTERS):
         if not (groups == k).any():
             break
-        side = face_side(-realisation.normals[groups == k].mean(axis=0))
+        normals = realisation.normals[groups == k]
+        side = face_side(-normals.mean(axis=0))
+        if k and len(normals) == 2 and float(normals[0] @ normals[1]) < 0.5:
+            # two stops 60 degrees and more apart: the V a round part is pushed into
+            on = side[4:-10] if side.startswith("the ") and side.endswith(" side face") else ""
+            side = "the round side, in a V" + (f" on its {on} side" if on else "")
         name = str(datums[k]).strip() if datums and k < len(datums) else ""
         out.append(f"{letter}: {side}" + (f" ({name})" if name else ""))
     return out
