@@ -194,3 +194,138 @@ def test_a_clamp_on_a_pockets_floor_reaches_over_the_wall_on_its_spindle():
     assert fixture_table(hung)["spindle"].iloc[0] == pytest.approx(hung.lift[0])
     # the setup sheet's step says how far the arm stands up
     assert f"the arm {hung.lift[0]:.1f} mm above the pad" in _operation(hung, 0)
+
+
+# -- tilting side elements (issue 19: steep side datums) -----------------------------------------
+
+#: a side face sloping 30° off vertical: its inward normal points 30° below horizontal, towards -x
+SLOPE = np.radians(30.0)
+SLOPED_NORMAL = np.array([-np.cos(SLOPE), 0.0, -np.sin(SLOPE)])
+#: the contact on it, 40 mm in front of the hole at (100, 100) (hole C3), 20 mm above the plate
+SLOPED_CONTACT = np.array([60.0, 100.0, 20.0])
+
+
+def _tilt_catalog(tilt=(-45.0, 45.0), pivot=(20.0, 90.0)):
+    from fixturekit.hardware.catalog import catalog_from_dict
+
+    fixed = {"id": "SL", "role": "locator", "direction": "side", "height": [10.0, 90.0], "reach": [15.0, 70.0],
+             "diameter": 25.0, "tip_radius": 5.0}
+    tilting = {"id": "AS", "role": "locator", "direction": "side", "height": list(pivot), "reach": [30.0, 70.0],
+               "diameter": 40.0, "tip_radius": 8.0, "tip": "flat", "tilt": list(tilt), "parts": 3}
+    plate = {"pitch": 50.0, "hole_diameter": 16.0, "size": [300.0, 300.0], "thickness": 20.0}
+    return catalog_from_dict({"plate": plate, "element": [fixed, tilting]}, source="t.toml")
+
+
+def _sloped_block() -> trimesh.Trimesh:
+    """A block 60 mm deep and 40 mm high whose +x face slopes 30° through the contact (its outward
+    normal (cos 30°, 0, sin 30°)): the face runs from x = 71.5 at the plate to x = 48.5 at the top."""
+    foot, top = 60.0 + 20.0 * np.tan(SLOPE), 60.0 - 20.0 * np.tan(SLOPE)
+    corners = [(x, y, z) for y in (70.0, 130.0) for x, z in ((-20.0, 0.0), (-20.0, 40.0), (foot, 0.0), (top, 40.0))]
+    part = trimesh.convex.convex_hull(np.array(corners))
+    assert part.is_watertight and abs((part.vertices - SLOPED_CONTACT) @ SLOPED_NORMAL).min() < 1e-9
+    return part
+
+
+def test_a_tilting_stop_sets_its_head_to_a_30_degree_slope_a_fixed_stop_cannot():
+    """Derived on paper: the push must be the inward normal, 30° down towards -x, so the hole lies
+    straight behind the contact along +x: (100, 100), 40 mm away (C3; (150, 100) is 90 mm away, out
+    of reach, and (100, 50) or (100, 150) turn the push 44° off the normal). The head is set to
+    -30°, its pivot 40 tan 30° = 23.1 mm above the contact (43.1 mm, in the 20-90 mm range)."""
+    from fixturekit.hardware.bodies import element_primitives, part_model, piece_hits_part
+    from fixturekit.hardware.checks import check_realised
+    from fixturekit.hardware.realise import realise_contacts
+    from fixturekit.hardware.shop import _loading_steps, datum_groups, fixture_table
+
+    part = _sloped_block()
+    point, normal = SLOPED_CONTACT[None], SLOPED_NORMAL[None]
+    catalog = _tilt_catalog()
+    r = realise_contacts(point, normal, ["locator"], None, catalog, part_mesh=part)
+    assert r.buildable and r.element[0] == "AS" and r.labels[0] == "C3"
+    np.testing.assert_allclose(r.hole_xy[0], [100.0, 100.0])
+    assert r.reach[0] == pytest.approx(40.0) and r.angle[0] == pytest.approx(180.0)
+    assert r.tilt[0] == pytest.approx(-30.0)
+    # the pad's axis is the push (the inward normal), its face on the contact; the plunger starts at the pivot
+    tip, post, plunger = element_primitives(catalog.element("AS"), r.hole_xy[0], r.height[0], r.reach[0],
+                                            r.angle[0], normal=normal[0], tilt=r.tilt[0])
+    np.testing.assert_allclose(tip.pose[:3, 2], SLOPED_NORMAL, atol=1e-12)
+    np.testing.assert_allclose(tip.pose[:3, 3] + tip.size[1] * tip.pose[:3, 2], SLOPED_CONTACT, atol=1e-9)
+    pivot = 20.0 + 40.0 * np.tan(SLOPE)
+    np.testing.assert_allclose(plunger.pose[:3, 3], [100.0, 100.0, pivot], atol=1e-9)
+    assert plunger.size[1] == pytest.approx(40.0 / np.cos(SLOPE))
+    assert post.size[1] == pytest.approx(pivot + 20.0)                     # the post: D / 2 above the pivot
+    # its solid clears the part (FCL), backed off its touch, and the build check agrees
+    assert not piece_hits_part(r.pieces(0, backoff=HardwareConfig().backoff), part_model(part))
+    assert check_realised(part, r).status == "OK"
+    fx = fixture_table(r)
+    assert fx["tilt"].iloc[0] == pytest.approx(-30.0)
+    assert catalog.element("AS").tilt[0] <= fx["tilt"].iloc[0] <= catalog.element("AS").tilt[1]
+    assert "the head at 30° down, its pivot 43.1 mm above the plate" in _loading_steps(r, datum_groups(r), None)[0]
+    # the fixed stop alone: no direction within its 10°
+    fixed_only = _tilt_catalog(tilt=(0.0, 0.0))
+    r0 = realise_contacts(point, normal, ["locator"], None, fixed_only, part_mesh=part)
+    assert not r0.buildable and "no locator pushes within 10° of its inward normal" in r0.reason
+    assert "tilts" not in r0.reason
+    # a vertical face: the fixed stop wins (one part against three)
+    flat = realise_contacts(point, np.array([[-1.0, 0.0, 0.0]]), ["locator"], None, catalog)
+    assert flat.buildable and flat.element[0] == "SL" and flat.tilt[0] == 0.0
+
+
+def test_a_slope_steeper_than_the_tilt_range_is_refused_in_words():
+    from fixturekit.errors import ConfigError
+    from fixturekit.hardware.realise import realise_contacts
+
+    steep = np.radians(60.0)
+    normal = np.array([[-np.cos(steep), 0.0, -np.sin(steep)]])
+    r = realise_contacts(SLOPED_CONTACT[None], normal, ["locator"], None, _tilt_catalog())
+    assert not r.buildable
+    assert ("no locator pushes within 10° of its inward normal (-0.50, 0.00, -0.87) (the catalogue's locators "
+            "push side; a side locator tilts from 45° down to 45° up, the normal is 60° down)") in r.reason
+    with pytest.raises(ConfigError, match=r"t.toml: element 'AS': 'tilt' must be \[lo, hi\]"):
+        _tilt_catalog(tilt=(30.0, -30.0))
+    from fixturekit.hardware.catalog import catalog_from_dict
+    up = {"id": "UP", "role": "locator", "direction": "up", "height": [10.0, 20.0], "reach": [0.0, 0.0],
+          "diameter": 16.0, "tip_radius": 5.0, "tilt": [-10.0, 10.0]}
+    plate = {"pitch": 50.0, "hole_diameter": 16.0, "size": [300.0, 300.0], "thickness": 20.0}
+    with pytest.raises(ConfigError, match=r"u\.toml: element 'UP': 'tilt' is for an element pushing sideways"):
+        catalog_from_dict({"plate": plate, "element": [up]}, source="u.toml")
+
+
+def test_a_contact_on_a_slope_slides_down_its_face_until_the_pivot_is_in_range():
+    """The tilting stop's pivot at most 50 mm high. From z0 = 36 on the 30° face (16 mm above the
+    contact above, so x0 = 60 - 16 tan 30°, 40 + 16 tan 30° in front of the hole) the pivot would be
+    36 + (40 + 16 tan 30°) tan 30° = 64.4 mm. Sliding down the face to z, the depth is
+    40 + (z - 20) tan 30° and the pivot z + 40 tan 30° + (z - 20) / 3 = 50: z = 25.18 mm, on the face's
+    plane, straight in front of the hole."""
+    from fixturekit.hardware.realise import realise_contacts
+
+    catalog = _tilt_catalog(pivot=(20.0, 50.0))
+    z0 = 36.0
+    start = np.array([[[60.0 - (z0 - 20.0) * np.tan(SLOPE), 100.0, z0]]])
+    targets, moved, element, _ = snap_points(start, SLOPED_NORMAL[None], np.array(["locator"]), catalog)
+    z = (50.0 + 20.0 / 3.0 - 40.0 * np.tan(SLOPE)) * 0.75
+    assert catalog.elements[element[0, 0]].id == "AS"
+    np.testing.assert_allclose(targets[0, 0], [60.0 - (z - 20.0) * np.tan(SLOPE), 100.0, z], atol=1e-3)
+    assert abs((targets[0, 0] - SLOPED_CONTACT) @ SLOPED_NORMAL) < 1e-9              # on the face's plane
+    assert moved[0, 0] == pytest.approx((z0 - z) / np.cos(SLOPE), abs=1e-3)          # along the slope
+    r = realise_contacts(targets[0], SLOPED_NORMAL[None], ["locator"], None, catalog)
+    assert r.buildable and r.tilt[0] == pytest.approx(-30.0)
+    assert r.height[0] - r.reach[0] * np.tan(np.radians(r.tilt[0])) <= 50.0 + HardwareConfig().position_tol
+
+
+def test_a_side_contact_on_an_18_degree_slope_moves_along_the_face_not_off_it():
+    """A swivel push clamp (20°) on a face 18° off vertical, the contact below the clamp's lowest
+    setting (10 mm): it rises to 10 mm up the face, so it moves towards the hole by 8 tan 18° and
+    stays on the face's plane (a vertical move would leave it 8 sin 18° = 2.5 mm off)."""
+    from fixturekit.hardware.catalog import catalog_from_dict
+
+    clamp = {"id": "PC", "role": "clamp", "direction": "side", "height": [10.0, 60.0], "reach": [30.0, 80.0],
+             "diameter": 32.0, "tip_radius": 8.0, "tip": "flat", "swivel": 20.0, "force_max": 3000.0}
+    plate = {"pitch": 50.0, "hole_diameter": 16.0, "size": [300.0, 300.0], "thickness": 20.0}
+    catalog = catalog_from_dict({"plate": plate, "element": [clamp]}, source="c.toml")
+    a = np.radians(18.0)
+    normal = np.array([[-np.cos(a), 0.0, np.sin(a)]])          # the face overhangs: pushed 18° upward
+    start = np.array([[[60.0, 100.0, 2.0]]])
+    targets, moved, _, _ = snap_points(start, normal, np.array(["clamp"]), catalog)
+    np.testing.assert_allclose(targets[0, 0], [60.0 + 8.0 * np.tan(a), 100.0, 10.0], atol=1e-9)
+    assert abs((targets[0, 0] - start[0, 0]) @ normal[0]) < 1e-9
+    assert moved[0, 0] == pytest.approx(8.0 / np.cos(a))

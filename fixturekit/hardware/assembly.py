@@ -79,8 +79,9 @@ def fixture_solids(realisation: Realisation, transform, *, mm_per_unit: float = 
         ``upper`` corners (3,), ``thickness``, ``hole_diameter``, ``holes`` (n, 2) centres: the top
         face is z = 0) and ``elements``: one dict per realised contact, in contact order, with
         ``contact``, ``element`` (catalogue id), ``hole`` ("C4"), ``role``, ``height``, ``reach``,
-        ``angle``, ``contact_point`` (3,) and ``pieces``: each ``kind`` ("sphere" centred on its
-        origin, "cylinder" along +z from z = 0, "box" from its corner), ``size`` (mm: radius;
+        ``angle``, ``tilt`` (a tilting side element's setting, degrees; 0 for others),
+        ``contact_point`` (3,) and ``pieces``: each ``kind`` ("sphere" centred on its origin,
+        "cylinder" along +z from z = 0, "box" from its corner), ``size`` (mm: radius;
         radius, height; x, y, z) and ``pose`` ((4, 4) nested lists, rigid: its frame -> plate
         coordinates), the tip first.
 
@@ -98,10 +99,11 @@ def fixture_solids(realisation: Realisation, transform, *, mm_per_unit: float = 
     labels = r.labels
     for i, element in enumerate(r.elements()):
         pieces = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i],
-                                    lift=r.lift[i])
+                                    lift=r.lift[i], tilt=r.tilt[i])
         elements.append({
             "contact": i, "element": str(r.element[i]), "hole": str(labels[i]), "role": str(r.roles[i]),
             "height": float(r.height[i]), "reach": float(r.reach[i]), "angle": float(r.angle[i]),
+            "tilt": float(r.tilt[i]),
             "contact_point": r.points[i].tolist(),
             "pieces": [{"kind": p.kind, "size": [float(v) for v in p.size], "pose": p.pose.tolist()}
                        for p in pieces],
@@ -153,7 +155,7 @@ def hardware_scene(part_mesh: trimesh.Trimesh, realisation: Realisation, to_part
     labels = r.labels
     for i, element in enumerate(r.elements()):
         body = element_solid(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i],
-                             lift=r.lift[i])
+                             lift=r.lift[i], tilt=r.tilt[i])
         body.apply_transform(to_part)
         body.visual.face_colors = _ROLE_COLORS[str(r.roles[i])]
         name = f"element_{i}_{r.element[i]}_{labels[i]}"

@@ -18,7 +18,11 @@ Shapes (``D`` the body diameter, ``r`` the tip radius, ``t`` the arm thickness, 
   back to the hole, and a post of diameter D from the plate up to the arm's top; with a lift, the
   arm is that far higher and a spindle (of diameter min(r, w / 2)) joins it to the pad;
 - ``side``: a post of diameter D from the plate to ``max(D / 2, r)`` above the contact height, a
-  horizontal plunger from the post's axis to the tip, whose far end is the contact.
+  horizontal plunger from the post's axis to the tip, whose far end is the contact; a tilting
+  head (``Element.tilt``, set to ``tilt`` degrees above horizontal) has its pivot on the post's
+  axis ``reach tan(tilt)`` below the contact, the post rising ``max(D / 2, r)`` above the pivot,
+  and its plunger and pad along the push direction ``cos(tilt) u + sin(tilt) z`` from the pivot
+  to the contact.
 
 A swivel pad (``Element.swivel``) is a flat pad turned onto the face: its axis lies along the
 contact's inward normal, and a side element's plunger stops r short of the contact (the pad's
@@ -45,18 +49,22 @@ _SEGMENTS = 32
 _THINNEST = 1e-6
 
 
-def push_direction(element: Element, angle_deg: float) -> np.ndarray:
+def push_direction(element: Element, angle_deg: float, tilt_deg: float = 0.0) -> np.ndarray:
     """(3,) unit vector along which the element pushes on the part.
 
     ``up`` is +z, ``down`` is -z, ``side`` the horizontal direction ``angle_deg`` from +x (from
-    the hole's centre towards the contact).
+    the hole's centre towards the contact), raised ``tilt_deg`` above horizontal for a tilting
+    head (negative: pushing down).
     """
     if element.direction == "up":
         return np.array([0.0, 0.0, 1.0])
     if element.direction == "down":
         return np.array([0.0, 0.0, -1.0])
     a = np.radians(angle_deg)
-    return np.array([np.cos(a), np.sin(a), 0.0])
+    if tilt_deg == 0:
+        return np.array([np.cos(a), np.sin(a), 0.0])
+    t = np.radians(tilt_deg)
+    return np.array([np.cos(t) * np.cos(a), np.cos(t) * np.sin(a), np.sin(t)])
 
 
 def _frame(z_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
@@ -141,13 +149,13 @@ def _tip(element: Element, contact: np.ndarray, push: np.ndarray, normal=None) -
 @functools.lru_cache(maxsize=4096)
 def _primitives_cached(element: Element, hx: float, hy: float, height: float, reach: float,
                        angle_deg: float, normal: tuple[float, float, float] | None = None,
-                       lift: float = 0.0) -> tuple[Primitive, ...]:
+                       lift: float = 0.0, tilt: float = 0.0) -> tuple[Primitive, ...]:
     hole = np.array([hx, hy])
     a = np.radians(angle_deg)
     u = np.array([np.cos(a), np.sin(a)])
     contact_xy = hole + reach * u
     contact = np.array([*contact_xy, height])
-    push = push_direction(element, angle_deg)
+    push = push_direction(element, angle_deg, tilt)
     D, r = element.diameter, element.tip_radius
     w, t = element.arm_width, element.arm_thickness
     out: list[Primitive | None] = [_tip(element, contact, push, normal)]
@@ -166,12 +174,15 @@ def _primitives_cached(element: Element, hx: float, hy: float, height: float, re
         out += [_bar(hole, contact_xy, w, top, top + t) if reach > 0 else None,
                 _cylinder(D / 2, 0.0, top + t, hole)]
     else:
-        out.append(_cylinder(D / 2, 0.0, height + max(D / 2, r), hole))
+        # the head's pivot on the post's axis: at the contact's height, or below it for a tilted push
+        pivot = height - reach * np.tan(np.radians(tilt)) if tilt else height
+        out.append(_cylinder(D / 2, 0.0, pivot + max(D / 2, r), hole))
         # a ball, or a swivel pad (turned onto the face), sits r beyond the plunger's end
-        end = reach - (r if element.tip == "sphere" or element.swivel > 0 else 0.0)
+        length = reach / np.cos(np.radians(tilt)) if tilt else reach
+        end = length - (r if element.tip == "sphere" or element.swivel > 0 else 0.0)
         plunger_r = 0.6 * r if element.tip == "sphere" else r
         if end > _THINNEST:
-            out.append(Primitive("cylinder", (plunger_r, end), _frame(push, np.array([hx, hy, height]))))
+            out.append(Primitive("cylinder", (plunger_r, end), _frame(push, np.array([hx, hy, pivot]))))
     pieces = tuple(p for p in out if p is not None)
     for p in pieces:
         p.pose.flags.writeable = False
@@ -187,14 +198,14 @@ def _key(normal) -> tuple[float, float, float] | None:
 
 
 def element_primitives(element: Element, hole_xy: np.ndarray, height: float, reach: float,
-                       angle_deg: float, *, normal=None, lift: float = 0.0) -> tuple[Primitive, ...]:
+                       angle_deg: float, *, normal=None, lift: float = 0.0, tilt: float = 0.0) -> tuple[Primitive, ...]:
     """The element's convex pieces as primitive solids placed in plate coordinates (the tip first).
 
     Arguments as :func:`element_pieces`, whose meshes are these primitives faceted: a CAD tool
     builds the exact solids from them (sphere, cylinder, box and a rigid pose each).
     """
     return _primitives_cached(element, float(hole_xy[0]), float(hole_xy[1]), float(height), float(reach),
-                              float(angle_deg), _key(normal), float(lift))
+                              float(angle_deg), _key(normal), float(lift), float(tilt))
 
 
 def _mesh(piece: Primitive) -> trimesh.Trimesh:
@@ -212,12 +223,14 @@ def _mesh(piece: Primitive) -> trimesh.Trimesh:
 
 @functools.lru_cache(maxsize=4096)
 def _pieces_cached(element: Element, hx: float, hy: float, height: float, reach: float,
-                   angle_deg: float, normal=None, lift: float = 0.0) -> tuple[trimesh.Trimesh, ...]:
-    return tuple(_mesh(p) for p in _primitives_cached(element, hx, hy, height, reach, angle_deg, normal, lift))
+                   angle_deg: float, normal=None, lift: float = 0.0, tilt: float = 0.0) -> tuple[trimesh.Trimesh, ...]:
+    return tuple(_mesh(p) for p in _primitives_cached(element, hx, hy, height, reach, angle_deg, normal, lift,
+                                                      tilt))
 
 
 def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: float, angle_deg: float,
-                   *, backoff: float = 0.0, normal=None, lift: float = 0.0) -> tuple[trimesh.Trimesh, ...]:
+                   *, backoff: float = 0.0, normal=None, lift: float = 0.0,
+                   tilt: float = 0.0) -> tuple[trimesh.Trimesh, ...]:
     """The element's convex pieces, placed in plate coordinates.
 
     Parameters
@@ -242,6 +255,10 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
     lift : float
         A down clamp's arm raised this far above its pad, the pad on a spindle (mm, at most the
         element's ``spindle``): the arm passes over a wall between the hole and the contact.
+    tilt : float
+        A tilting side element's setting, degrees above horizontal (negative: pushing down;
+        :attr:`Realisation.tilt <fixturekit.hardware.realise.Realisation>`): its pivot lies
+        ``reach tan(tilt)`` below the contact and its plunger and pad point along the push.
 
     Returns
     -------
@@ -249,22 +266,22 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
         Closed convex meshes (read-only; cached), the tip first.
     """
     pieces = _pieces_cached(element, float(hole_xy[0]), float(hole_xy[1]), float(height), float(reach),
-                            float(angle_deg), _key(normal), float(lift))
+                            float(angle_deg), _key(normal), float(lift), float(tilt))
     if backoff == 0:
         return pieces
-    shift = -backoff * push_direction(element, angle_deg)
+    shift = -backoff * push_direction(element, angle_deg, tilt)
     return tuple(trimesh.Trimesh(p.vertices + shift, p.faces, process=False) for p in pieces)
 
 
 def element_solid(element: Element, hole_xy: np.ndarray, height: float, reach: float,
-                  angle_deg: float, *, normal=None, lift: float = 0.0) -> trimesh.Trimesh:
+                  angle_deg: float, *, normal=None, lift: float = 0.0, tilt: float = 0.0) -> trimesh.Trimesh:
     """The element as one closed solid (the union of its pieces), plate coordinates, mm.
 
     Arguments as :func:`element_pieces` (``normal``: the contact's inward normal, on which a
     spherical tip is centred).
     """
     pieces = [solids.from_trimesh(p) for p in element_pieces(element, hole_xy, height, reach, angle_deg,
-                                                             normal=normal, lift=lift)]
+                                                             normal=normal, lift=lift, tilt=tilt)]
     return solids.to_trimesh(solids.union(*pieces))
 
 

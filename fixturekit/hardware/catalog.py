@@ -25,7 +25,11 @@ from the post; by default the tip's diameter and half the body diameter), ``swiv
 default: a flat pad on a swivel, which turns to sit flat on a face whose normal is up to this far
 from the element's push direction, as swivel-pad clamps and screw supports do), ``spindle`` (mm, 0
 by default: how far a down clamp's pad may hang below its arm, so that the arm passes over a wall
-between the hole and a contact on a pocket's floor). Other fields are kept
+between the hole and a contact on a pocket's floor), ``tilt`` ([lo, hi] degrees, [0, 0] by
+default; side elements only: the elevations above horizontal at which a tilting head's push
+direction may be set, negative pushing down, as on the angle brackets of the modular systems; the
+element is set to the contact normal's elevation clipped to the range, and its ``height`` is then
+the head's pivot on the post's axis, the contact lying ``reach * tan(tilt)`` above it). Other fields are kept
 in ``extra`` (:attr:`Plate.extra`, :attr:`Element.extra`) and otherwise ignored, so a vendor's file may carry its own data.
 
 The grid: holes at ``(i * pitch, j * pitch)`` for ``i = 0 .. nx - 1``, ``j = 0 .. ny - 1`` with
@@ -64,7 +68,8 @@ SHIPPED = {"default": DEFAULT_CATALOG, "small": SMALL_CATALOG, DEFAULT_CATALOG: 
 
 _PLATE_KEYS = {"pitch", "hole_diameter", "size", "thickness", "id", "description"}
 _ELEMENT_KEYS = {"id", "role", "direction", "height", "reach", "diameter", "tip_radius", "force_max",
-                 "description", "parts", "tip", "arm_width", "arm_thickness", "swivel", "spindle"}
+                 "description", "parts", "tip", "arm_width", "arm_thickness", "swivel", "spindle",
+                 "tilt"}
 
 
 @dataclass(frozen=True)
@@ -138,8 +143,16 @@ class Element:
     swivel: float = 0.0
     #: mm a down clamp's pad may hang below its arm on its spindle (0: the arm sits on the pad)
     spindle: float = 0.0
+    #: (lo, hi) degrees above horizontal at which a side element's push may be set (negative: down;
+    #: (0, 0): it pushes horizontally)
+    tilt: tuple[float, float] = (0.0, 0.0)
     #: fields of the file this package does not read, as (name, value) pairs
     extra: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def tilts(self) -> bool:
+        """Whether the element's push direction may be set off the horizontal (a tilting head)."""
+        return self.tilt != (0.0, 0.0)
 
     @property
     def label(self) -> str:
@@ -275,12 +288,32 @@ def _element(data: Any, i: int, source: str) -> Element:
     spindle = _length(data, "spindle", source, where, required=False, default=0.0, positive=False)
     if spindle > 0 and direction != "down":
         _fail(source, where, f"'spindle' is for a clamp pressing down (direction = \"down\"), got direction {direction!r}")
+    tilt = _tilt(data, source, where, direction)
     extra = tuple(sorted((k, _frozen(v)) for k, v in data.items() if k not in _ELEMENT_KEYS))
     return Element(id=eid, role=role, direction=direction, height=height, reach=reach, diameter=diameter,
                    tip_radius=tip_radius, force_max=force_max,
                    description=_text(data, "description", source, where, required=False),
                    parts=parts, tip=tip, arm_width=arm_width, arm_thickness=arm_thickness, swivel=swivel,
-                   spindle=spindle, extra=extra)
+                   spindle=spindle, tilt=tilt, extra=extra)
+
+
+#: the steepest setting a tilting head may have, degrees either side of horizontal
+_TILT_MAX = 60.0
+
+
+def _tilt(data: dict, source: str, where: str, direction: str) -> tuple[float, float]:
+    if "tilt" not in data:
+        return (0.0, 0.0)
+    v = data["tilt"]
+    if (not isinstance(v, list) or len(v) != 2 or not all(_number(x) for x in v)
+            or not -_TILT_MAX <= v[0] <= v[1] <= _TILT_MAX):
+        _fail(source, where, f"'tilt' must be [lo, hi] in degrees with -{_TILT_MAX:g} <= lo <= hi <= {_TILT_MAX:g}, "
+                             f"got {v!r}")
+    tilt = (float(v[0]) + 0.0, float(v[1]) + 0.0)
+    if tilt != (0.0, 0.0) and direction != "side":
+        _fail(source, where, f"'tilt' is for an element pushing sideways (direction = \"side\"), got direction "
+                             f"{direction!r}")
+    return tilt
 
 
 def _frozen(value: Any) -> Any:

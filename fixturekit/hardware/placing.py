@@ -30,7 +30,7 @@ from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
 from .catalog import Catalog
-from .realise import _check_contacts, _config, _direction_ok, _fmt_n, _table, _tolerance, good_lifts
+from .realise import _check_contacts, _config, _direction_ok, _setting, _table, direction_reason, good_lifts
 
 __all__ = ["Placement", "Snap", "place_on_grid", "snap_contacts", "snap_points"]
 
@@ -42,6 +42,10 @@ _SEATS = 4
 _RASTER_CELLS = 64
 #: yaws closer than this (degrees) are one yaw
 _SAME_YAW_DEG = 1e-3
+#: heights tried for a contact under a tilting element (a contact moving up its face changes its
+#: reach, and with it the pivot's height: no closed form), then bisection steps towards the
+#: contact's own height from the nearest that works
+_PIVOT_SAMPLES, _PIVOT_BISECT = 17, 16
 
 _ORDER = {"side": 0, "up": 1, "down": 2}
 
@@ -138,7 +142,8 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     P, m, _ = points.shape
     _, normals, roles = _check_contacts(points[0], normals, roles)
     table = _table(catalog)
-    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cfg)
+    usable = _usable(normals, roles, table, cfg)
+    setting = _setting(normals, table)
     _, all_xy = catalog.plate.holes()
     # only the holes some element could reach from some contact in some position
     reach_max = float(table["r"][:, 1].max()) if len(table["r"]) else 0.0
@@ -170,7 +175,8 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         for e in np.flatnonzero(usable[i]):
             lim = None if limits is None else limits[:, i]
             if table["direction"][e] == "side":
-                cost, xyz = _side_positions(p, rel, normals[i], table, e, tan_tol[e], tol, lim)
+                slack = tan_tol[e] if setting[i, e] == 0 else _tilted_slack(normals[i], setting[i, e], tan_tol[e])
+                cost, xyz = _side_positions(p, rel, normals[i], table, e, slack, tol, lim, setting[i, e])
             else:
                 cost, xyz = _ring_positions(p, hole_xy, table, e, tol, lim)
             cost[taken] = np.inf
@@ -198,33 +204,36 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     return targets, moved, element, hole
 
 
-def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e: int, tan_tol: float, tol: float,
-                    lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """A side element's nearest positions for one contact in P positions, one per hole: (cost (P, H)
-    in mm, inf where none; the positions (P, H, 3)).
+def _usable(normals: np.ndarray, roles: np.ndarray, table, cfg) -> np.ndarray:
+    """(m, E) the elements whose role and direction fit each contact; a tilting side element only
+    where no element that does not tilt fits (the realisation prefers fewer parts: a fixed stop
+    wins where it fits, and the snap keeps to it)."""
+    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cfg)
+    tilting = np.any(table["tilt"] != 0.0, axis=1)
+    return usable & ~(tilting[None, :] & (usable & ~tilting[None, :]).any(axis=1, keepdims=True))
 
-    The contact slides along its face's horizontal tangent by s and up or down into the height
-    range. A ball may push off the normal within the angle, a flat pad must face the face squarely;
-    the reach sqrt(d^2 + l^2) must be in range, so the new offset l from the hole's axis lies in
-    [lo, hi] or [-hi, -lo], and (with ``lim``) within the face's extent along the tangent, [w0, w1].
-    """
-    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
-    P = len(p)
-    u = normal[:2] / np.linalg.norm(normal[:2])
-    t = np.array([-u[1], u[0]])
-    d = rel @ u                                # (P, H) depth of the contact in front of the hole
-    lateral = rel @ t                          # (P, H) its offset from the hole's axis
-    slack = np.maximum(d, 0.0) * tan_tol
+
+def _tilted_slack(normal: np.ndarray, setting: float, tan_tol: float) -> float:
+    """tan of the largest horizontal angle between a tilting element's push (at ``setting`` degrees
+    above horizontal) and the normal's horizontal direction that keeps the push within
+    ``arctan(tan_tol)`` of the normal; -1 where no angle does (a flat pad set off the normal)."""
+    t, elevation = np.radians(setting), np.arcsin(np.clip(normal[2], -1.0, 1.0))
+    c = (np.cos(np.arctan(tan_tol)) - np.sin(t) * np.sin(elevation)) / (np.cos(t) * np.cos(elevation))
+    if c > 1 + 1e-9:
+        return -1.0
+    c = float(np.clip(c, 1e-6, 1.0))
+    return float(np.sqrt(1 - c * c) / c)
+
+
+def _lateral(d: np.ndarray, lateral: np.ndarray, slack_tan: float, rmin: float, rmax: float, tol: float,
+             w0: np.ndarray, w1: np.ndarray) -> np.ndarray:
+    """(P, H) the side contact's new offset from each hole's axis nearest to ``lateral`` (NaN where
+    none): within the push's slack ``d tan``, the reach range and the face's extent [w0, w1]."""
+    slack = np.maximum(d, 0.0) * slack_tan
     with np.errstate(invalid="ignore"):
         hi = np.minimum(slack, np.sqrt((rmax + tol) ** 2 - d**2))
     hi = np.where(np.isnan(hi), -np.inf, hi)
     lo = np.sqrt(np.maximum((rmin - tol) ** 2 - d**2, 0.0))
-    zlo, zhi = np.full(P, hmin), np.full(P, hmax)
-    w0, w1 = np.full_like(d, -np.inf), np.full_like(d, np.inf)
-    if lim is not None:
-        shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
-        w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
-        zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
     best_l = np.full_like(d, np.nan)
     for a_, b_ in ((lo, hi), (-hi, -lo)):
         a2, b2 = np.maximum(a_, w0), np.minimum(b_, w1)
@@ -232,11 +241,81 @@ def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e
         cand = np.clip(lateral, a2, np.where(ok, b2, a2))
         take = ok & (np.isnan(best_l) | (np.abs(cand - lateral) < np.abs(best_l - lateral)))
         best_l = np.where(take, cand, best_l)
-    feasible = np.isfinite(best_l) & (zlo <= zhi)[:, None]
+    return best_l
+
+
+def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e: int, tan_tol: float, tol: float,
+                    lim: np.ndarray | None, setting: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """A side element's nearest positions for one contact in P positions, one per hole: (cost (P, H)
+    in mm, inf where none; the positions (P, H, 3)).
+
+    The contact slides along its face's horizontal tangent by s and up or down its face (staying
+    on the face's plane: a rise dz moves it ``-dz n_z / |n_xy|`` along the normal's horizontal
+    direction, which changes its depth d in front of the hole) into the height range. A ball may
+    push off the normal within the angle, a flat pad must face the face squarely; the reach
+    sqrt(d^2 + l^2) must be in range, so the new offset l from the hole's axis lies in [lo, hi] or
+    [-hi, -lo], and (with ``lim``) within the face's extent along the tangent, [w0, w1]. A tilting
+    element set ``setting`` degrees above horizontal has its pivot ``reach tan(setting)`` below the
+    contact: the pivot, not the contact, must lie in the height range (a fixed point over z).
+    """
+    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+    P = len(p)
+    u = normal[:2] / np.linalg.norm(normal[:2])
+    t = np.array([-u[1], u[0]])
+    slope = -normal[2] / np.linalg.norm(normal[:2])
+    d0 = rel @ u                               # (P, H) depth of the contact in front of the hole
+    lateral = rel @ t                          # (P, H) its offset from the hole's axis
+    z0 = p[:, 2][:, None]
+    zlo, zhi = np.full(P, -np.inf if setting else hmin), np.full(P, np.inf if setting else hmax)
+    w0, w1 = np.full_like(d0, -np.inf), np.full_like(d0, np.inf)
+    if lim is not None:
+        shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
+        w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
+        zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
+    zlo, zhi = zlo[:, None], zhi[:, None]
+    if not setting:
+        z = np.broadcast_to(np.clip(z0, zlo, np.maximum(zlo, zhi)), d0.shape)
+        d = d0 + slope * (z - z0)
+        best_l = _lateral(d, lateral, tan_tol, rmin, rmax, tol, w0, w1)
+        feasible = np.isfinite(best_l) & (zlo <= zhi)
+    else:
+        rise = float(np.tan(np.radians(setting)))
+
+        def at(z):
+            """(feasible, offset l) of the contact moved up its face to height z (P, H)."""
+            lz = _lateral(d0 + slope * (z - z0), lateral, tan_tol, rmin, rmax, tol, w0, w1)
+            pivot = z - np.hypot(d0 + slope * (z - z0), lz) * rise
+            # the pivot inside its range itself: the realisation's tolerance is left for the projection
+            return (np.isfinite(lz) & (z >= zlo - 1e-9) & (z <= zhi + 1e-9) & (pivot >= hmin)
+                    & (pivot <= hmax)), lz
+
+        # the heights a contact can have at all (pivot range plus reach tan(setting)), then samples
+        # of them; the nearest sample that works, bisected towards the contact's own height
+        top = np.minimum(zhi, hmax + max(rmin * rise, rmax * rise))
+        bottom = np.maximum(zlo, hmin + min(rmin * rise, rmax * rise))
+        target = np.broadcast_to(np.clip(z0, bottom, np.maximum(bottom, top)), d0.shape)
+        ok, _ = at(target)
+        z = np.where(ok, target, np.nan)
+        if not ok.all():
+            for frac in np.linspace(0.0, 1.0, _PIVOT_SAMPLES):
+                zk = np.broadcast_to(bottom + frac * (top - bottom), d0.shape)
+                ok, _ = at(zk)
+                take = ok & (np.isnan(z) | (np.abs(zk - z0) < np.abs(z - z0)))
+                z = np.where(take, zk, z)
+            good, bad = np.where(np.isfinite(z), z, target), target.copy()
+            for _ in range(_PIVOT_BISECT):
+                mid = 0.5 * (good + bad)
+                ok, _ = at(mid)
+                good, bad = np.where(ok, mid, good), np.where(ok, bad, mid)
+            z = np.where(np.isfinite(z), good, target)
+        feasible = np.isfinite(z)
+        ok, best_l = at(z)
+        feasible &= ok
     s = np.where(feasible, best_l - lateral, 0.0)
-    z = np.clip(p[:, 2], zlo, np.maximum(zlo, zhi))
-    cost = np.where(feasible, np.hypot(s, (z - p[:, 2])[:, None]), np.inf)
-    xyz = np.concatenate([p[:, None, :2] + s[..., None] * t, np.broadcast_to(z[:, None, None], (*s.shape, 1))], axis=2)
+    dz = z - z0
+    cost = np.where(feasible, np.hypot(s, dz * np.sqrt(1.0 + slope * slope)), np.inf)
+    xy = p[:, None, :2] + s[..., None] * t + (slope * dz)[..., None] * u
+    xyz = np.concatenate([xy, z[..., None]], axis=2)
     return cost, xyz
 
 
@@ -375,11 +454,13 @@ def _outside(outline: np.ndarray, offsets: np.ndarray, hole_xy: np.ndarray) -> n
 
 
 def _side(normals: np.ndarray, table, cfg) -> np.ndarray:
-    """(m,) which contacts move as side contacts (along their face's horizontal tangent and z): a
-    near-horizontal normal, within the tolerance of the catalogue's side elements."""
+    """(m,) which contacts move as side contacts (along their face's horizontal tangent and up or
+    down the face): a normal within the tolerance of some side element's push (near-horizontal, or
+    within a tilting element's range)."""
     sides = table["direction"] == "side"
-    tol = float(_tolerance(table, cfg)[sides].max()) if sides.any() else cfg.angle_tol_deg
-    return np.abs(normals[:, 2]) <= np.sin(np.radians(tol))
+    if not sides.any():
+        return np.abs(normals[:, 2]) <= np.sin(np.radians(cfg.angle_tol_deg))
+    return _direction_ok(normals, table, cfg)[:, sides].any(axis=1)
 
 
 def _tangent(n: np.ndarray) -> np.ndarray:
@@ -497,13 +578,10 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     points, normals, roles = _check_contacts(points, normals, roles)
     table = _table(catalog)
     plate = catalog.plate
-    usable = (roles[:, None] == table["role"][None, :]) & _direction_ok(normals, table, cfg)
+    usable = _usable(normals, roles, table, cfg)
     side = _side(normals, table, cfg)
     for i in np.flatnonzero(~usable.any(axis=1)):
-        dirs = sorted(set(table["direction"][table["role"] == roles[i]]))
-        widest = float(_tolerance(table, cfg)[table["role"] == roles[i]].max(initial=cfg.angle_tol_deg))
-        return [], (f"contact {i}: no {roles[i]} pushes within {widest:g}° of its inward normal "
-                    f"{_fmt_n(normals[i])} (the catalogue's {roles[i]}s push {', '.join(dirs) or 'nowhere'})")
+        return [], direction_reason(i, normals[i], roles[i], table, cfg)
     # a tip stays half its radius inside its face's extent (a pad mostly on the face; a ball beside
     # a wall would touch the wall): the projection onto the face decides the rest
     tips = np.array([e.tip_radius for e in catalog.elements])
@@ -518,6 +596,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     lower, upper = plate.bounds[:, :2]
     _, hole_xy = plate.holes()
     found, fits = [], False
+    reached = np.zeros(len(points), dtype=bool)          # contacts some placement snapped
     for yaw in _yaws(normals):
         R = _rz(yaw)
         p_rot, n_rot = points @ R.T, normals @ R.T
@@ -539,6 +618,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
                 None if r is None else (r[0][None] + moves[:, i, 0], r[1], r[2]) for i, r in enumerate(rasters)]
             targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits, shapes=shapes,
                                                      outside=outside)
+            reached |= np.isfinite(moved).any(axis=0)
             total = moved.sum(axis=1)
             for k in np.flatnonzero(np.isfinite(total)):
                 found.append((float(total[k]), float(seat), yaw, offsets[on_plate][k], targets[k], moved[k],
@@ -565,4 +645,8 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         size = np.ptp(np.asarray(footprint, dtype=float)[:, :2], axis=0)
         return [], (f"the part ({size[0]:.0f} x {size[1]:.0f} mm) does not fit on the plate "
                     f"({plate.size[0]:.0f} x {plate.size[1]:.0f} mm) in any turn tried")
+    never = np.flatnonzero(~reached)
+    if len(never) and len(never) < len(points):
+        return [], (f"in no placement on the grid does every contact reach an element in a free hole "
+                    f"(contact {', '.join(map(str, never))} reaches none in any placement)")
     return [], "in no placement on the grid does every contact reach an element in a free hole"

@@ -6,10 +6,12 @@ preload) is realised by element ``e`` in hole ``h`` when
 
 - ``e`` has the contact's role;
 - its push direction is within ``hardware.angle_tol_deg`` of the contact's inward normal: +z for
-  ``up``, -z for ``down``, and for ``side`` the horizontal direction from the hole's centre to the
-  contact;
-- the contact's height ``z`` lies in ``e.height`` and its horizontal distance from the hole's
-  centre (the reach) in ``e.reach``, both within ``hardware.position_tol``;
+  ``up``, -z for ``down``, and for ``side`` the horizontal direction ``u`` from the hole's centre
+  to the contact, or for a tilting side element (``e.tilt = (lo, hi)``) ``cos t u + sin t z``
+  with its setting ``t = clip(elevation of the normal, lo, hi)``;
+- the contact's height ``z`` lies in ``e.height`` (a tilting element's pivot, ``z - reach tan t``)
+  and its horizontal distance from the hole's centre (the reach) in ``e.reach``, both within
+  ``hardware.position_tol``;
 - a clamp's preload is at most ``e.force_max``;
 - no other contact of the layout uses ``h``;
 - given the part, ``e``'s body clears the part and every other contact's element.
@@ -37,8 +39,8 @@ from ..config import HardwareConfig
 from .bodies import element_pieces, part_model, piece_hits_part
 from .catalog import ROLES, Catalog, Element
 
-__all__ = ["BUILDABLE", "CONTACT_STATUSES", "NOT_BUILDABLE", "Realisation", "grid_label", "realise_contacts",
-           "seat_lift"]
+__all__ = ["BUILDABLE", "CONTACT_STATUSES", "NOT_BUILDABLE", "Realisation", "direction_reason", "grid_label",
+           "realise_contacts", "seat_lift"]
 
 logger = logging.getLogger(__name__)
 
@@ -125,6 +127,9 @@ class Realisation:
     lift : (m,) float
         How far a down clamp's arm stands above its pad, the pad hanging on its spindle (mm; 0
         where the arm sits on the pad, and for other elements).
+    tilt : (m,) float
+        A tilting side element's setting: its push direction's elevation above horizontal,
+        degrees (negative: pushing down; 0 for other elements and where none).
     contact_status : (m,) object
         One of :data:`CONTACT_STATUSES`.
     contact_reason : (m,) object
@@ -145,13 +150,14 @@ class Realisation:
     reach: np.ndarray
     angle: np.ndarray
     lift: np.ndarray
+    tilt: np.ndarray
     contact_status: np.ndarray
     contact_reason: np.ndarray
     catalog: Catalog
 
     def __post_init__(self) -> None:
         for name in ("points", "normals", "roles", "preload", "element", "hole_index", "hole_xy", "height",
-                     "reach", "angle", "lift", "contact_status", "contact_reason"):
+                     "reach", "angle", "lift", "tilt", "contact_status", "contact_reason"):
             getattr(self, name).flags.writeable = False
 
     def __len__(self) -> int:
@@ -185,7 +191,7 @@ class Realisation:
             return ()
         return element_pieces(self.catalog.element(self.element[i]), self.hole_xy[i], self.height[i],
                               self.reach[i], self.angle[i], backoff=backoff, normal=self.normals[i],
-                              lift=self.lift[i])
+                              lift=self.lift[i], tilt=self.tilt[i])
 
 
 def _check_contacts(points, normals, roles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -242,7 +248,15 @@ def _table(catalog: Catalog) -> dict[str, np.ndarray]:
         "sphere": np.array([e.tip == "sphere" for e in els], dtype=bool),
         "radius": np.array([e.diameter / 2 for e in els], dtype=np.float64),
         "swivel": np.array([e.swivel for e in els], dtype=np.float64),
+        "tilt": np.array([e.tilt for e in els], dtype=np.float64).reshape(-1, 2),
     }
+
+
+def _setting(normals: np.ndarray, table: dict) -> np.ndarray:
+    """(m, E) degrees: each element's push elevation for each contact, the elevation of the contact's
+    inward normal clipped to the element's tilt range (0 for elements that do not tilt)."""
+    elevation = np.degrees(np.arcsin(np.clip(normals[:, 2], -1.0, 1.0)))[:, None]
+    return np.clip(elevation, table["tilt"][None, :, 0], table["tilt"][None, :, 1]) + 0.0
 
 
 def _tolerance(table: dict, cfg) -> np.ndarray:
@@ -252,13 +266,23 @@ def _tolerance(table: dict, cfg) -> np.ndarray:
 
 
 def _direction_ok(normals: np.ndarray, table: dict, cfg) -> np.ndarray:
-    """(m, E) whether the element's direction can match the normal (side: the normal is near-horizontal)."""
-    tol = np.radians(_tolerance(table, cfg))[None, :]
-    cos_tol, sin_tol = np.cos(tol), np.sin(tol)
+    """(m, E) whether the element's direction can match the normal (side: the normal's elevation is
+    within the tolerance of the element's tilt range, [0, 0] for a horizontal push)."""
+    tol = _tolerance(table, cfg)
+    cos_tol = np.cos(np.radians(tol))[None, :]
+    low = np.sin(np.radians(np.maximum(table["tilt"][:, 0] - tol, -90.0)))[None, :]
+    high = np.sin(np.radians(np.minimum(table["tilt"][:, 1] + tol, 90.0)))[None, :]
     nz = normals[:, 2][:, None]
     d = table["direction"][None, :]
     return (((d == "up") & (nz >= cos_tol)) | ((d == "down") & (-nz >= cos_tol))
-            | ((d == "side") & (np.abs(nz) <= sin_tol)))
+            | ((d == "side") & (nz >= low) & (nz <= high)))
+
+
+def _pivot_range(setting: np.ndarray, table: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(m, E) each, the lowest and highest contact heights an element reaches at its setting (mm):
+    its height range (a tilting element's pivot) plus ``reach tan t`` over its reach range."""
+    rise = np.tan(np.radians(setting))[..., None] * table["r"][None]          # (m, E, 2)
+    return table["h"][None, :, 0] + rise.min(axis=2), table["h"][None, :, 1] + rise.max(axis=2)
 
 
 def _fit(points, normals, roles, preload, table, cfg) -> dict[str, np.ndarray]:
@@ -267,7 +291,8 @@ def _fit(points, normals, roles, preload, table, cfg) -> dict[str, np.ndarray]:
     z = points[:, 2][:, None]
     role = roles[:, None] == table["role"][None, :]
     direction = role & _direction_ok(normals, table, cfg)
-    height = direction & (z >= table["h"][None, :, 0] - tol) & (z <= table["h"][None, :, 1] + tol)
+    zlo, zhi = _pivot_range(_setting(normals, table), table)
+    height = direction & (z >= zlo - tol) & (z <= zhi + tol)
     p = np.where(np.isnan(preload), 0.0, preload)[:, None]
     force = height & (p <= table["force"][None, :] * (1 + 1e-9))
     return {"role": role, "direction": direction, "height": height, "force": force}
@@ -283,10 +308,7 @@ def _element_reason(i: int, point, normal, role: str, preload: float, table, mas
     if not masks["role"][i].any():
         return f"contact {i}: the catalogue has no {role}"
     if not masks["direction"][i].any():
-        dirs = sorted(set(table["direction"][masks["role"][i]]))
-        widest = float(_tolerance(table, cfg)[masks["role"][i]].max())
-        return (f"contact {i}: no {role} pushes within {widest:g}° of its inward normal "
-                f"{_fmt_n(normal)} (the catalogue's {role}s push {', '.join(dirs)})")
+        return direction_reason(i, normal, role, table, cfg)
     if not masks["height"][i].any():
         h = table["h"][masks["direction"][i]]
         if z < 0:
@@ -302,11 +324,38 @@ def _element_reason(i: int, point, normal, role: str, preload: float, table, mas
             f"(the largest is {rated.max():.0f} N)")
 
 
-def _pairs(point, normal, elements: np.ndarray, table, hole_xy, free, cfg):
+def direction_reason(i: int, normal, role: str, table, cfg) -> str:
+    """Why no element of ``role`` pushes near contact ``i``'s inward normal, in words (naming the
+    widest tilt of the catalogue's tilting side elements of that role, where it has any)."""
+    mine = table["role"] == role
+    dirs = sorted(set(table["direction"][mine]))
+    widest = float(_tolerance(table, cfg)[mine].max(initial=cfg.angle_tol_deg))
+    why = (f"contact {i}: no {role} pushes within {widest:g}° of its inward normal "
+           f"{_fmt_n(normal)} (the catalogue's {role}s push {', '.join(dirs) or 'nowhere'}")
+    tilting = mine & (table["direction"] == "side") & np.any(table["tilt"] != 0.0, axis=1)
+    if tilting.any():
+        lo, hi = float(table["tilt"][tilting, 0].min()), float(table["tilt"][tilting, 1].max())
+        elevation = float(np.degrees(np.arcsin(np.clip(normal[2], -1.0, 1.0))))
+        why += (f"; a side {role} tilts from {_fmt_deg(lo)} to {_fmt_deg(hi)}, the normal is "
+                f"{_fmt_deg(elevation)}")
+    return why + ")"
+
+
+def _fmt_deg(elevation: float) -> str:
+    """An elevation in words: "27° down", "12° up", "horizontal"."""
+    text = f"{abs(elevation):.0f}"
+    if text == "0":
+        return "horizontal"
+    return f"{text}° {'down' if elevation < 0 else 'up'}"
+
+
+def _pairs(point, normal, elements: np.ndarray, setting: np.ndarray, table, hole_xy, free, cfg):
     """The (element, hole) pairs that realise one contact, preferred first.
 
-    Returns (element indices (k,), hole indices (k,), reach (k,), angle (k,) degrees, nearest
-    hole distance of the fitting elements or inf).
+    ``setting`` (k0,): each element's push elevation for this contact, degrees (:func:`_setting`).
+
+    Returns (element indices (k,), hole indices (k,), reach (k,), angle (k,) degrees, tilt (k,)
+    degrees, nearest hole distance of the fitting elements or inf).
     """
     cos_tol = np.cos(np.radians(_tolerance(table, cfg)[elements]))[:, None]     # (k0, 1)
     tol = cfg.position_tol
@@ -318,16 +367,24 @@ def _pairs(point, normal, elements: np.ndarray, table, hole_xy, free, cfg):
     if side.any():
         with np.errstate(invalid="ignore", divide="ignore"):
             u = delta / d[:, None]
-        cos = np.where(d > 0, u @ normal[:2], -1.0)           # the normal's component along the push
-        ok[side] &= cos[None, :] >= cos_tol[side] - 1e-9
+        t = np.radians(setting[side])[:, None]                # (s, 1)
+        # the normal's component along the push, cos t u + sin t z
+        cos = np.where(d > 0, np.cos(t) * (u @ normal[:2])[None, :] + np.sin(t) * normal[2], -1.0)
+        ok[side] &= cos >= cos_tol[side] - 1e-9
+        tilted = setting[side] != 0.0
+        if tilted.any():                                      # the pivot, reach tan t below the contact
+            rows = np.flatnonzero(side)[tilted]
+            pivot = point[2] - d[None, :] * np.tan(t[tilted])
+            h = table["h"][elements[rows]]
+            ok[rows] &= (pivot >= h[:, :1] - tol) & (pivot <= h[:, 1:] + tol)
     e_i, h_i = np.nonzero(ok)
     e_idx = elements[e_i]
     rating = np.where(np.isinf(table["force"][e_idx]), 0.0, table["force"][e_idx])
     order = np.lexsort((e_idx, rating, d[h_i], table["parts"][e_idx]))
-    e_idx, h_i = e_idx[order], h_i[order]
+    e_idx, h_i, tilt = e_idx[order], h_i[order], setting[e_i[order]]
     reach = d[h_i]
     angle = np.where(reach > tol, np.degrees(np.arctan2(delta[h_i, 1], delta[h_i, 0])), 0.0)
-    return e_idx, h_i, reach, angle, float(d[free].min()) if free.any() else np.inf
+    return e_idx, h_i, reach, angle, tilt, float(d[free].min()) if free.any() else np.inf
 
 
 def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, catalog: Catalog,
@@ -373,6 +430,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     m = len(points)
     table = _table(catalog)
     masks = _fit(points, normals, roles, preload, table, cfg)
+    setting = _setting(normals, table)
     hole_index, hole_xy = catalog.plate.holes()
     part = part_model(part_mesh) if part_mesh is not None else None
 
@@ -381,6 +439,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     out_reach = np.full(m, np.nan)
     out_angle = np.full(m, np.nan)
     out_lift = np.zeros(m)
+    out_tilt = np.zeros(m)
     status = np.full(m, "OK", dtype=object)
     reason = np.full(m, "", dtype=object)
 
@@ -392,16 +451,18 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
             status[i] = "NO_ELEMENT"
             reason[i] = _element_reason(i, points[i], normals[i], roles[i], preload[i], table, masks, cfg)
             continue
-        e_idx, h_i, reach, angle, nearest = _pairs(points[i], normals[i], fits[i], table, hole_xy, all_free, cfg)
+        e_idx, h_i, reach, angle, tilt, nearest = _pairs(points[i], normals[i], fits[i], setting[i, fits[i]], table,
+                                                         hole_xy, all_free, cfg)
         if not len(e_idx):
             status[i] = "NO_HOLE"
             reason[i] = _hole_reason(i, fits[i], table, nearest, cfg)
             continue
         if part is None:
-            options[i] = [_Option(int(e), int(h), float(a), float(b), None)
-                          for e, h, a, b in zip(e_idx, h_i, reach, angle, strict=True)]
+            options[i] = [_Option(int(e), int(h), float(a), float(b), None, tilt=float(t))
+                          for e, h, a, b, t in zip(e_idx, h_i, reach, angle, tilt, strict=True)]
         else:
-            options[i] = _clear_options(catalog, e_idx, h_i, reach, angle, hole_xy, points[i], normals[i], part, cfg)
+            options[i] = _clear_options(catalog, e_idx, h_i, reach, angle, tilt, hole_xy, points[i], normals[i], part,
+                                        cfg)
         if not options[i]:
             del options[i]
             first = catalog.elements[e_idx[0]].id
@@ -414,7 +475,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
         if i in chosen:
             o = opts[chosen[i]]
             out_e[i], out_h[i], out_reach[i], out_angle[i] = catalog.elements[o.element].id, o.hole, o.reach, o.angle
-            out_lift[i] = o.lift
+            out_lift[i], out_tilt[i] = o.lift, o.tilt
         else:
             status[i] = "COLLIDES"
             clash = sorted(stuck.get(i, ()))
@@ -428,27 +489,29 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     return Realisation(status=BUILDABLE if not bad else NOT_BUILDABLE, reason="; ".join(bad),
                        points=points, normals=normals, roles=roles, preload=preload, element=out_e,
                        hole_index=idx, hole_xy=xy, height=np.where(ok, points[:, 2], np.nan),
-                       reach=out_reach, angle=out_angle, lift=out_lift, contact_status=status, contact_reason=reason,
+                       reach=out_reach, angle=out_angle, lift=out_lift, tilt=out_tilt, contact_status=status, contact_reason=reason,
                        catalog=catalog)
 
 
-def _post_tops(elements: list[Element], height: float) -> np.ndarray:
-    """(k,) top of each element's post above the plate, mm, for a contact at ``height``."""
+def _post_tops(elements: list[Element], height: float, reach: np.ndarray, tilt: np.ndarray) -> np.ndarray:
+    """(k,) top of each element's post above the plate, mm, for a contact at ``height`` (a tilting
+    side element's pivot ``reach tan tilt`` below it)."""
     out = []
-    for e in elements:
+    for e, pivot in zip(elements, height - reach * np.tan(np.radians(tilt)), strict=True):
         if e.direction == "up":
             out.append(height - e.tip_radius)
         elif e.direction == "down":
             out.append(height + e.tip_radius + e.arm_thickness)
         else:
-            out.append(height + max(e.diameter / 2, e.tip_radius))
+            out.append(pivot + max(e.diameter / 2, e.tip_radius))
     return np.array(out)
 
 
 @dataclass(eq=False)
 class _Option:
     """One (element, hole) pair that realises a contact: catalogue index, hole index, reach (mm),
-    angle (degrees), the BVH model of its body (None without a part) and a down clamp's lift (mm)."""
+    angle (degrees), the BVH model of its body (None without a part), a down clamp's lift (mm) and a
+    tilting side element's setting (degrees)."""
 
     element: int
     hole: int
@@ -456,6 +519,7 @@ class _Option:
     angle: float
     model: collision.Model | None
     lift: float = 0.0
+    tilt: float = 0.0
 
 
 def _hole_reason(i: int, fits: np.ndarray, table, nearest: float, cfg) -> str:
@@ -470,11 +534,11 @@ def _hole_reason(i: int, fits: np.ndarray, table, nearest: float, cfg) -> str:
     return why + ")"
 
 
-def _clear_options(catalog, e_idx, h_i, reach, angle, hole_xy, point, normal, part, cfg) -> list[_Option]:
+def _clear_options(catalog, e_idx, h_i, reach, angle, tilt, hole_xy, point, normal, part, cfg) -> list[_Option]:
     """The preferred pairs (at most ``_OPTIONS``) whose body clears the part, in order of preference."""
     # a screen over every pair at once: a post whose axis runs through the part below its top
     # (one inside test per hole and height sample) cannot be clear; FCL decides the rest
-    tops = _post_tops([catalog.elements[e] for e in e_idx], float(point[2]))
+    tops = _post_tops([catalog.elements[e] for e in e_idx], float(point[2]), reach, tilt)
     holes, inverse = np.unique(h_i, return_inverse=True)
     z = np.linspace(0.0, max(float(tops.max()), 0.0), _AXIS_SAMPLES + 1)[1:]
     samples = np.column_stack([np.repeat(hole_xy[holes], len(z), axis=0), np.tile(z, len(holes))])
@@ -487,10 +551,10 @@ def _clear_options(catalog, e_idx, h_i, reach, angle, hole_xy, point, normal, pa
         lifts = [0.0] + ([element.spindle * (j + 1) / _LIFTS for j in range(_LIFTS)] if element.spindle > 0 else [])
         for lift in lifts:
             pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k], backoff=cfg.backoff,
-                                    normal=normal, lift=lift)
+                                    normal=normal, lift=lift, tilt=tilt[k])
             if not piece_hits_part(pieces, part):
                 out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]),
-                                   collision.bvh_model(trimesh.util.concatenate(list(pieces))), lift))
+                                   collision.bvh_model(trimesh.util.concatenate(list(pieces))), lift, float(tilt[k])))
                 break
         if len(out) == _OPTIONS:
             break

@@ -28,11 +28,12 @@ __all__ = ["BOM_COLUMNS", "FIXTURE_COLUMNS", "bom_table", "clamp_order", "datum_
 #: fixture.csv: one row per contact. hole_x, hole_y: the hole's centre; height: the element's
 #: setting (the contact's height above the plate); reach: the contact's horizontal distance from
 #: the hole's centre (mm, plate coordinates); then the hole's label, the direction from the hole
-#: to the contact (angle, degrees from +x), the contact point, a clamp's force (N), the status
+#: to the contact (angle, degrees from +x), the contact point, a clamp's force (N), a down clamp's
+#: spindle (mm), a tilting side element's setting (tilt, degrees above horizontal), the status
 FIXTURE_COLUMNS = {"contact": "int64", "role": "object", "element": "object", "hole_x": "float64",
                    "hole_y": "float64", "height": "float64", "reach": "float64", "hole": "object",
                    "angle": "float64", "x": "float64", "y": "float64", "z": "float64", "force": "float64",
-                   "spindle": "float64", "status": "object", "reason": "object"}
+                   "spindle": "float64", "tilt": "float64", "status": "object", "reason": "object"}
 #: bom.csv: the plate first, then each element used, in catalogue order
 BOM_COLUMNS = {"element": "object", "description": "object", "quantity": "int64"}
 
@@ -59,7 +60,9 @@ def fixture_table(realisation: Realisation) -> pd.DataFrame:
         ``contact, role, element, hole_x, hole_y, height, reach`` (mm, plate coordinates; the hole
         on the grid) then ``hole`` ("C4"), ``angle`` (degrees), ``x, y, z`` (the contact, mm),
         ``force`` (a clamp's preload, N; NaN for locators), ``spindle`` (how far a down clamp's
-        pad hangs below its arm, mm; 0 elsewhere), ``status``, ``reason``.
+        pad hangs below its arm, mm; 0 elsewhere), ``tilt`` (a tilting side element's push
+        elevation above horizontal, degrees, negative pushing down; 0 elsewhere), ``status``,
+        ``reason``.
     """
     _check(realisation)
     r = realisation
@@ -67,7 +70,7 @@ def fixture_table(realisation: Realisation) -> pd.DataFrame:
         "contact": np.arange(len(r), dtype=np.int64), "role": r.roles, "element": r.element,
         "hole_x": r.hole_xy[:, 0], "hole_y": r.hole_xy[:, 1], "height": r.height, "reach": r.reach,
         "hole": r.labels, "angle": r.angle, "x": r.points[:, 0], "y": r.points[:, 1], "z": r.points[:, 2],
-        "force": r.preload, "spindle": r.lift, "status": r.contact_status, "reason": r.contact_reason,
+        "force": r.preload, "spindle": r.lift, "tilt": r.tilt, "status": r.contact_status, "reason": r.contact_reason,
     })
     return df.astype(FIXTURE_COLUMNS)
 
@@ -373,6 +376,10 @@ def _loading_steps(r: Realisation, groups: np.ndarray, datums: Sequence[str] | N
         steps.append(f"{verbs[k]} datum <b>{_esc(letter)}</b>, {_esc(where)}, {onto} "
                      f"locator{'s' if len(idx) > 1 else ''} {names(idx)}"
                      f"{'; keep the part against A, B and C' if k == 2 else ''}.")
+    tilted = [i for i in range(len(r)) if r.element[i] and r.tilt[i] != 0]
+    if tilted:
+        steps.insert(0, "Set the tilting heads before loading: " + "; ".join(
+            f"{i} ({_esc(r.labels[i])}) {_tilt_words(r, i)}" for i in tilted) + ".")
     order = clamp_order(r)
     directions = {r.catalog.element(r.element[i]).direction for i in order}
     if "side" in directions and "down" in directions:
@@ -380,6 +387,13 @@ def _loading_steps(r: Realisation, groups: np.ndarray, datums: Sequence[str] | N
                      "stops; down clamps last.")
     steps += [_clamp_step(r, groups, i) for i in order]
     return steps
+
+
+def _tilt_words(r: Realisation, i: int) -> str:
+    """How a tilting side element is set: "the head at 27° down, its pivot 41.2 mm above the plate"."""
+    t = float(r.tilt[i])
+    pivot = float(r.height[i] - r.reach[i] * np.tan(np.radians(t)))
+    return f"the head at {abs(t):.0f}° {'down' if t < 0 else 'up'}, its pivot {_mm(pivot)} mm above the plate"
 
 
 def _clamp_step(r: Realisation, groups: np.ndarray, i: int) -> str:
@@ -408,6 +422,8 @@ def _operation(r: Realisation, i: int) -> str:
     e = r.catalog.element(r.element[i])
     if e.direction == "side":
         at = f"{_mm(r.reach[i])} mm from the hole's centre at {_mm(r.height[i])} mm"
+        if r.tilt[i] != 0:
+            at += f", {_tilt_words(r, i)}"
     else:
         at = f"at {_mm(r.height[i])} mm"
         if r.lift[i] > 0:                  # the arm raised over a wall: the pad hangs on its spindle
