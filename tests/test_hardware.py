@@ -142,8 +142,14 @@ def test_a_contact_out_of_reach_or_over_its_rating_gets_a_reason_in_words(catalo
     assert r.status == "NOT_BUILDABLE"
     assert r.contact_reason[0] == "contact 0: no locator reaches 212.0 mm above the plate (the highest reaches 150.0 mm)"
     assert r.contact_reason[1].startswith("contact 1: its preload of 9000 N exceeds the rating of every clamp")
+    # 53° up: the angle side stop tilts to 45° (8° off, within 10°), but its pivot would be 30 to
+    # 70 mm below the contact (reach tan 45°), under its lowest 20 mm: the contact must be 50 mm high
     tilted = realise_contacts(points[:1] * [1, 1, 0.2], [[0.0, 0.6, 0.8]], ["locator"], None, catalog)
-    assert "no locator pushes within 10°" in tilted.contact_reason[0]
+    assert tilted.contact_reason[0] == ("contact 0: it is 42.4 mm above the plate, below every fitting locator's "
+                                        "lowest setting (50.0 mm)")
+    steep = realise_contacts(points[:1] * [1, 1, 0.2], [[0.0, 0.5, np.sqrt(0.75)]], ["locator"], None, catalog)
+    assert "no locator pushes within 10°" in steep.contact_reason[0]
+    assert "a side locator tilts from 45° down to 45° up, the normal is 60° up" in steep.contact_reason[0]
 
 
 def test_seat_lift_and_snap(catalog):

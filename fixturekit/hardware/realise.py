@@ -295,7 +295,7 @@ def _fit(points, normals, roles, preload, table, cfg) -> dict[str, np.ndarray]:
     height = direction & (z >= zlo - tol) & (z <= zhi + tol)
     p = np.where(np.isnan(preload), 0.0, preload)[:, None]
     force = height & (p <= table["force"][None, :] * (1 + 1e-9))
-    return {"role": role, "direction": direction, "height": height, "force": force}
+    return {"role": role, "direction": direction, "height": height, "force": force, "zlo": zlo, "zhi": zhi}
 
 
 def _fmt_n(n: np.ndarray) -> str:
@@ -310,7 +310,9 @@ def _element_reason(i: int, point, normal, role: str, preload: float, table, mas
     if not masks["direction"][i].any():
         return direction_reason(i, normal, role, table, cfg)
     if not masks["height"][i].any():
-        h = table["h"][masks["direction"][i]]
+        # the contact heights each fitting element reaches (a tilting one's pivot range moved by reach tan t)
+        fit = masks["direction"][i]
+        h = np.column_stack([masks["zlo"][i, fit], masks["zhi"][i, fit]])
         if z < 0:
             return f"contact {i}: it lies {-z:.1f} mm below the plate's top face"
         if z > h[:, 1].max():
@@ -333,9 +335,10 @@ def direction_reason(i: int, normal, role: str, table, cfg) -> str:
     why = (f"contact {i}: no {role} pushes within {widest:g}° of its inward normal "
            f"{_fmt_n(normal)} (the catalogue's {role}s push {', '.join(dirs) or 'nowhere'}")
     tilting = mine & (table["direction"] == "side") & np.any(table["tilt"] != 0.0, axis=1)
-    if tilting.any():
-        lo, hi = float(table["tilt"][tilting, 0].min()), float(table["tilt"][tilting, 1].max())
-        elevation = float(np.degrees(np.arcsin(np.clip(normal[2], -1.0, 1.0))))
+    elevation = float(np.degrees(np.arcsin(np.clip(normal[2], -1.0, 1.0))))
+    lo, hi = (float(table["tilt"][tilting, 0].min()), float(table["tilt"][tilting, 1].max())) if tilting.any() else (0, 0)
+    # the tilt is named for a normal nearer the tilting range than the vertical (a sloped face)
+    if tilting.any() and abs(elevation) - max(-lo, hi) < 90.0 - abs(elevation):
         why += (f"; a side {role} tilts from {_fmt_deg(lo)} to {_fmt_deg(hi)}, the normal is "
                 f"{_fmt_deg(elevation)}")
     return why + ")"
