@@ -232,7 +232,7 @@ def test_a_tilting_stop_sets_its_head_to_a_30_degree_slope_a_fixed_stop_cannot()
     of reach, and (100, 50) or (100, 150) turn the push 44° off the normal). The head is set to
     -30°, its pivot 40 tan 30° = 23.1 mm above the contact (43.1 mm, in the 20-90 mm range)."""
     from fixturekit.hardware.bodies import element_primitives, part_model, piece_hits_part
-    from fixturekit.hardware.checks import check_realised
+    from fixturekit.hardware.checks import _swept_down, check_realised, loading_check
     from fixturekit.hardware.realise import realise_contacts
     from fixturekit.hardware.shop import _loading_steps, datum_groups, fixture_table
 
@@ -256,6 +256,12 @@ def test_a_tilting_stop_sets_its_head_to_a_30_degree_slope_a_fixed_stop_cannot()
     # its solid clears the part (FCL), backed off its touch, and the build check agrees
     assert not piece_hits_part(r.pieces(0, backoff=HardwareConfig().backoff), part_model(part))
     assert check_realised(part, r).status == "OK"
+    # lowered straight down, the face (facing up) comes through the pad; lowered beside the stop and
+    # pushed onto it, the part meets nothing
+    lowered = loading_check(part, r)
+    assert piece_hits_part(_swept_down(r.pieces(0, backoff=HardwareConfig().backoff), 0.0, lowered.lift),
+                           part_model(part))
+    assert lowered.status == "OK" and lowered.slide[0] > 0
     fx = fixture_table(r)
     assert fx["tilt"].iloc[0] == pytest.approx(-30.0)
     assert catalog.element("AS").tilt[0] <= fx["tilt"].iloc[0] <= catalog.element("AS").tilt[1]

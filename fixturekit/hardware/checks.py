@@ -12,7 +12,10 @@ convex hull of its two end positions. So one static test per piece (FCL surfaces
 test) decides the whole path, with no step size that could jump over a thin feature (FCL's
 continuous collision would do the same for a translation, at more cost and with its own
 tolerance). The height at which the part first meets a blocking element is then found by
-bisection on the swept length.
+bisection on the swept length. A side locator in the way of the straight descent (a stop on a
+face sloping up, which a tilted head pushes down onto) is tried on the path a setup sheet's "push
+against" gives: the part lowered ``s`` back from it along its push, then slid onto it (both sweeps
+exact; each locator with its own slide, as the datums' directions are apart).
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ BLOCKED = "BLOCKED"
 _BISECT_STEPS = 20
 #: an element's base is raised this much (mm) off the plate when tested against it (at least)
 _STANDING = 1e-6
+#: how far back from a side locator (mm) the part may be lowered before it is slid onto it
+_SLIDES = (2.0, 4.0, 8.0, 16.0, 32.0)
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,8 @@ class BuildCheck:
 
 @dataclass(frozen=True)
 class LoadingCheck:
-    """Whether the part can be lowered onto its locators along -z with the clamps open.
+    """Whether the part can be lowered onto its locators along -z with the clamps open (beside a side
+    locator, then slid onto it, where the straight descent meets it).
 
     Attributes
     ----------
@@ -83,6 +89,9 @@ class LoadingCheck:
         How far above its seat the part first meets each of them, mm.
     lift : float
         The height the part is lowered from, mm.
+    slide : (m,) float
+        Per contact: how far back from a side locator the part is lowered before it is slid onto
+        it along the locator's push, mm (0 where it goes straight down).
     """
 
     status: str
@@ -90,6 +99,7 @@ class LoadingCheck:
     blocking: np.ndarray
     blocked_at: np.ndarray
     lift: float
+    slide: np.ndarray | None = None
 
 
 def _config(config: HardwareConfig | None) -> HardwareConfig:
@@ -177,16 +187,38 @@ def check_realised(part_mesh: trimesh.Trimesh, realisation: Realisation,
 
 def _swept_down(pieces: tuple[trimesh.Trimesh, ...], t0: float, t1: float) -> tuple[trimesh.Trimesh, ...]:
     """Each convex piece moved down from ``t0`` to ``t1`` (mm): the hull of its two end positions."""
+    return _swept(pieces, np.array([0.0, 0.0, -t0]), np.array([0.0, 0.0, -t1]))
+
+
+def _swept(pieces: tuple[trimesh.Trimesh, ...], a: np.ndarray, b: np.ndarray) -> tuple[trimesh.Trimesh, ...]:
+    """Each convex piece moved from ``a`` to ``b`` (3,) mm: the hull of its two end positions."""
     out = []
     for p in pieces:
-        ends = np.vstack([p.vertices - [0.0, 0.0, t0], p.vertices - [0.0, 0.0, t1]])
+        ends = np.vstack([p.vertices + a, p.vertices + b])
         out.append(solids.to_trimesh(solids.convex_hull(ends)))
     return tuple(out)
+
+
+def _slide(pieces, part: PartModel, realisation: Realisation, i: int, lift: float) -> float:
+    """The least of :data:`_SLIDES` (mm) such that the part, lowered that far back from side locator
+    ``i`` along its push and then slid onto it, meets it nowhere; 0 where none does. (The part
+    offset by o meets an element exactly when the part in place meets the element moved by -o.)"""
+    a = np.radians(realisation.angle[i])
+    back = -np.array([np.cos(a), np.sin(a), 0.0])
+    down = np.array([0.0, 0.0, -lift])
+    for s in _SLIDES:
+        if (not piece_hits_part(_swept(pieces, s * back, s * back + down), part)
+                and not piece_hits_part(_swept(pieces, s * back, np.zeros(3)), part)):
+            return s
+    return 0.0
 
 
 def loading_check(part_mesh: trimesh.Trimesh, realisation: Realisation,
                   config: HardwareConfig | None = None) -> LoadingCheck:
     """Can the part be lowered onto its locators along -z, the clamps open, without meeting an element?
+
+    A side locator that the straight descent meets is tried with the part lowered up to 32 mm back
+    from it along its push and then slid onto it (``slide``).
 
     Parameters
     ----------
@@ -213,9 +245,14 @@ def loading_check(part_mesh: trimesh.Trimesh, realisation: Realisation,
         lo, hi = part.mesh.bounds
         lift = float(hi[2] - lo[2]) + max(max(tops), 0.0)
     blocking, heights, texts = [], [], []
+    slide = np.zeros(len(realisation))
     for i in locators:
         if not piece_hits_part(_swept_down(pieces[i], 0.0, lift), part):
             continue
+        if realisation.catalog.element(realisation.element[i]).direction == "side":
+            slide[i] = _slide(pieces[i], part, realisation, i, lift)
+            if slide[i] > 0:
+                continue
         # the largest t at which lowering still meets the element: the sweep over [t, lift] hits
         low, high = 0.0, lift
         for _ in range(_BISECT_STEPS):
@@ -228,5 +265,7 @@ def loading_check(part_mesh: trimesh.Trimesh, realisation: Realisation,
         heights.append(low)
         texts.append(f"{_where(realisation, i)} blocks loading: the part meets it {low:.1f} mm above its seat "
                      "as it is lowered")
+    slide.flags.writeable = False
     return LoadingCheck(status=BLOCKED if blocking else OK, reason="; ".join(texts),
-                        blocking=np.array(blocking, dtype=np.int64), blocked_at=np.array(heights), lift=lift)
+                        blocking=np.array(blocking, dtype=np.int64), blocked_at=np.array(heights), lift=lift,
+                        slide=slide)

@@ -597,8 +597,12 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
         checks.append("elements clear the part, the plate and each other" if build.status == "OK"
                       else f"<span class='warn'>{_esc(build.reason)}</span>")
     if loading is not None:
+        slid = [] if loading.slide is None else [i for i in range(len(r)) if loading.slide[i] > 0]
+        beside = ("" if not slid else f" (lowered {_mm(max(loading.slide[i] for i in slid))} mm back from locator"
+                  f"{'s' if len(slid) > 1 else ''} {', '.join(map(str, slid))}, then pushed onto "
+                  f"{'them' if len(slid) > 1 else 'it'})")
         checks.append(f"with the clamps open, the part lowers onto its locators from {loading.lift:.0f} mm above "
-                      "its seat without touching an element" if loading.status == "OK"
+                      f"its seat without touching an element{beside}" if loading.status == "OK"
                       else f"<span class='warn'>{_esc(loading.reason)}</span>")
     status = ("Buildable" if r.buildable else f"<span class='warn'>Not buildable: {_esc(r.reason)}</span>")
     total = np.nansum(r.preload[r.roles == "clamp"]) if (r.roles == "clamp").any() else 0.0
