@@ -8,9 +8,9 @@ import pandas as pd
 
 def assert_obeys_catalog(fx: pd.DataFrame, catalog, tol: float, bom: pd.DataFrame | None = None) -> None:
     """fixture.csv's rows obey ``catalog``: every hole on its grid and on the plate, one element per
-    hole, every id the catalogue's, with its role, height and reach within the element's ranges
-    (``tol`` mm) and a clamp's force within its rating; with ``bom``, bom.csv lists the plate once
-    and each element as often as fixture.csv uses it."""
+    hole, every id the catalogue's, with its role, height (a tilting element's pivot), reach and tilt
+    within the element's ranges (``tol`` mm) and a clamp's force within its rating; with ``bom``,
+    bom.csv lists the plate once and each element as often as fixture.csv uses it."""
     plate = catalog.plate
     nx, ny = plate.grid_shape
     ix, iy = fx["hole_x"].to_numpy() / plate.pitch, fx["hole_y"].to_numpy() / plate.pitch
@@ -25,7 +25,12 @@ def assert_obeys_catalog(fx: pd.DataFrame, catalog, tol: float, bom: pd.DataFram
     for row in fx.itertuples():
         e = spec[row.element]
         assert e.role == row.role
-        assert e.height[0] - tol <= row.height <= e.height[1] + tol
+        # a tilting side element: its setting within its range, its pivot (reach tan(tilt) below the
+        # contact) within its height range; every other element has tilt 0
+        tilt = row.tilt
+        assert e.tilt[0] - 1e-9 <= tilt <= e.tilt[1] + 1e-9
+        pivot = row.height - row.reach * np.tan(np.radians(tilt))
+        assert e.height[0] - tol <= pivot <= e.height[1] + tol
         assert e.reach[0] - tol <= row.reach <= e.reach[1] + tol
         if row.role == "clamp":
             assert row.force <= e.force_max

@@ -414,7 +414,7 @@ def add_hardware(doc, folder):
         None when the study built no fixture. Otherwise one Part solid for the plate (Label its
         catalogue id) and one per element, in contact order, Label'd with its catalogue id and
         grid hole ("FK-RB-25-15 C4"), with properties CatalogId, Hole, Role, Contact, Height and
-        Reach (mm) and Angle (degrees).
+        Reach (mm), Angle and Tilt (degrees).
     """
     path = Path(folder) / SOLIDS
     if not path.is_file():
@@ -446,6 +446,8 @@ def add_hardware(doc, folder):
                                ("Reach", "the contact's distance from the hole's centre, mm"),
                                ("Angle", "direction from the hole to the contact, degrees from the plate's +x")):
             _add_property(obj, "App::PropertyFloat", name, float(item[name.lower()]), doc_text)
+        _add_property(obj, "App::PropertyFloat", "Tilt", float(item.get("tilt", 0.0)),
+                      "a tilting head's push above horizontal, degrees (negative: down; 0: not tilted)")
         _colour(obj, ELEMENT_COLOURS.get(item["role"], ELEMENT_COLOURS["locator"]))
         group.addObject(obj)
     return group
