@@ -256,7 +256,7 @@ def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e
     sqrt(d^2 + l^2) must be in range, so the new offset l from the hole's axis lies in [lo, hi] or
     [-hi, -lo], and (with ``lim``) within the face's extent along the tangent, [w0, w1]. A tilting
     element set ``setting`` degrees above horizontal has its pivot ``reach tan(setting)`` below the
-    contact: the pivot, not the contact, must lie in the height range (a fixed point over z).
+    contact: the pivot, not the contact, must lie in the height range (:func:`_tilted_heights`).
     """
     (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
     P = len(p)
@@ -279,44 +279,67 @@ def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e
         best_l = _lateral(d, lateral, tan_tol, rmin, rmax, tol, w0, w1)
         feasible = np.isfinite(best_l) & (zlo <= zhi)
     else:
-        rise = float(np.tan(np.radians(setting)))
-
-        def at(z):
-            """(feasible, offset l) of the contact moved up its face to height z (P, H)."""
-            lz = _lateral(d0 + slope * (z - z0), lateral, tan_tol, rmin, rmax, tol, w0, w1)
-            pivot = z - np.hypot(d0 + slope * (z - z0), lz) * rise
-            # the pivot inside its range itself: the realisation's tolerance is left for the projection
-            return (np.isfinite(lz) & (z >= zlo - 1e-9) & (z <= zhi + 1e-9) & (pivot >= hmin)
-                    & (pivot <= hmax)), lz
-
-        # the heights a contact can have at all (pivot range plus reach tan(setting)), then samples
-        # of them; the nearest sample that works, bisected towards the contact's own height
-        top = np.minimum(zhi, hmax + max(rmin * rise, rmax * rise))
-        bottom = np.maximum(zlo, hmin + min(rmin * rise, rmax * rise))
-        target = np.broadcast_to(np.clip(z0, bottom, np.maximum(bottom, top)), d0.shape)
-        ok, _ = at(target)
-        z = np.where(ok, target, np.nan)
-        if not ok.all():
-            for frac in np.linspace(0.0, 1.0, _PIVOT_SAMPLES):
-                zk = np.broadcast_to(bottom + frac * (top - bottom), d0.shape)
-                ok, _ = at(zk)
-                take = ok & (np.isnan(z) | (np.abs(zk - z0) < np.abs(z - z0)))
-                z = np.where(take, zk, z)
-            good, bad = np.where(np.isfinite(z), z, target), target.copy()
-            for _ in range(_PIVOT_BISECT):
-                mid = 0.5 * (good + bad)
-                ok, _ = at(mid)
-                good, bad = np.where(ok, mid, good), np.where(ok, bad, mid)
-            z = np.where(np.isfinite(z), good, target)
-        feasible = np.isfinite(z)
-        ok, best_l = at(z)
-        feasible &= ok
+        z, best_l, feasible = _tilted_heights(d0, lateral, z0, zlo, zhi, w0, w1, slope, setting, table, e, tan_tol,
+                                              tol)
     s = np.where(feasible, best_l - lateral, 0.0)
     dz = z - z0
     cost = np.where(feasible, np.hypot(s, dz * np.sqrt(1.0 + slope * slope)), np.inf)
     xy = p[:, None, :2] + s[..., None] * t + (slope * dz)[..., None] * u
     xyz = np.concatenate([xy, z[..., None]], axis=2)
     return cost, xyz
+
+
+def _tilted_heights(d0, lateral, z0, zlo, zhi, w0, w1, slope: float, setting: float, table, e: int, tan_tol: float,
+                    tol: float):
+    """A tilting side element's contact heights for :func:`_side_positions`: (z, offset l, feasible),
+    each (P, H). The pivot ``z - reach tan(setting)`` must lie in the height range while the reach
+    changes with z (the contact moves up its face): no closed form, so the heights the contact can
+    have at all (the pivot range plus ``reach tan(setting)``) are sampled, and the nearest sample
+    that works is bisected towards the contact's own height. Only the holes from which some of
+    those heights is within reach are tried."""
+    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+    rise = float(np.tan(np.radians(setting)))
+    shape = d0.shape
+    top = np.broadcast_to(np.minimum(zhi, hmax + max(rmin * rise, rmax * rise)), shape)
+    bottom = np.broadcast_to(np.maximum(zlo, hmin + min(rmin * rise, rmax * rise)), shape)
+    target = np.clip(np.broadcast_to(z0, shape), bottom, np.maximum(bottom, top))
+    z, best_l, feasible = target.copy(), np.full(shape, np.nan), np.zeros(shape, dtype=bool)
+    near = (top >= bottom) & (np.hypot(d0, lateral) <= rmax + tol + abs(slope) * (top - bottom))
+    if not near.any():
+        return z, best_l, feasible
+    idx = np.nonzero(near)
+    D0, L, Z0 = d0[idx], lateral[idx], np.broadcast_to(z0, shape)[idx]
+    ZLO, ZHI = np.broadcast_to(zlo, shape)[idx], np.broadcast_to(zhi, shape)[idx]
+    W0, W1 = np.broadcast_to(w0, shape)[idx], np.broadcast_to(w1, shape)[idx]
+    B, T, goal = bottom[idx], top[idx], target[idx]
+
+    def at(zz):
+        """(feasible, offset l) of the contact moved up its face to height zz."""
+        d = D0 + slope * (zz - Z0)
+        lz = _lateral(d, L, tan_tol, rmin, rmax, tol, W0, W1)
+        pivot = zz - np.hypot(d, lz) * rise
+        # the pivot inside its range itself: the realisation's tolerance is left for the projection
+        return (np.isfinite(lz) & (zz >= ZLO - 1e-9) & (zz <= ZHI + 1e-9) & (pivot >= hmin)
+                & (pivot <= hmax)), lz
+
+    ok, _ = at(goal)
+    found = np.where(ok, goal, np.nan)
+    if not ok.all():
+        zk = B + np.linspace(0.0, 1.0, _PIVOT_SAMPLES)[:, None] * (T - B)          # (K, n) all at once
+        ok_k, _ = at(zk)
+        k = np.argmin(np.where(ok_k, np.abs(zk - Z0), np.inf), axis=0)
+        cols = np.arange(len(goal))
+        found = np.where(np.isnan(found) & ok_k[k, cols], zk[k, cols], found)
+        good, bad = np.where(np.isfinite(found), found, goal), goal.copy()
+        for _ in range(_PIVOT_BISECT):
+            mid = 0.5 * (good + bad)
+            ok, _ = at(mid)
+            good, bad = np.where(ok, mid, good), np.where(ok, bad, mid)
+        found = np.where(np.isfinite(found), good, np.nan)
+    zz = np.where(np.isfinite(found), found, goal)
+    ok, lz = at(zz)
+    z[idx], best_l[idx], feasible[idx] = zz, lz, ok & np.isfinite(found)
+    return z, best_l, feasible
 
 
 def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, e: int, tol: float,
