@@ -234,7 +234,7 @@ def test_a_tilting_stop_sets_its_head_to_a_30_degree_slope_a_fixed_stop_cannot()
     from fixturekit.hardware.bodies import element_primitives, part_model, piece_hits_part
     from fixturekit.hardware.checks import _swept_down, check_realised, loading_check
     from fixturekit.hardware.realise import realise_contacts
-    from fixturekit.hardware.shop import _loading_steps, datum_groups, fixture_table
+    from fixturekit.hardware.shop import _loading_steps, datum_groups, fixture_table, setup_html
 
     part = _sloped_block()
     point, normal = SLOPED_CONTACT[None], SLOPED_NORMAL[None]
@@ -266,6 +266,8 @@ def test_a_tilting_stop_sets_its_head_to_a_30_degree_slope_a_fixed_stop_cannot()
     assert fx["tilt"].iloc[0] == pytest.approx(-30.0)
     assert catalog.element("AS").tilt[0] <= fx["tilt"].iloc[0] <= catalog.element("AS").tilt[1]
     assert "the head at 30° down, its pivot 43.1 mm above the plate" in _loading_steps(r, datum_groups(r), None)[0]
+    sheet = setup_html(part, r, loading=lowered)
+    assert "180.0°, head 30° down" in sheet and "mm back from locator 0, then pushed onto it" in sheet
     # the fixed stop alone: no direction within its 10°
     fixed_only = _tilt_catalog(tilt=(0.0, 0.0))
     r0 = realise_contacts(point, normal, ["locator"], None, fixed_only, part_mesh=part)

@@ -396,6 +396,12 @@ def _tilt_words(r: Realisation, i: int) -> str:
     return f"the head at {abs(t):.0f}° {'down' if t < 0 else 'up'}, its pivot {_mm(pivot)} mm above the plate"
 
 
+def _tilt_cell(r: Realisation, i: int) -> str:
+    """The elements table's note on a tilted head (" head 27° down"; "" for others)."""
+    t = float(r.tilt[i])
+    return "" if t == 0 else f", head {abs(t):.0f}° {'down' if t < 0 else 'up'}"
+
+
 def _clamp_step(r: Realisation, groups: np.ndarray, i: int) -> str:
     """One clamp's step: which clamp (hole, id), the force it must hold, its rating, what the operator sets."""
     e = r.catalog.element(r.element[i])
@@ -586,7 +592,8 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
         force = f"{r.preload[i]:.0f} N" if r.roles[i] == "clamp" else "–"
         rows.append(f"<tr><td>{i}</td><td>{role_words[int(groups[i])]}</td><td>{_esc(e.id)}</td>"
                     f"<td><b>{_esc(r.labels[i])}</b></td><td>{_mm(r.height[i])} mm</td>"
-                    f"<td>{_mm(r.reach[i])} mm</td><td>{_mm(r.angle[i])}°</td><td>{force}</td></tr>")
+                    f"<td>{_mm(r.reach[i])} mm</td><td>{_mm(r.angle[i])}°{_tilt_cell(r, i)}</td>"
+                    f"<td>{force}</td></tr>")
     bom = bom_table(r)
     bom_rows = "".join(f"<tr><td>{int(q)}</td><td>{_esc(el)}</td><td>{_esc(d)}</td></tr>"
                        for el, d, q in bom.itertuples(index=False))
