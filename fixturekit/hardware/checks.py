@@ -199,16 +199,17 @@ def _swept(pieces: tuple[trimesh.Trimesh, ...], a: np.ndarray, b: np.ndarray) ->
     return tuple(out)
 
 
-def _slide(pieces, part: PartModel, realisation: Realisation, i: int, lift: float) -> float:
+def _slide(pieces, part: PartModel, realisation: Realisation, i: int, lift: float, under: list) -> float:
     """The least of :data:`_SLIDES` (mm) such that the part, lowered that far back from side locator
-    ``i`` along its push and then slid onto it, meets it nowhere; 0 where none does. (The part
-    offset by o meets an element exactly when the part in place meets the element moved by -o.)"""
+    ``i`` along its push and then slid onto it, meets neither it nor the up locators' pieces
+    ``under`` (which it is lowered onto and slides over); 0 where none does. (The part offset by o
+    meets an element exactly when the part in place meets the element moved by -o.)"""
     a = np.radians(realisation.angle[i])
     back = -np.array([np.cos(a), np.sin(a), 0.0])
     down = np.array([0.0, 0.0, -lift])
     for s in _SLIDES:
-        if (not piece_hits_part(_swept(pieces, s * back, s * back + down), part)
-                and not piece_hits_part(_swept(pieces, s * back, np.zeros(3)), part)):
+        if not any(piece_hits_part(_swept(p, s * back, s * back + down), part)
+                   or piece_hits_part(_swept(p, s * back, np.zeros(3)), part) for p in [pieces, *under]):
             return s
     return 0.0
 
@@ -250,7 +251,8 @@ def loading_check(part_mesh: trimesh.Trimesh, realisation: Realisation,
         if not piece_hits_part(_swept_down(pieces[i], 0.0, lift), part):
             continue
         if realisation.catalog.element(realisation.element[i]).direction == "side":
-            slide[i] = _slide(pieces[i], part, realisation, i, lift)
+            under = [pieces[j] for j in locators if realisation.catalog.element(realisation.element[j]).direction == "up"]
+            slide[i] = _slide(pieces[i], part, realisation, i, lift, under)
             if slide[i] > 0:
                 continue
         # the largest t at which lowering still meets the element: the sweep over [t, lift] hits
