@@ -219,3 +219,15 @@ def test_a_scheme_the_part_cannot_take_is_reported_not_raised(parts_dir):
     r = run_study(parts_dir / "flange.stl", StudyConfig().replace(**{"fixture.scheme": "3-2-1"}))
     assert r.best is None and len(r.layouts) == 0
     assert r.summary["note"].startswith("no 3-2-1 layout") and "planar" in r.summary["note"]
+
+
+def test_no_scheme_clamp_pushes_up_from_under_the_part(parts_dir):
+    """The ingot (a frustum) set on its wide face: every clamp of every scheme layout presses from
+    above or the side; none stands under the part between the rests pushing up (no catalogue
+    clamp can, and the plate is there)."""
+    r = run_study(parts_dir / "ingot.stl", _config(**{"fixture.scheme": "3-2-1"}))
+    up = np.asarray(r.summary["setup"]["up"])
+    clamps = r.contacts[r.contacts["role"] == "clamp"]
+    assert len(clamps) and r.best is not None
+    cos_primary = np.cos(np.radians(r.config.setup.primary_angle_deg))
+    assert (clamps[["nx", "ny", "nz"]].to_numpy() @ up < cos_primary).all()

@@ -211,7 +211,7 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, s
                     continue
                 locators = np.append(base, t)
                 clamps = _clamps(candidates, usable, locators, [f1, f2, f3], n_primary, n_clamps, cos_par,
-                                 np.cos(np.radians(config.hardware.angle_tol_deg)))
+                                 np.cos(np.radians(config.hardware.angle_tol_deg)), up=(up, cos_primary))
                 if clamps is None:
                     continue
                 rows.append(np.concatenate([locators, clamps]))
@@ -322,7 +322,7 @@ def _round_layouts(candidates, usable, primaries, pools, face_of, symmetry, up, 
                 # the further clamps press down (primary, V, primary, ...) or into the V again
                 for order in ([k % 2 for k in range(n_clamps)], [min(k, 1) for k in range(n_clamps)]):
                     clamps = _clamps(candidates, usable, locators, None, n_primary, n_clamps, cos_par, cos_straight,
-                                     round_side=True, order=order)
+                                     round_side=True, order=order, up=(up, np.cos(np.radians(config.setup.primary_angle_deg))))
                     if clamps is None:
                         continue
                     rows.append(np.concatenate([locators, clamps]))
@@ -383,13 +383,15 @@ def _best_tertiary(candidates, base: np.ndarray, pool: np.ndarray) -> int | None
 
 
 def _clamps(candidates, usable, locators, datum_faces, n_primary, n_clamps, cos_par,
-            cos_straight: float = 1.0, round_side: bool = False, order=None) -> np.ndarray | None:
+            cos_straight: float = 1.0, round_side: bool = False, order=None, up=None) -> np.ndarray | None:
     """Clamp candidates opposing the datums in turn (primary, secondary, tertiary, primary ...).
 
     ``round_side``: the secondary is a V on a round side (no tertiary): the clamps oppose the
     primary and the V (along its bisector); ``order`` (n_clamps,) names the datum (0 or 1) each
     clamp opposes (by default primary, V, primary, ...). A further clamp against a datum that has
-    one already stands away from the clamps there are."""
+    one already stands away from the clamps there are. ``up``: (the set-up's up, cos of
+    ``setup.primary_angle_deg``): no clamp pushes up from under the part (a face looking down onto
+    the plate is for the primary locators; no catalogue clamp pushes up)."""
     groups = [locators[:n_primary], locators[n_primary:n_primary + 2], locators[n_primary + 2:]]
     if round_side:
         groups = groups[:2]
@@ -398,6 +400,8 @@ def _clamps(candidates, usable, locators, datum_faces, n_primary, n_clamps, cos_
     taken = set(int(i) for i in locators)
     out = []
     pts, nrm = candidates.points, candidates.normals
+    if up is not None:
+        usable = usable[nrm[usable] @ up[0] < up[1]]
     for k in range(n_clamps):
         g = groups[order[k]]
         n_d = nrm[g[0]]

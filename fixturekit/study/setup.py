@@ -15,7 +15,9 @@ import numpy as np
 import trimesh
 
 from ..config import StudyConfig, format_direction
+from ..errors import ConfigError
 from ..fixture.columns import setup_axes
+from ..geometry.candidates import keep_free_faces
 
 __all__ = ["Pose", "candidate_poses", "setup_transform", "with_pose"]
 
@@ -38,7 +40,9 @@ def candidate_poses(part, config: StudyConfig, faces=None) -> list[Pose]:
     """The poses a study tries: ``setup.up``, or up to ``setup.poses`` stable resting poses.
 
     With ``faces``, stable poses that rest on a planar face (one looking down within
-    ``setup.primary_angle_deg``) come first: a 3-2-1 primary datum needs one.
+    ``setup.primary_angle_deg``) come first: a 3-2-1 primary datum needs one. A primary datum named
+    in ``fixture.primary`` is set on the plate: the first pose is the one with it looking down
+    (a stable pose where there is one).
     """
     given = config.setup.up_vector()
     if given is not None:
@@ -54,7 +58,13 @@ def candidate_poses(part, config: StudyConfig, faces=None) -> list[Pose]:
         # + 0.0: no -0 in summary.json or the report
         out.append(Pose(tuple(float(x) + 0.0 for x in up), f"stable pose {k + 1} of {len(probs)}", float(prob)))
     if not out:
-        return [Pose((0.0, 0.0, 1.0), "the part's +z (no stable pose found)")]
+        out = [Pose((0.0, 0.0, 1.0), "the part's +z (no stable pose found)")]
+    named = _named_primary_up(config, faces)
+    if named is not None:
+        cos_primary = np.cos(np.radians(config.setup.primary_angle_deg))
+        resting = [pose for pose in out if float(np.asarray(pose.up) @ named) >= cos_primary]
+        first = resting[0] if resting else Pose(tuple(float(x) + 0.0 for x in named), "the named primary datum down")
+        return [first, *[pose for pose in out if pose is not first]][: config.setup.poses]
     if faces is not None:
         cos_primary = np.cos(np.radians(config.setup.primary_angle_deg))
         planar = [f for f in range(len(faces.area)) if faces.kind[f] == "planar"]
@@ -64,6 +74,21 @@ def candidate_poses(part, config: StudyConfig, faces=None) -> list[Pose]:
 
         out = sorted(out, key=lambda pose: not rests_on_a_face(pose))
     return out[: config.setup.poses]
+
+
+def _named_primary_up(config: StudyConfig, faces) -> np.ndarray | None:
+    """The up direction that sets ``fixture.primary``'s largest planar face on the plate, or None."""
+    sel = str(config.fixture.primary).strip()
+    if faces is None or not sel or config.fixture.scheme == "free":
+        return None
+    try:
+        ids = [int(f) for f in keep_free_faces(faces, (sel,)) if faces.kind[f] == "planar"]
+    except ConfigError:
+        return None                 # the scheme says what is wrong with the selector
+    if not ids:
+        return None
+    f = max(ids, key=lambda k: faces.area[k])
+    return -np.asarray(faces.normal[f], dtype=float) / np.linalg.norm(faces.normal[f])
 
 
 def with_pose(config: StudyConfig, pose: Pose) -> StudyConfig:
