@@ -410,7 +410,8 @@ def _clamp_step(r: Realisation, groups: np.ndarray, i: int) -> str:
     """One clamp's step: which clamp (hole, id), the force it must hold, its rating, what the operator sets."""
     e = r.catalog.element(r.element[i])
     return (f'<span class="clamp" data-contact="{i}">Close clamp {i}, <b>{_esc(e.id)} at {_esc(r.labels[i])}</b>'
-            f"{_presses(r, groups, i)}: holds with <b>{r.preload[i]:.0f} N</b> (rated {e.force_max:.0f} N). "
+            f"{_presses(r, groups, i)}: holds with <b>{r.preload[i]:.0f} N</b> (rated {e.force_max:.0f} N"
+            f"{'; the load cases need no force from it: close it to keep the part seated' if r.preload[i] < 0.5 else ''}). "
             f"{_operation(r, i)}</span>")
 
 
