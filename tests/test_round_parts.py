@@ -72,12 +72,35 @@ def test_parts_that_are_not_round_have_no_axis_of_revolution(parts_dir, realpart
     assert load_part(path).revolution is None
 
 
+def test_equal_moments_neither_hide_a_cylinders_axis_nor_give_a_sphere_one():
+    """A solid cylinder of height sqrt(3) r has three equal moments of inertia (m r^2 / 2 about its
+    axis, m (3 r^2 + h^2) / 12 across it), so every direction is principal: its axis is still
+    found, along its end faces' normal. A sphere is round about every axis and gets none; a
+    cylinder with a keyway 2 mm deep is not round."""
+    r = 20.0
+    tall = trimesh.creation.cylinder(radius=r, height=np.sqrt(3.0) * r, sections=64)
+    moments = np.linalg.eigvalsh(tall.moment_inertia)
+    assert np.ptp(moments) <= 1e-2 * moments.max()
+    turned = tall.copy()
+    turned.apply_transform(trimesh.transformations.rotation_matrix(0.7, [1.0, 2.0, 3.0]))
+    _, axis = part_from_mesh(turned).revolution
+    assert abs(float(axis @ trimesh.transformations.rotation_matrix(0.7, [1.0, 2.0, 3.0])[:3, :3] @ Z)) \
+        == pytest.approx(1.0, abs=1e-9)
+    assert part_from_mesh(trimesh.creation.icosphere(subdivisions=4, radius=r)).revolution is None
+    key = trimesh.creation.box(extents=(4.0, 40.0, 2.0 * r))
+    key.apply_translation([r, 0.0, 0.0])
+    keyed = trimesh.boolean.difference([trimesh.creation.cylinder(radius=r, height=2.0 * r, sections=64), key],
+                                       engine="manifold")
+    assert part_from_mesh(keyed).revolution is None
+
+
 def test_five_locators_in_a_v_locate_a_standing_cylinder_up_to_its_spin():
     """A cylinder of radius 20 about +z: three rests under it and two side stops in a 90-degree V
     at height 10, their inward normals n1 = -(cos 45, sin 45, 0) and n2 = -(cos 135, sin 135, 0).
     On paper the only motion the five leave free is the spin about the axis: rank 5, and 6 once the
-    spin (which moves no surface) is not asked for. A locator error of t on each stop of the V moves
-    the axis by t n1 + t n2 (n1, n2 orthonormal), t * sqrt(2), and turns nothing."""
+    spin (which moves no surface) is not asked for. Taking the part's motions with no turn about
+    the axis, a locator error of t on each stop of the V moves the axis by t n1 + t n2 (n1, n2
+    orthonormal), t * sqrt(2), and an error on one stop alone by t n1; neither turns the part."""
     r, t = 20.0, 0.1
     phis = np.radians([45.0, 135.0])
     side = np.column_stack([r * np.cos(phis), r * np.sin(phis), [10.0, 10.0]])
@@ -99,6 +122,8 @@ def test_five_locators_in_a_v_locate_a_standing_cylinder_up_to_its_spin():
     twist = la.position_error(np.array([0.0, 0.0, 0.0, t, t]))
     np.testing.assert_allclose(twist[:3], t * (vee[0] + vee[1]), atol=1e-12)
     np.testing.assert_allclose(twist[3:], 0.0, atol=1e-12)
+    one = la.position_error(np.array([0.0, 0.0, 0.0, t, 0.0]))
+    np.testing.assert_allclose(one, np.concatenate([t * vee[0], np.zeros(3)]), atol=1e-12)
     # the worst case over every sign of the five errors, point by point (its vertices, by brute force)
     worst = max(float(np.max(np.linalg.norm(la.displacement(t * np.array(s), feats), axis=1)))
                 for s in itertools.product((-1.0, 1.0), repeat=5))
@@ -107,9 +132,14 @@ def test_five_locators_in_a_v_locate_a_standing_cylinder_up_to_its_spin():
     keyed = locating_analysis(np.vstack([pts, [[5.0, -20.0, 10.0]]]), np.vstack([nrm, [[0.0, 1.0, 0.0]]]),
                               symmetry=axis)
     assert keyed.rank == 6 and keyed.spin == "" and keyed.redundant == 0
-    # four locators leave another motion free, which the spin's row does not hide
+    # four locators leave another motion free, which the spin's row does not hide: the slide
+    # along the one stop's face, square to its normal
     short = locating_analysis(pts[:4], nrm[:4], symmetry=axis)
-    assert short.rank == 5 and len(short.free_motions_text) == 1
+    assert short.rank == 5 and short.free_motions_text == ("slides along (-0.7071, 0.7071, 0)",)
+    # a third stop on the round side is one too many for the five freedoms left
+    third = np.array([[0.0, -20.0, 10.0]])
+    over = locating_analysis(np.vstack([pts, third]), np.vstack([nrm, [[0.0, 1.0, 0.0]]]), symmetry=axis)
+    assert over.rank == 6 and over.redundant == 1 and "6 locators for 5 freedoms (1 redundant)" in over.warning
 
 
 @pytest.mark.slow

@@ -279,18 +279,22 @@ def _ring_candidates(part: Part, faces: FaceSet, usable: np.ndarray, corner_norm
     square &= usable[faces.triangle_face]
     if not square.any():
         return None
-    centres = np.asarray(mesh.triangles_center, dtype=float)[square]
-    rel = centres - c
-    height = rel @ a
-    radius = np.linalg.norm(rel - height[:, None] * a, axis=1)
-    # rings: the heights of square triangles, a spacing apart, the widest first
-    order = np.lexsort((height, -np.round(radius, 6)))
+    corners = np.asarray(mesh.triangles, dtype=float)[square] - c          # (t, 3, 3)
+    height = corners @ a                                                    # (t, 3)
+    radius = np.linalg.norm(corners - height[..., None] * a, axis=2).max(axis=1)
+    lo, hi = height.min(axis=1), height.max(axis=1)
+    # bands: the square triangles of one radius (within a fiftieth of the spacing: a faceted
+    # side's triangles share their corners' radius), widest first; their rings spread evenly
+    # over each band's height, whatever its triangles
     rings: list[float] = []
-    for h in height[order]:
-        if all(abs(h - r) >= spacing for r in rings):
-            rings.append(float(h))
-        if len(rings) == _RINGS:
-            break
+    todo = np.ones(len(radius), dtype=bool)
+    while todo.any() and len(rings) < _RINGS:
+        widest = float(radius[todo].max())
+        band = todo & (np.abs(radius - widest) <= spacing / 50.0)
+        todo &= ~band
+        b_lo, b_hi = float(lo[band].min()), float(hi[band].max())
+        n = int(min(_RINGS - len(rings), max(1, np.floor((b_hi - b_lo) / spacing))))
+        rings += [b_lo + (k + 0.5) * (b_hi - b_lo) / n for k in range(n)]
     u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     v = np.cross(a, u)

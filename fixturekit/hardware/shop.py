@@ -397,13 +397,16 @@ def _tilt_words(r: Realisation, i: int) -> str:
     """How a tilting side element is set: "the head at 27° down, its pivot 41.2 mm above the plate"."""
     t = float(r.tilt[i])
     pivot = float(r.height[i] - r.reach[i] * np.tan(np.radians(t)))
-    return f"the head at {abs(t):.0f}° {'down' if t < 0 else 'up'}, its pivot {_mm(pivot)} mm above the plate"
+    head = "the head level" if abs(t) < 0.5 else f"the head at {abs(t):.0f}° {'down' if t < 0 else 'up'}"
+    return f"{head}, its pivot {_mm(pivot)} mm above the plate"
 
 
 def _tilt_cell(r: Realisation, i: int) -> str:
     """The elements table's note on a tilted head (" head 27° down"; "" for others)."""
     t = float(r.tilt[i])
-    return "" if t == 0 else f", head {abs(t):.0f}° {'down' if t < 0 else 'up'}"
+    if t == 0:
+        return ""
+    return ", head level" if abs(t) < 0.5 else f", head {abs(t):.0f}° {'down' if t < 0 else 'up'}"
 
 
 def _clamp_step(r: Realisation, groups: np.ndarray, i: int) -> str:
@@ -504,7 +507,9 @@ def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None) 
             break
         normals = realisation.normals[groups == k]
         side = face_side(-normals.mean(axis=0))
-        if k and len(normals) == 2 and float(normals[0] @ normals[1]) < 0.5:
+        vee = k == 1 and len(normals) == 2 and all(
+            e is not None and e.direction == "side" for e in np.asarray(realisation.elements(), dtype=object)[groups == k])
+        if vee and float(normals[0] @ normals[1]) < 0.5:
             # two stops 60 degrees and more apart: the V a round part is pushed into
             on = side[4:-10] if side.startswith("the ") and side.endswith(" side face") else ""
             side = "the round side, in a V" + (f" on its {on} side" if on else "")

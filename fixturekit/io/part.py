@@ -171,9 +171,11 @@ def revolution_axis(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray] | No
     """The axis about which ``mesh`` is a body of revolution (a turned shaft, a jar), or None.
 
     The axis is a principal axis of inertia through the centre of mass whose other two moments
-    are equal; the part is round about it when its triangle centres, turned about it by a few
-    angles, stay within ``_REVOLUTION_RTOL`` of its radius of the surface. A part's spin about
-    that axis moves no surface: the locating analysis does not ask locators to fix it.
+    are equal (where all three are equal, the normal of one of its largest flat faces); the part is
+    round about it when its triangle centres, turned about it by a few angles, stay within
+    ``_REVOLUTION_RTOL`` of its radius of the surface. A sphere, round about every axis, has none.
+    A part's spin about that axis moves no surface: the locating analysis does not ask locators
+    to fix it.
 
     Returns
     -------
@@ -187,30 +189,47 @@ def revolution_axis(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray] | No
         return None
     centres = np.asarray(mesh.triangles_center, dtype=float)
     centres = centres[:: max(1, len(centres) // _REVOLUTION_SAMPLES)]
+    axes_tried: list[np.ndarray] = []
     for i in range(3):
         j, k = (x for x in range(3) if x != i)
-        if abs(moments[j] - moments[k]) > _REVOLUTION_RTOL * moments[-1]:
+        if abs(moments[j] - moments[k]) <= _REVOLUTION_RTOL * moments[-1]:
+            axes_tried.append(axes[:, i])
+    if moments[-1] - moments[0] <= _REVOLUTION_RTOL * moments[-1] and len(mesh.facets):
+        # three equal moments (a cylinder as tall as 1.73 radii, a sphere, a cube): any direction is
+        # principal, so the axis is sought among the normals of the part's largest flat faces
+        order = np.argsort(-np.asarray(mesh.facets_area))[:6]
+        axes_tried = [np.asarray(mesh.facets_normal[f], dtype=float) for f in order] + axes_tried
+    found: list[np.ndarray] = []
+    for axis in axes_tried:
+        axis = axis / np.linalg.norm(axis)
+        if any(abs(float(axis @ f)) > 0.999 for f in found):
             continue
-        axis = axes[:, i] / np.linalg.norm(axes[:, i])
-        rel = centres - com
-        along = rel @ axis
-        radial = rel - along[:, None] * axis
-        radius = float(np.max(np.linalg.norm(radial, axis=1)))
-        if radius <= 0:
-            continue
-        ortho = np.cross(axis, radial)
-        round_ = True
-        for turn in _REVOLUTION_TURNS:
-            turned = com + along[:, None] * axis + np.cos(turn) * radial + np.sin(turn) * ortho
-            _, dist, _ = trimesh.proximity.closest_point(mesh, turned)
-            if float(np.max(dist)) > _REVOLUTION_RTOL * radius:
-                round_ = False
-                break
-        if round_:
-            # + 0.0: no -0; the direction's largest component positive (a stable sign)
-            axis = axis if axis[np.argmax(np.abs(axis))] > 0 else -axis
-            return com + 0.0, axis + 0.0
-    return None
+        if _turns_onto_itself(mesh, centres, com, axis):
+            found.append(axis)
+    if len(found) != 1:
+        return None                 # none, or a sphere: no one axis to name
+    axis = found[0]
+    # + 0.0: no -0; the direction's largest component positive (a stable sign)
+    axis = axis if axis[np.argmax(np.abs(axis))] > 0 else -axis
+    return com + 0.0, axis + 0.0
+
+
+def _turns_onto_itself(mesh: trimesh.Trimesh, centres: np.ndarray, com: np.ndarray, axis: np.ndarray) -> bool:
+    """Whether the triangle centres, turned about the line through ``com`` along ``axis`` by each
+    of ``_REVOLUTION_TURNS``, stay within ``_REVOLUTION_RTOL`` of the radius of the surface."""
+    rel = centres - com
+    along = rel @ axis
+    radial = rel - along[:, None] * axis
+    radius = float(np.max(np.linalg.norm(radial, axis=1)))
+    if radius <= 0:
+        return False
+    ortho = np.cross(axis, radial)
+    for turn in _REVOLUTION_TURNS:
+        turned = com + along[:, None] * axis + np.cos(turn) * radial + np.sin(turn) * ortho
+        _, dist, _ = trimesh.proximity.closest_point(mesh, turned)
+        if float(np.max(dist)) > _REVOLUTION_RTOL * radius:
+            return False
+    return True
 
 
 # -- public entry points ----------------------------------------------------------------------

@@ -219,9 +219,9 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, s
         if len(rows) >= config.search.max_layouts:
             break
     if symmetry is not None and rows:
-        # on a round part a tertiary on its round side leaves the spin as good as free
-        stops_spin = locator_rank(candidates.points[np.stack(rows)[:, :n_loc]],
-                                  candidates.normals[np.stack(rows)[:, :n_loc]]) == 6
+        # on a round part, locators on its round side leave the spin as good as free
+        stops_spin = _stops_spin(candidates.points[np.stack(rows)[:, :n_loc]],
+                                 candidates.normals[np.stack(rows)[:, :n_loc]], symmetry)
         rows = [r for r, keep in zip(rows, stops_spin, strict=True) if keep]
         datums = [d for d, keep in zip(datums, stops_spin, strict=True) if keep]
     upright = symmetry is not None and abs(np.asarray(symmetry[1], float) @ up) >= cos_primary
@@ -259,6 +259,21 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, s
 _VEE_ANGLE_DEG, _VEE_HEIGHT_SPACINGS, _RADIAL_DEG = 15.0, 1.5, 5.0
 #: V pairs tried per primary spread
 _VEE_VARIANTS = 3
+
+
+def _stops_spin(points: np.ndarray, normals: np.ndarray, symmetry) -> np.ndarray:
+    """(K,) whether some locator of each layout (K, l, 3) pushes across a round part's spin: its
+    normal at least ``_RADIAL_DEG`` off radial in the plane square to the axis (a flat, a key, a
+    hole's wall). Locators on the round side itself, however faceted, do not: their spin
+    stiffness is the facets' few tenths of a degree."""
+    c, a = (np.asarray(x, dtype=float) for x in symmetry)
+    rel = points - c
+    radial = rel - (rel @ a)[..., None] * a
+    r = np.linalg.norm(radial, axis=-1)
+    lever = np.abs(np.einsum("...k,k->...", np.cross(radial, normals), a))      # |(r x n) . a|
+    with np.errstate(invalid="ignore", divide="ignore"):
+        across = np.where(r > 0, lever / r, 0.0) >= np.sin(np.radians(_RADIAL_DEG))
+    return across.any(axis=-1)
 
 
 def _vee_pairs(candidates, usable: np.ndarray, symmetry, up: np.ndarray, sin_side: float, k: int) -> list[np.ndarray]:
@@ -320,7 +335,8 @@ def _round_layouts(candidates, usable, primaries, pools, face_of, symmetry, up, 
                 if locator_rank(candidates.points[locators], candidates.normals[locators], symmetry) != 6:
                     continue
                 # the further clamps press down (primary, V, primary, ...) or into the V again
-                for order in ([k % 2 for k in range(n_clamps)], [min(k, 1) for k in range(n_clamps)]):
+                orders = {tuple(k % 2 for k in range(n_clamps)), tuple(min(k, 1) for k in range(n_clamps))}
+                for order in sorted(orders):
                     clamps = _clamps(candidates, usable, locators, None, n_primary, n_clamps, cos_par, cos_straight,
                                      round_side=True, order=order, up=(up, np.cos(np.radians(config.setup.primary_angle_deg))))
                     if clamps is None:

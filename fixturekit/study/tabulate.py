@@ -433,10 +433,10 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
     where = f"{scheme} on faces {', '.join(map(str, locator_faces))}" if scheme != "free" else \
         f"{int((roles == 'locator').sum())} locators on faces {', '.join(map(str, locator_faces))}"
     spin = str(row.get("free_spin") or "") if pd.notna(row.get("free_spin")) else ""
-    if spin and scheme != "free":
+    if spin and scheme != "free" and int((roles == "locator").sum()) == config.fixture.n_locators() - 1:
         # a round part's N-2: a V on its round side, no tertiary
-        n_side = int((roles == "locator").sum()) - 2
-        where = f"{n_side}-2 on faces {', '.join(map(str, locator_faces))}, a V on the round side"
+        n_primary = config.fixture.n_locators() - 3
+        where = f"{n_primary}-2 on faces {', '.join(map(str, locator_faces))}, a V on the round side"
     if pd.notna(lrank) and int(lrank) == 6 and spin:
         parts.append(f"Locates the part ({where}; its spin about its axis, which moves no surface, is left free)")
     elif pd.notna(lrank) and int(lrank) == 6:
