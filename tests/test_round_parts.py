@@ -192,6 +192,9 @@ def test_a_standing_cylinder_is_located_in_a_v_and_built_checked_from_its_files(
     status, least, _ = clamp_lp(pts, nrm, roles, loads, mu=config.mu, sides=config.cone_sides)
     assert status == 0 and best["min_clamp_force"] == pytest.approx(least, rel=0.01)
     fx = pd.read_csv(out / "fixture.csv")
+    # the built rank 1 was analysed: its position error, and the preloads its clamps were chosen for
+    assert np.isfinite(best["position_error"])
+    np.testing.assert_allclose(fx.loc[fx["role"] == "clamp", "force"].to_numpy(float), forces, rtol=1e-5)  # 6 digits
     assert_obeys_catalog(fx, load_catalog(None), 0.01 + 1e-3, pd.read_csv(out / "bom.csv"))
     T = np.array(summary["setup"]["transform"])
     np.testing.assert_allclose(element_tips(fx), pts @ T[:3, :3].T + T[:3, 3], atol=0.02)

@@ -369,7 +369,13 @@ def _fixture_stage(ctx: RefineContext, config: StudyConfig, run: _Run, pose, cat
     with timer("rank"):
         table, contacts = layout_tables(run.records, config, part_reference(part))
     with timer("fixture"):
-        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, ctx.faces,
+        # the best fixture.analysis_top ranked layouts, and every snapped one: the build realises
+        # them all, with the clamps' preloads the analysis gives
+        ranked = table["rank"].notna().to_numpy()
+        rows = np.flatnonzero(ranked)[: config.fixture.analysis_top]
+        if catalog is not None:
+            rows = np.union1d(rows, np.flatnonzero(ranked & (table["origin"] == "snapped").to_numpy()))
+        table, contacts, fixture_info = fixture_columns(table, contacts, config, part, ctx.faces, rows=rows,
                                                         starmap=pool.starmap)
         table, contacts = rerank_analysed(table, contacts, config)
     shop, hardware = None, None
