@@ -197,9 +197,10 @@ def _built_on_the_small_parts_plate(out, summary) -> None:
 def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_path, realparts_dir):
     """angle_block.STL (inches), a default study: rank 1 locates (rank 6), has a clamp, is force
     closure by qhull, holds every listed load case with its reported preloads, and its total is
-    the least an independent LP finds; it is built on the small-parts plate. The same part moved and given in millimetres, another seed
-    and a 4x layout budget give the same least total of the searched fixtures within 5% (rank 1
-    is the best buildable one, whose total depends on the grid as well)."""
+    the least an independent LP finds; it is built on the small-parts plate. The same part moved and
+    given in millimetres, and another seed, give the same least total of the searched fixtures
+    within 5% (rank 1 is the best buildable one, whose total depends on the grid as well; a 4x
+    budget is benchmarks/bench_fixture.py's)."""
     part = realparts_dir / "angle_block.STL"
     config = StudyConfig(units="in")
     result = run_study(part, config)
@@ -224,8 +225,7 @@ def test_a_default_study_of_a_real_part_is_a_fixture_checked_from_its_files(tmp_
     totals = [searched_best(result)]
     # the search, not the grid, in the pose the default study chose (moving the part does not turn it)
     searched = {"hardware.build_top": 0, "setup.up": ",".join(str(u) for u in summary["setup"]["up"])}
-    for path, cfg in ((moved, StudyConfig(units="mm")), (part, StudyConfig(units="in", seed=1)),
-                      (part, StudyConfig(units="in").replace(**{"search.max_layouts": 4 * config.search.max_layouts}))):
+    for path, cfg in ((moved, StudyConfig(units="mm")), (part, StudyConfig(units="in", seed=1))):
         other = run_study(path, cfg.replace(**searched))
         assert other.best is not None and other.best["locating_rank"] == 6
         totals.append(searched_best(other))

@@ -144,8 +144,8 @@ def test_five_locators_in_a_v_locate_a_standing_cylinder_up_to_its_spin():
 
 @pytest.mark.slow
 def test_a_standing_cylinder_is_located_in_a_v_and_built_checked_from_its_files(tmp_path):
-    """A 60 x 40 mm steel cylinder (64 facets), a default study with one pose and no clamp
-    refinement: rank 1 rests on 3 locators under it and is pushed into a V of 2 side stops; from
+    """A 60 x 40 mm steel cylinder (64 facets), a default study with one pose, no clamp
+    refinement and fewer layouts snapped and built: rank 1 rests on 3 locators under it and is pushed into a V of 2 side stops; from
     the files alone its five locators leave only the spin free (scipy), it is force closure
     (qhull), its preloads hold every load case and are the least (HiGHS), and fixture.csv and
     bom.csv obey the default catalogue with the elements' tips where setup.transform puts the
@@ -154,7 +154,9 @@ def test_a_standing_cylinder_is_located_in_a_v_and_built_checked_from_its_files(
     mesh.apply_translation([0.0, 0.0, 20.0])
     path = tmp_path / "cylinder.stl"
     mesh.export(path)
-    config = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 0})
+    # one pose, no clamp refinement, the best 3 snapped and 4 built: what is checked is rank 1
+    config = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 0, "hardware.snap_top": 3,
+                                      "hardware.build_top": 4})
     out = tmp_path / "out"
     write_report(run_study(path, config), out)
     summary = json.loads((out / "summary.json").read_text())

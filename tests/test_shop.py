@@ -178,7 +178,9 @@ def held_out_study(tmp_path_factory):
     logger = logging.getLogger("fixturekit")
     saved = (list(logger.handlers), logger.level, logger.propagate)
     try:
-        code = main(["study", str(INCH_BLOCK), "--out", str(out), "--catalog", str(HELD_OUT), "--clamps", "1", "-q"])
+        # the best 4 fixtures snapped and 6 built (8 and 10 by default): the catalogue is the point
+        code = main(["study", str(INCH_BLOCK), "--out", str(out), "--catalog", str(HELD_OUT), "--clamps", "1", "-q",
+                     "--set", "hardware.snap_top=4", "--set", "hardware.build_top=6"])
     finally:
         logger.handlers[:], logger.level, logger.propagate = saved
     assert code == 0
