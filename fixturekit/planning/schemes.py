@@ -261,15 +261,20 @@ _VEE_ANGLE_DEG, _VEE_HEIGHT_SPACINGS, _RADIAL_DEG = 15.0, 1.5, 5.0
 _VEE_VARIANTS = 3
 
 
+def _radial(points: np.ndarray, symmetry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each point's offset square to a round part's axis, its length, and the axis direction."""
+    c, a = (np.asarray(x, dtype=float) for x in symmetry)
+    rel = points - c
+    radial = rel - (rel @ a)[..., None] * a
+    return radial, np.linalg.norm(radial, axis=-1), a
+
+
 def _stops_spin(points: np.ndarray, normals: np.ndarray, symmetry) -> np.ndarray:
     """(K,) whether some locator of each layout (K, l, 3) pushes across a round part's spin: its
     normal at least ``_RADIAL_DEG`` off radial in the plane square to the axis (a flat, a key, a
     hole's wall). Locators on the round side itself, however faceted, do not: their spin
     stiffness is the facets' few tenths of a degree."""
-    c, a = (np.asarray(x, dtype=float) for x in symmetry)
-    rel = points - c
-    radial = rel - (rel @ a)[..., None] * a
-    r = np.linalg.norm(radial, axis=-1)
+    radial, r, a = _radial(points, symmetry)
     lever = np.abs(np.einsum("...k,k->...", np.cross(radial, normals), a))      # |(r x n) . a|
     with np.errstate(invalid="ignore", divide="ignore"):
         across = np.where(r > 0, lever / r, 0.0) >= np.sin(np.radians(_RADIAL_DEG))
@@ -280,11 +285,8 @@ def _vee_pairs(candidates, usable: np.ndarray, symmetry, up: np.ndarray, sin_sid
     """Up to k candidate pairs forming a V on a round part's side: inward normals horizontal (within
     ``setup.side_angle_deg``), radial, about 90 degrees apart and at one height; the widest
     (largest radius) first, then the lowest (nearest the primary), in distinct directions."""
-    c, a = (np.asarray(x, dtype=float) for x in symmetry)
     pts, nrm = candidates.points[usable], candidates.normals[usable]
-    rel = pts - c
-    radial = rel - (rel @ a)[:, None] * a
-    r = np.linalg.norm(radial, axis=1)
+    radial, r, _ = _radial(pts, symmetry)
     with np.errstate(invalid="ignore", divide="ignore"):
         inward = -radial / r[:, None]
     fit = (np.abs(nrm @ up) <= sin_side) & (r > 0) & (np.sum(nrm * inward, axis=1) >= np.cos(np.radians(_RADIAL_DEG)))

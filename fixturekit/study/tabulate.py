@@ -432,7 +432,7 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
     scheme = config.fixture.scheme
     where = f"{scheme} on faces {', '.join(map(str, locator_faces))}" if scheme != "free" else \
         f"{int((roles == 'locator').sum())} locators on faces {', '.join(map(str, locator_faces))}"
-    spin = str(row.get("free_spin") or "") if pd.notna(row.get("free_spin")) else ""
+    spin = row.get("free_spin") if isinstance(row.get("free_spin"), str) else ""
     if spin and scheme != "free" and int((roles == "locator").sum()) == config.fixture.n_locators() - 1:
         # a round part's N-2: a V on its round side, no tertiary
         n_primary = config.fixture.n_locators() - 3
