@@ -200,6 +200,9 @@ def test_a_standing_cylinder_is_located_in_a_v_and_built_checked_from_its_files(
     assert_obeys_catalog(fx, load_catalog(None), 0.01 + 1e-3, pd.read_csv(out / "bom.csv"))
     T = np.array(summary["setup"]["transform"])
     np.testing.assert_allclose(element_tips(fx), pts @ T[:3, :3].T + T[:3, 3], atol=0.02)
+    # the report's Locating section says the spin is left free, not that nothing is
+    report = (out / "report.html").read_text()
+    assert "6 of 6 (deterministic), the spin counted as fixed" in report and "None that moves its surface" in report
     # the setup sheet names the V as one datum, B, and the part is pushed into it
     sheet = (out / "setup.html").read_text()
     assert "<b>B: the round side, in a V" in sheet and "Push datum <b>B</b>, the round side, in a V" in sheet

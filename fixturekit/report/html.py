@@ -451,10 +451,12 @@ def _locating_section(fx: dict, layout: dict, faces: np.ndarray, units: str) -> 
     lid = layout["layout_id"]
     loc = layout["locating"]
     free = loc["free_motions"]
+    spin = loc.get("spin")
     motions = ("<ul>" + "".join(f"<li>{esc(t)}</li>" for t in free) + "</ul>") if free else \
-        "<p>None: the locators fix the part's position uniquely (deterministic location).</p>"
-    if loc.get("spin"):
-        motions += (f"<p>The part is a body of revolution: its spin ({esc(loc['spin'])}) moves no surface, so "
+        ("<p>None that moves its surface: the locators fix the part's position uniquely up to its spin.</p>" if spin
+         else "<p>None: the locators fix the part's position uniquely (deterministic location).</p>")
+    if spin:
+        motions += (f"<p>The part is a body of revolution: its spin ({esc(spin)}) moves no surface, so "
                     "the locators leave it free and it is not counted (the clamps' friction holds it).</p>")
     tol = fx.get("tolerance")
     locs = [f"contact {i} (face {int(faces[i])})" for i in loc["locators"]]
@@ -462,7 +464,8 @@ def _locating_section(fx: dict, layout: dict, faces: np.ndarray, units: str) -> 
         ("layout", esc(lid)),
         ("scheme", esc(fx.get("scheme", ""))),
         ("locators", esc(", ".join(locs))),
-        ("rank of J", esc(f"{loc['rank']} of 6" + (" (deterministic)" if loc["deterministic"] else ""))),
+        ("rank of J", esc(f"{loc['rank']} of 6" + (" (deterministic)" if loc["deterministic"] else "")
+                          + (", the spin counted as fixed" if spin else ""))),
         ("|det J|", esc(f"{fmt_value(loc['det'], 4)} {units}³")),
         ("D / A / E-optimality", esc(f"{fmt_value(loc['d_optimality'], 4)} / {fmt_value(loc['a_optimality'], 4)} / "
                                      f"{fmt_value(loc['e_optimality'], 4)}")
