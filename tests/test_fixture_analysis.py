@@ -351,3 +351,47 @@ def test_side_locators_on_a_faceted_cylinder_leave_its_spin_free():
     omega = twist[3:] / np.linalg.norm(twist[3:])
     assert abs(omega[2]) > 0.999                              # a turn about the axis (+z)
     assert "+z" in la.free_motions_text[0]
+
+
+def _clamp_lps(rng, count: int):
+    """The LPs a clamping solves (the wedge test, the preloads, the capacity) for ``count`` random
+    3-2-1-like layouts with three clamps and 13 load cases: (c, A_eq, b_eq, lower, upper)."""
+    from fixturekit.fixture.clamping import _ClampLP
+
+    out = []
+    for _ in range(count):
+        p = rng.uniform(0, 100, (9, 3))
+        n = rng.normal(size=(9, 3)) + np.repeat([[0, 0, 2.0], [0, 2.0, 0], [2.0, 0, 0], [0, 0, -2.0]],
+                                                [3, 2, 1, 3], axis=0)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        roles = np.array(["locator"] * 6 + ["clamp"] * 3, dtype=object)
+        w = rng.normal(scale=50.0, size=(13, 6))
+        lp_ = _ClampLP(p, n, roles, w, 0.3, 8, np.full(3, 5.0), None)
+        cols = (lp_.loc_idx[:, None] * lp_.sides + np.arange(lp_.sides)).ravel()
+        wedge = np.vstack([lp_.W[:, cols], np.ones((1, len(cols)))])
+        out.append((np.zeros(len(cols)), wedge, np.r_[np.zeros(6), 1.0], np.zeros(len(cols)), None))
+        for with_t in (False, True):
+            A, b = lp_._matrices(with_t)
+            n_var = A.shape[1]
+            cost = np.r_[np.zeros(n_var - 1), -1.0] if with_t else np.r_[np.zeros(n_var - 3), np.ones(3)]
+            upper = np.full(n_var, np.inf)
+            upper[-1] = 1e6 if with_t else np.inf
+            out.append((cost, A, b, np.zeros(n_var), upper))
+    return out
+
+
+def test_the_lean_highs_path_answers_as_linprog_bit_for_bit(rng):
+    """HighsSolver's direct call of SciPy's HiGHS equals scipy.optimize.linprog(method="highs"):
+    the same outcome, and x and the equality duals identical to the last bit (dense and sparse
+    constraints, feasible and infeasible LPs)."""
+    from fixturekit.closure.lp import HighsSolver, linprog_reference
+
+    outcomes = set()
+    for c, A, b, lower, upper in _clamp_lps(rng, 12):
+        fast = HighsSolver().solve_arrays(c, A, b, lower, upper)
+        slow = linprog_reference(c, A, b, lower, upper)
+        outcomes.add(slow[0])
+        assert fast[0] == slow[0]
+        if slow[0] == "optimal":
+            assert np.array_equal(fast[1], slow[1]) and np.array_equal(fast[2], slow[2])
+    assert outcomes == {"optimal", "infeasible"}

@@ -40,7 +40,7 @@ from ..config import ClosureConfig
 from ..errors import ConfigError
 
 __all__ = ["DaqpSolver", "HighsSolver", "LPResult", "RayProgram", "Solver", "check_solver", "installed_solvers",
-           "solve_lp", "solve_ray_lps", "solver", "use_solver"]
+           "linprog_reference", "solve_lp", "solve_ray_lps", "solver", "use_solver"]
 
 log = logging.getLogger(__name__)
 
@@ -192,30 +192,122 @@ class Solver:
 
 
 class HighsSolver(Solver):
-    """HiGHS, with a lean path for the general LP: SciPy's HiGHS on the arrays (sparse or dense),
-    none of cvxpy's modelling per call (a study solves hundreds of clamp-force LPs)."""
+    """HiGHS, with a lean path for the general LP: SciPy's own HiGHS called on the arrays (sparse or
+    dense), none of cvxpy's modelling per call (a study solves thousands of clamp-force LPs).
+
+    :meth:`solve_arrays` hands HiGHS the model and the options ``scipy.optimize.linprog(...,
+    method="highs")`` hands it and reads back only x and the equality duals, so its answers are
+    linprog's bit for bit (:func:`linprog_reference` is that call, kept for the test that says so)
+    without linprog's per-call input checks and bound marginals (a loop over the columns).
+    """
 
     def __init__(self, options: dict | None = None) -> None:
         super().__init__("HIGHS", options)
 
     def solve_arrays(self, c, A_eq, b_eq, lower, upper):
-        from scipy.optimize import linprog
-
-        n = len(c)
-        lo = np.full(n, -np.inf) if lower is None else lower
-        hi = np.full(n, np.inf) if upper is None else upper
         try:
-            res = linprog(c, A_eq=A_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]), method="highs")
+            return _highs_arrays(c, A_eq, b_eq, lower, upper)
         except SOLVER_ERRORS as exc:
             log.debug("HIGHS failed on an LP: %s", exc)
             return "failed", None, None
-        if res.status == 2:
-            return "infeasible", None, None
-        if res.status != 0:
-            log.debug("HIGHS failed on an LP: %s", res.message)
-            return "failed", None, None
-        duals = None if A_eq is None else np.asarray(res.eqlin.marginals, dtype=float)
-        return "optimal", np.asarray(res.x, dtype=float), duals
+
+
+def linprog_reference(c, A_eq, b_eq, lower, upper):
+    """:meth:`HighsSolver.solve_arrays` through ``scipy.optimize.linprog`` (the path it replaces):
+    ``(outcome, x, eq_duals)``."""
+    from scipy.optimize import linprog
+
+    n = len(c)
+    lo = np.full(n, -np.inf) if lower is None else lower
+    hi = np.full(n, np.inf) if upper is None else upper
+    try:
+        res = linprog(c, A_eq=A_eq, b_eq=b_eq, bounds=np.column_stack([lo, hi]), method="highs")
+    except SOLVER_ERRORS as exc:
+        log.debug("HIGHS failed on an LP: %s", exc)
+        return "failed", None, None
+    if res.status == 2:
+        return "infeasible", None, None
+    if res.status != 0:
+        log.debug("HIGHS failed on an LP: %s", res.message)
+        return "failed", None, None
+    duals = None if A_eq is None else np.asarray(res.eqlin.marginals, dtype=float)
+    return "optimal", np.asarray(res.x, dtype=float), duals
+
+
+@functools.cache
+def _highs_options():
+    """The options linprog(method="highs") sets (with none of its own given): presolve on, dual
+    simplex, no output."""
+    from scipy.optimize._highspy import _core
+
+    options = _core.HighsOptions()
+    options.presolve = "on"
+    options.highs_debug_level = _core.HighsDebugLevel.kHighsDebugLevelNone
+    options.log_to_console = False
+    options.output_flag = False
+    options.simplex_strategy = _core.simplex_constants.SimplexStrategy.kSimplexStrategyDual
+    return options
+
+
+#: linprog's check of a HiGHS solution: bounds and equalities within sqrt(tol) * 10, tol = 1e-9
+_LINPROG_CHECK_TOL = np.sqrt(1e-9) * 10
+
+
+def _highs_arrays(c, A_eq, b_eq, lower, upper):
+    """``min c.x s.t. A_eq x = b_eq, lower <= x <= upper`` as linprog(method="highs") solves it:
+    ``(outcome, x, eq_duals)`` with linprog's status rules (a model error is infeasible; a solution
+    outside the constraints by more than linprog's tolerance is a failure)."""
+    import scipy.sparse as sp
+    from scipy.optimize._highspy import _core
+
+    c = np.asarray(c, dtype=float)
+    n = len(c)
+    lo = np.full(n, -np.inf) if lower is None else np.array(lower, dtype=float)
+    hi = np.full(n, np.inf) if upper is None else np.array(upper, dtype=float)
+    if A_eq is None:
+        A = sp.csc_array((0, n))
+        b = np.zeros(0)
+    else:
+        A = sp.csc_array(A_eq)
+        b = np.asarray(b_eq, dtype=float).reshape(-1)
+    for bound in (lo, hi):           # linprog's inf is HiGHS's
+        inf = np.isinf(bound)
+        bound[inf] = np.sign(bound[inf]) * _core.kHighsInf
+    lp = _core.HighsLp()
+    lp.num_col_ = lp.a_matrix_.num_col_ = n
+    lp.num_row_ = lp.a_matrix_.num_row_ = len(b)
+    lp.a_matrix_.format_ = _core.MatrixFormat.kColwise
+    lp.col_cost_ = c
+    lp.col_lower_ = lo
+    lp.col_upper_ = hi
+    lp.row_lower_ = b
+    lp.row_upper_ = b
+    lp.a_matrix_.start_ = A.indptr
+    lp.a_matrix_.index_ = A.indices
+    lp.a_matrix_.value_ = A.data
+    highs = _core._Highs()
+    if highs.passOptions(_highs_options()) == _core.HighsStatus.kError:
+        return "failed", None, None
+    if highs.passModel(lp) == _core.HighsStatus.kError:
+        return "infeasible", None, None          # linprog: a model error is status 2
+    ran = highs.run() != _core.HighsStatus.kError
+    status = highs.getModelStatus()
+    if status in (_core.HighsModelStatus.kInfeasible, _core.HighsModelStatus.kModelError):
+        return "infeasible", None, None
+    if not ran or status != _core.HighsModelStatus.kOptimal:
+        log.debug("HIGHS failed on an LP: %s", highs.modelStatusToString(status))
+        return "failed", None, None
+    solution = highs.getSolution()
+    x = np.array(solution.col_value)
+    con = b - np.asarray(solution.row_value)
+    fun = highs.getInfo().objective_function_value
+    tol = _LINPROG_CHECK_TOL
+    if (np.isnan(x).any() or np.isnan(fun) or np.isnan(con).any() or np.any(x < lo - tol) or np.any(x > hi + tol)
+            or np.any(np.abs(con) > tol)):
+        log.debug("HIGHS failed on an LP: the solution is outside the constraints")
+        return "failed", None, None
+    duals = None if A_eq is None else np.array(solution.row_dual)
+    return "optimal", x, duals
 
 
 class DaqpSolver(Solver):
