@@ -337,3 +337,61 @@ def test_a_side_contact_on_an_18_degree_slope_moves_along_the_face_not_off_it():
     np.testing.assert_allclose(targets[0, 0], [60.0 + 8.0 * np.tan(a), 100.0, 10.0], atol=1e-9)
     assert abs((targets[0, 0] - start[0, 0]) @ normal[0]) < 1e-9
     assert moved[0, 0] == pytest.approx(8.0 / np.cos(a))
+
+
+def _random_snaps(rng, count: int):
+    """Random snap_points problems on the shipped catalogue: up, down and side contacts (some on
+    slopes a tilting element takes), P moved copies, and half the time the faces' limits, rasters
+    and the part's outline (the arguments place_on_grid passes)."""
+    from fixturekit.hardware.placing import _side, _tangent
+    from fixturekit.hardware.realise import _table
+
+    catalog = load_catalog()
+    cfg = HardwareConfig()
+    _, hole_xy = catalog.plate.holes()
+    for _ in range(count):
+        m, P = int(rng.integers(3, 9)), int(rng.integers(1, 25))
+        kind = rng.choice(["up", "down", "side"], size=m)
+        elevation = np.where(kind == "side", rng.choice([0.0, 0.0, 18.0, -30.0, 40.0], size=m), 0.0)
+        phi = rng.uniform(0, 2 * np.pi, m)
+        e = np.radians(elevation)
+        normals = np.where((kind == "side")[:, None], np.column_stack([np.cos(e) * np.cos(phi), np.cos(e) * np.sin(phi),
+                                                                      np.sin(e)]),
+                           np.where((kind == "up")[:, None], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]))
+        roles = np.where(kind == "down", "clamp", rng.choice(["locator", "clamp"], size=m)).astype(object)
+        roles[kind == "up"] = "locator"
+        base = np.column_stack([rng.uniform(150, 450, m), rng.uniform(100, 300, m), rng.uniform(5, 90, m)])
+        points = base[None] + np.column_stack([rng.uniform(0, 50, (P, 2)), np.zeros(P)])[:, None, :]
+        kw = {}
+        if rng.random() < 0.5:
+            side = _side(normals, _table(catalog), cfg)
+            coords = np.stack([np.column_stack([points[:, i, :2] @ _tangent(normals[i]), points[:, i, 2]]) if side[i]
+                               else points[:, i, :2] for i in range(m)], axis=1)               # (P, m, 2)
+            kw["limits"] = np.stack([coords - rng.uniform(0, 40, (P, m, 2)), coords + rng.uniform(0, 40, (P, m, 2))],
+                                    axis=2)
+            shapes = []
+            for i in range(m):
+                tris = coords[0, i] + rng.uniform(-40, 40, (6, 3, 2))
+                lo, cell, cells = _face_raster(tris, float(rng.uniform(0, 3)))
+                shapes.append(None if rng.random() < 0.3 else (lo[None] + coords[:, i] - coords[0, i], cell, cells))
+            kw["shapes"] = shapes
+            kw["outside"] = rng.uniform(-60, 40, (P, len(hole_xy)))
+        yield points, normals, roles, catalog, cfg, kw
+
+
+def test_snap_points_equals_the_one_element_at_a_time_reference_bit_for_bit(rng):
+    """snap_points tries every element that fits a contact at once; the reference
+    (tests/placing_reference.py, the code before) one after another. On random problems both give
+    the same targets, moves, elements and holes to the last bit, and most contacts do snap."""
+    from placing_reference import snap_points_reference
+
+    snapped = tilted = total = 0
+    for points, normals, roles, catalog, cfg, kw in _random_snaps(rng, 120):
+        fast = snap_points(points, normals, roles, catalog, cfg, **kw)
+        ref = snap_points_reference(points, normals, roles, catalog, cfg, **kw)
+        for a, b in zip(fast, ref, strict=True):
+            assert np.array_equal(a, b)
+        snapped += int(np.isfinite(fast[1]).sum())
+        total += fast[1].size
+        tilted += int(sum(np.any(catalog.elements[e].tilt) for e in fast[2].ravel() if e >= 0))
+    assert snapped > total // 3 and tilted > 0

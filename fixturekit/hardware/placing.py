@@ -93,8 +93,9 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     """Snap P copies of one layout (moved, not turned) to the grid, all at once.
 
     Why one long function: the contacts are snapped one after another on state that all of them
-    share (the holes taken and the tips placed, per position); each kind of element's geometry is
-    its own function (:func:`_side_positions`, :func:`_ring_positions`).
+    share (the holes taken and the tips placed, per position); every element that fits a contact is
+    tried at once, (E, P, H) arrays (:func:`_positions`), and each kind of element's geometry is its
+    own function (:func:`_side_positions`, :func:`_ring_positions`).
 
     Parameters
     ----------
@@ -169,39 +170,65 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     kinds = [min((_ORDER[d] for d in table["direction"][usable[i]]), default=3) for i in range(m)]
     side = _side(normals, table, cfg)
     for i in sorted(range(m), key=lambda k: (kinds[k], k)):
-        p = points[:, i]                                   # (P, 3)
-        rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
+        es = np.flatnonzero(usable[i])
         best_hole = np.full(P, -1, dtype=np.int64)
-        for e in np.flatnonzero(usable[i]):
+        if len(es):
             lim = None if limits is None else limits[:, i]
-            if table["direction"][e] == "side":
-                slack = tan_tol[e] if setting[i, e] == 0 else _tilted_slack(normals[i], setting[i, e], tan_tol[e])
-                cost, xyz = _side_positions(p, rel, normals[i], table, e, slack, tol, lim, setting[i, e])
-            else:
-                cost, xyz = _ring_positions(p, hole_xy, table, e, tol, lim)
-            cost[taken] = np.inf
+            slack = np.array([tan_tol[e] if setting[i, e] == 0 else _tilted_slack(normals[i], setting[i, e], tan_tol[e])
+                              for e in es])
+            cost, xyz = _positions(points[:, i], hole_xy, normals[i], table, es, slack, setting[i], tol, lim)
+            cost[:, taken] = np.inf
             if shapes is not None and shapes[i] is not None:
                 lo_i, cell, cells = shapes[i]
                 c = np.stack([xyz[..., :2] @ _tangent(normals[i]), xyz[..., 2]], axis=-1) if side[i] else xyz[..., :2]
                 cost[~_on_face(c, lo_i, cell, cells)] = np.inf
-            if outside is not None and table["direction"][e] != "up":
-                cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
-            _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
-            k = np.argmin(cost, axis=1)
-            target = xyz[rows, k]
-            c = cost[rows, k]
-            better = c < moved[:, i]
-            moved[better, i] = c[better]
-            targets[better, i] = target[better]
-            element[better, i] = e
-            best_hole[better] = k[better]
-            centres[better, i] = target[better] - tip[e] * normals[i]
-            radii[better, i] = tip[e]
+            if outside is not None:
+                # a side or down element's post rises past the part's underside
+                post = (table["direction"][es] != "up")[:, None, None]
+                cost[post & (outside[None] < (table["radius"][es] + cfg.element_clearance)[:, None, None])] = np.inf
+            _keep_apart(cost, xyz - (tip[es][:, None] * normals[i])[:, None, None], tip[es], centres, radii, placed,
+                        cfg.element_clearance)
+            # each element's nearest hole, then the first element of least cost (the catalogue's order breaks ties)
+            k = np.argmin(cost, axis=2)                                             # (E, P)
+            c = np.take_along_axis(cost, k[..., None], axis=2)[..., 0]
+            best = np.argmin(np.where(np.isnan(c), np.inf, c), axis=0)              # (P,)
+            c, k, e_best = c[best, rows], k[best, rows], es[best]
+            ok = c < np.inf
+            moved[ok, i] = c[ok]
+            targets[ok, i] = xyz[best, rows, k][ok]
+            element[ok, i] = e_best[ok]
+            best_hole[ok] = k[ok]
+            centres[ok, i] = targets[ok, i] - tip[e_best[ok]][:, None] * normals[i]
+            radii[ok, i] = tip[e_best[ok]]
         ok = best_hole >= 0
         taken[rows[ok], best_hole[ok]] = True
         hole[:, i] = np.where(best_hole >= 0, near[np.maximum(best_hole, 0)], -1)
         placed.append(i)
     return targets, moved, element, hole
+
+
+def _positions(p: np.ndarray, hole_xy: np.ndarray, normal: np.ndarray, table, es: np.ndarray, slack: np.ndarray,
+               setting: np.ndarray, tol: float, lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The elements ``es`` (E,)'s nearest positions for one contact in P positions, one per hole:
+    (cost (E, P, H) in mm, inf where none; the positions (E, P, H, 3)), in the order of ``es``.
+
+    Up and down elements together (:func:`_ring_positions`), side elements that do not tilt together
+    (:func:`_side_positions`, ``slack`` (E,) each one's tan), a tilting one at its ``setting`` (E,
+    degrees, the contact's row of :func:`_setting`) on its own.
+    """
+    rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
+    cost = np.empty((len(es), len(p), len(hole_xy)))
+    xyz = np.empty((*cost.shape, 3))
+    side = table["direction"][es] == "side"
+    flat = side & (setting[es] == 0)
+    if (~side).any():
+        cost[~side], xyz[~side] = _ring_positions(p, hole_xy, table, es[~side], tol, lim)
+    if flat.any():
+        cost[flat], xyz[flat] = _side_positions(p, rel, normal, table, es[flat], slack[flat], tol, lim)
+    for g in np.flatnonzero(side & ~flat):
+        cost[g:g + 1], xyz[g:g + 1] = _side_positions(p, rel, normal, table, es[g:g + 1], slack[g:g + 1], tol, lim,
+                                                      float(setting[es[g]]))
+    return cost, xyz
 
 
 def _usable(normals: np.ndarray, roles: np.ndarray, table, cfg) -> np.ndarray:
@@ -244,10 +271,11 @@ def _lateral(d: np.ndarray, lateral: np.ndarray, slack_tan: float, rmin: float, 
     return best_l
 
 
-def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e: int, tan_tol: float, tol: float,
-                    lim: np.ndarray | None, setting: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """A side element's nearest positions for one contact in P positions, one per hole: (cost (P, H)
-    in mm, inf where none; the positions (P, H, 3)).
+def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, es: np.ndarray, tan_tol: np.ndarray,
+                    tol: float, lim: np.ndarray | None, setting: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Side elements' nearest positions for one contact in P positions, one per hole: (cost (E, P, H)
+    in mm, inf where none; the positions (E, P, H, 3)) for the elements ``es`` (E,), each with its
+    push's slack ``tan_tol`` (E,).
 
     The contact slides along its face's horizontal tangent by s and up or down its face (staying
     on the face's plane: a rise dz moves it ``-dz n_z / |n_xy|`` along the normal's horizontal
@@ -255,37 +283,39 @@ def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e
     push off the normal within the angle, a flat pad must face the face squarely; the reach
     sqrt(d^2 + l^2) must be in range, so the new offset l from the hole's axis lies in [lo, hi] or
     [-hi, -lo], and (with ``lim``) within the face's extent along the tangent, [w0, w1]. A tilting
-    element set ``setting`` degrees above horizontal has its pivot ``reach tan(setting)`` below the
-    contact: the pivot, not the contact, must lie in the height range (:func:`_tilted_heights`).
+    element set ``setting`` degrees above horizontal (then ``es`` is that one element) has its pivot
+    ``reach tan(setting)`` below the contact: the pivot, not the contact, must lie in the height
+    range (:func:`_tilted_heights`).
     """
-    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
-    P = len(p)
+    h, r = table["h"][es], table["r"][es]                                  # (E, 2)
+    shape = (len(es), len(p))
     u = normal[:2] / np.linalg.norm(normal[:2])
     t = np.array([-u[1], u[0]])
     slope = -normal[2] / np.linalg.norm(normal[:2])
     d0 = rel @ u                               # (P, H) depth of the contact in front of the hole
     lateral = rel @ t                          # (P, H) its offset from the hole's axis
     z0 = p[:, 2][:, None]
-    zlo, zhi = np.full(P, -np.inf if setting else hmin), np.full(P, np.inf if setting else hmax)
+    zlo = np.broadcast_to(-np.inf if setting else h[:, :1], shape)
+    zhi = np.broadcast_to(np.inf if setting else h[:, 1:], shape)
     w0, w1 = np.full_like(d0, -np.inf), np.full_like(d0, np.inf)
     if lim is not None:
         shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
         w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
         zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
-    zlo, zhi = zlo[:, None], zhi[:, None]
+    zlo, zhi = zlo[..., None], zhi[..., None]            # (E, P, 1)
     if not setting:
-        z = np.broadcast_to(np.clip(z0, zlo, np.maximum(zlo, zhi)), d0.shape)
+        z = np.broadcast_to(np.clip(z0, zlo, np.maximum(zlo, zhi)), (len(es), *d0.shape))
         d = d0 + slope * (z - z0)
-        best_l = _lateral(d, lateral, tan_tol, rmin, rmax, tol, w0, w1)
+        best_l = _lateral(d, lateral, tan_tol[:, None, None], r[:, 0, None, None], r[:, 1, None, None], tol, w0, w1)
         feasible = np.isfinite(best_l) & (zlo <= zhi)
     else:
-        z, best_l, feasible = _tilted_heights(d0, lateral, z0, zlo, zhi, w0, w1, slope, setting, table, e, tan_tol,
-                                              tol)
+        z, best_l, feasible = (a[None] for a in _tilted_heights(d0, lateral, z0, zlo[0], zhi[0], w0, w1, slope, setting,
+                                                                 table, int(es[0]), float(tan_tol[0]), tol))
     s = np.where(feasible, best_l - lateral, 0.0)
     dz = z - z0
     cost = np.where(feasible, np.hypot(s, dz * np.sqrt(1.0 + slope * slope)), np.inf)
     xy = p[:, None, :2] + s[..., None] * t + (slope * dz)[..., None] * u
-    xyz = np.concatenate([xy, z[..., None]], axis=2)
+    xyz = np.concatenate([xy, z[..., None]], axis=-1)
     return cost, xyz
 
 
@@ -313,73 +343,80 @@ def _tilted_heights(d0, lateral, z0, zlo, zhi, w0, w1, slope: float, setting: fl
     W0, W1 = np.broadcast_to(w0, shape)[idx], np.broadcast_to(w1, shape)[idx]
     B, T, goal = bottom[idx], top[idx], target[idx]
 
-    def at(zz):
-        """(feasible, offset l) of the contact moved up its face to height zz."""
-        d = D0 + slope * (zz - Z0)
-        lz = _lateral(d, L, tan_tol, rmin, rmax, tol, W0, W1)
+    def at(zz, sel=slice(None)):
+        """(feasible, offset l) of the contacts ``sel`` moved up their faces to heights zz."""
+        d = D0[sel] + slope * (zz - Z0[sel])
+        lz = _lateral(d, L[sel], tan_tol, rmin, rmax, tol, W0[sel], W1[sel])
         pivot = zz - np.hypot(d, lz) * rise
         # the pivot inside its range itself: the realisation's tolerance is left for the projection
-        return (np.isfinite(lz) & (zz >= ZLO - 1e-9) & (zz <= ZHI + 1e-9) & (pivot >= hmin)
+        return (np.isfinite(lz) & (zz >= ZLO[sel] - 1e-9) & (zz <= ZHI[sel] + 1e-9) & (pivot >= hmin)
                 & (pivot <= hmax)), lz
 
     ok, _ = at(goal)
     found = np.where(ok, goal, np.nan)
     if not ok.all():
-        zk = B + np.linspace(0.0, 1.0, _PIVOT_SAMPLES)[:, None] * (T - B)          # (K, n) all at once
-        ok_k, _ = at(zk)
-        k = np.argmin(np.where(ok_k, np.abs(zk - Z0), np.inf), axis=0)
-        cols = np.arange(len(goal))
-        found = np.where(np.isnan(found) & ok_k[k, cols], zk[k, cols], found)
-        good, bad = np.where(np.isfinite(found), found, goal), goal.copy()
+        # only where the contact's own height does not work: the samples, then the bisection where one does
+        off = np.flatnonzero(~ok)
+        zk = B[off] + np.linspace(0.0, 1.0, _PIVOT_SAMPLES)[:, None] * (T[off] - B[off])     # (K, n) all at once
+        ok_k, _ = at(zk, off)
+        k = np.argmin(np.where(ok_k, np.abs(zk - Z0[off]), np.inf), axis=0)
+        cols = np.arange(len(off))
+        found[off] = np.where(ok_k[k, cols], zk[k, cols], np.nan)
+        bisect = off[np.isfinite(found[off])]
+        good, bad = found[bisect], goal[bisect]
         for _ in range(_PIVOT_BISECT):
             mid = 0.5 * (good + bad)
-            ok, _ = at(mid)
+            ok, _ = at(mid, bisect)
             good, bad = np.where(ok, mid, good), np.where(ok, bad, mid)
-        found = np.where(np.isfinite(found), good, np.nan)
+        found[bisect] = good
     zz = np.where(np.isfinite(found), found, goal)
     ok, lz = at(zz)
     z[idx], best_l[idx], feasible[idx] = zz, lz, ok & np.isfinite(found)
     return z, best_l, feasible
 
 
-def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, e: int, tol: float,
+def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, es: np.ndarray, tol: float,
                     lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """An up or down element's nearest positions for one contact in P positions, one per hole:
-    (cost (P, H) in mm, inf where none; the positions (P, H, 3)).
+    """Up or down elements' nearest positions for one contact in P positions, one per hole:
+    (cost (E, P, H) in mm, inf where none; the positions (E, P, H, 3)) for the elements ``es`` (E,).
 
     The contact moves into its face's extent first (a contact at the edge moves in), then
     horizontally onto the ring of the element's reach around the hole; its height must be in the
     element's range.
     """
-    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+    h, r = table["h"][es], table["r"][es]                                  # (E, 2)
     start = p[:, :2] if lim is None else np.clip(p[:, :2], lim[:, 0], lim[:, 1])
     rel_in = start[:, None, :] - hole_xy[None]
     d = np.hypot(rel_in[..., 0], rel_in[..., 1])     # (P, H)
-    r_star = np.clip(d, rmin, rmax)
+    r_star = np.clip(d, r[:, 0, None, None], r[:, 1, None, None])          # (E, P, H)
     safe = np.where(d > 0, d, 1.0)
     direction = np.where((d > 0)[..., None], rel_in / safe[..., None], np.array([1.0, 0.0]))
-    xy = hole_xy[None] + r_star[..., None] * direction        # (P, H, 2)
-    cost = np.linalg.norm(xy - p[:, None, :2], axis=2)
-    cost[(p[:, 2] < hmin - tol) | (p[:, 2] > hmax + tol)] = np.inf
+    xy = hole_xy[None] + r_star[..., None] * direction        # (E, P, H, 2)
+    cost = np.linalg.norm(xy - p[:, None, :2], axis=-1)
+    cost[(p[:, 2] < h[:, :1] - tol) | (p[:, 2] > h[:, 1:] + tol)] = np.inf
     if lim is not None:
-        cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=2)] = np.inf
-    xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:2], 1))], axis=2)
+        cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=-1)] = np.inf
+    xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:-1], 1))], axis=-1)
     return cost, xyz
 
 
-def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: float, centres: np.ndarray, radii: np.ndarray,
-                placed: list[int], clearance: float) -> None:
-    """Refuse (cost inf) positions whose tip, a ball of ``radius`` centred at ``centres_here``
-    (P, H, 3), would come within ``clearance`` of the tip of a contact snapped before."""
-    rows, cols = np.nonzero(np.isfinite(cost))
-    if not len(rows) or not placed:
+def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: np.ndarray, centres: np.ndarray,
+                radii: np.ndarray, placed: list[int], clearance: float) -> None:
+    """Refuse (cost (E, P, H) inf) positions whose tip, a ball of its element's ``radius`` (E,)
+    centred at ``centres_here`` (E, P, H, 3), would come within ``clearance`` of the tip of a
+    contact snapped before."""
+    if not placed:
         return
-    here = centres_here[rows, cols]                                   # (k, 3)
+    ee, rows, cols = np.nonzero(np.isfinite(cost))
+    if not len(rows):
+        return
+    here = centres_here[ee, rows, cols]                               # (k, 3)
+    r = radius[ee]
     for j in placed:
-        gap = radius + radii[rows, j] + clearance
+        gap = r + radii[rows, j] + clearance
         delta = here - centres[rows, j]
         near = np.einsum("ij,ij->i", delta, delta) < gap * gap
-        cost[rows[near], cols[near]] = np.inf
+        cost[ee[near], rows[near], cols[near]] = np.inf
 
 
 @dataclass(frozen=True)
@@ -549,11 +586,11 @@ def _face_raster(tris: np.ndarray, inset: float) -> tuple[np.ndarray, float, np.
 
 
 def _on_face(coords: np.ndarray, lo: np.ndarray, h: float, cells: np.ndarray) -> np.ndarray:
-    """(P, H) whether positions ``coords`` (P, H, 2) fall in a raster's face cells (``lo`` (P, 2):
-    its lower corner in each position)."""
+    """(..., P, H) whether positions ``coords`` (..., P, H, 2) fall in a raster's face cells (``lo``
+    (P, 2): its lower corner in each position)."""
     idx = np.floor((coords - lo[:, None, :]) / h).astype(np.int64)
-    inside = (idx >= 0).all(axis=2) & (idx[..., 0] < cells.shape[0]) & (idx[..., 1] < cells.shape[1])
-    out = np.zeros(idx.shape[:2], dtype=bool)
+    inside = (idx >= 0).all(axis=-1) & (idx[..., 0] < cells.shape[0]) & (idx[..., 1] < cells.shape[1])
+    out = np.zeros(idx.shape[:-1], dtype=bool)
     out[inside] = cells[idx[..., 0][inside], idx[..., 1][inside]]
     return out
 
