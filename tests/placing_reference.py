@@ -13,10 +13,11 @@ import numpy as np
 from fixturekit.hardware.catalog import Catalog
 from fixturekit.hardware.placing import (
     _ORDER,
+    _PIVOT_BISECT,
+    _PIVOT_SAMPLES,
     _lateral,
     _side,
     _tangent,
-    _tilted_heights,
     _tilted_slack,
     _usable,
 )
@@ -187,3 +188,56 @@ def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e
     xy = p[:, None, :2] + s[..., None] * t + (slope * dz)[..., None] * u
     xyz = np.concatenate([xy, z[..., None]], axis=2)
     return cost, xyz
+
+
+def _tilted_heights(d0, lateral, z0, zlo, zhi, w0, w1, slope: float, setting: float, table, e: int, tan_tol: float,
+                    tol: float):
+    """A tilting side element's contact heights for :func:`_side_positions`: (z, offset l, feasible),
+    each (P, H). The pivot ``z - reach tan(setting)`` must lie in the height range while the reach
+    changes with z (the contact moves up its face): no closed form, so the heights the contact can
+    have at all (the pivot range plus ``reach tan(setting)``) are sampled, and the nearest sample
+    that works is bisected towards the contact's own height. Only the holes from which some of
+    those heights is within reach are tried."""
+    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+    rise = float(np.tan(np.radians(setting)))
+    shape = d0.shape
+    top = np.broadcast_to(np.minimum(zhi, hmax + max(rmin * rise, rmax * rise)), shape)
+    bottom = np.broadcast_to(np.maximum(zlo, hmin + min(rmin * rise, rmax * rise)), shape)
+    target = np.clip(np.broadcast_to(z0, shape), bottom, np.maximum(bottom, top))
+    z, best_l, feasible = target.copy(), np.full(shape, np.nan), np.zeros(shape, dtype=bool)
+    near = (top >= bottom) & (np.hypot(d0, lateral) <= rmax + tol + abs(slope) * (top - bottom))
+    if not near.any():
+        return z, best_l, feasible
+    idx = np.nonzero(near)
+    D0, L, Z0 = d0[idx], lateral[idx], np.broadcast_to(z0, shape)[idx]
+    ZLO, ZHI = np.broadcast_to(zlo, shape)[idx], np.broadcast_to(zhi, shape)[idx]
+    W0, W1 = np.broadcast_to(w0, shape)[idx], np.broadcast_to(w1, shape)[idx]
+    B, T, goal = bottom[idx], top[idx], target[idx]
+
+    def at(zz):
+        """(feasible, offset l) of the contact moved up its face to height zz."""
+        d = D0 + slope * (zz - Z0)
+        lz = _lateral(d, L, tan_tol, rmin, rmax, tol, W0, W1)
+        pivot = zz - np.hypot(d, lz) * rise
+        # the pivot inside its range itself: the realisation's tolerance is left for the projection
+        return (np.isfinite(lz) & (zz >= ZLO - 1e-9) & (zz <= ZHI + 1e-9) & (pivot >= hmin)
+                & (pivot <= hmax)), lz
+
+    ok, _ = at(goal)
+    found = np.where(ok, goal, np.nan)
+    if not ok.all():
+        zk = B + np.linspace(0.0, 1.0, _PIVOT_SAMPLES)[:, None] * (T - B)          # (K, n) all at once
+        ok_k, _ = at(zk)
+        k = np.argmin(np.where(ok_k, np.abs(zk - Z0), np.inf), axis=0)
+        cols = np.arange(len(goal))
+        found = np.where(np.isnan(found) & ok_k[k, cols], zk[k, cols], found)
+        good, bad = np.where(np.isfinite(found), found, goal), goal.copy()
+        for _ in range(_PIVOT_BISECT):
+            mid = 0.5 * (good + bad)
+            ok, _ = at(mid)
+            good, bad = np.where(ok, mid, good), np.where(ok, bad, mid)
+        found = np.where(np.isfinite(found), good, np.nan)
+    zz = np.where(np.isfinite(found), found, goal)
+    ok, lz = at(zz)
+    z[idx], best_l[idx], feasible[idx] = zz, lz, ok & np.isfinite(found)
+    return z, best_l, feasible

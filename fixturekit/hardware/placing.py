@@ -169,14 +169,12 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     placed: list[int] = []
     kinds = [min((_ORDER[d] for d in table["direction"][usable[i]]), default=3) for i in range(m)]
     side = _side(normals, table, cfg)
+    # where each contact could go does not depend on the others: all at once, then the contacts in turn
+    positions = _positions(points, hole_xy, normals, table, usable, setting, tan_tol, tol, limits)
     for i in sorted(range(m), key=lambda k: (kinds[k], k)):
-        es = np.flatnonzero(usable[i])
+        es, cost, xyz = positions[i]
         best_hole = np.full(P, -1, dtype=np.int64)
         if len(es):
-            lim = None if limits is None else limits[:, i]
-            slack = np.array([tan_tol[e] if setting[i, e] == 0 else _tilted_slack(normals[i], setting[i, e], tan_tol[e])
-                              for e in es])
-            cost, xyz = _positions(points[:, i], hole_xy, normals[i], table, es, slack, setting[i], tol, lim)
             cost[:, taken] = np.inf
             if shapes is not None and shapes[i] is not None:
                 lo_i, cell, cells = shapes[i]
@@ -207,28 +205,40 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     return targets, moved, element, hole
 
 
-def _positions(p: np.ndarray, hole_xy: np.ndarray, normal: np.ndarray, table, es: np.ndarray, slack: np.ndarray,
-               setting: np.ndarray, tol: float, lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """The elements ``es`` (E,)'s nearest positions for one contact in P positions, one per hole:
-    (cost (E, P, H) in mm, inf where none; the positions (E, P, H, 3)), in the order of ``es``.
+def _positions(points: np.ndarray, hole_xy: np.ndarray, normals: np.ndarray, table, usable: np.ndarray,
+               setting: np.ndarray, tan_tol: np.ndarray, tol: float, limits: np.ndarray | None) -> list[tuple]:
+    """Each contact's nearest positions in P positions for every element that fits it, one per hole:
+    per contact (the elements ``es`` (E,), cost (E, P, H) in mm, inf where none; the positions
+    (E, P, H, 3)), in the order of ``es``.
 
-    Up and down elements together (:func:`_ring_positions`), side elements that do not tilt together
-    (:func:`_side_positions`, ``slack`` (E,) each one's tan), a tilting one at its ``setting`` (E,
-    degrees, the contact's row of :func:`_setting`) on its own.
+    Per contact, its up and down elements together (:func:`_ring_positions`) and its side elements
+    that do not tilt together (:func:`_side_positions`); the tilting ones of every contact at their
+    settings (``setting`` (m, E) degrees, :func:`_setting`) together (:func:`_tilted_positions`).
+    ``tan_tol`` (E,): the tan of each element's slack off the normal.
     """
-    rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
-    cost = np.empty((len(es), len(p), len(hole_xy)))
-    xyz = np.empty((*cost.shape, 3))
-    side = table["direction"][es] == "side"
-    flat = side & (setting[es] == 0)
-    if (~side).any():
-        cost[~side], xyz[~side] = _ring_positions(p, hole_xy, table, es[~side], tol, lim)
-    if flat.any():
-        cost[flat], xyz[flat] = _side_positions(p, rel, normal, table, es[flat], slack[flat], tol, lim)
-    for g in np.flatnonzero(side & ~flat):
-        cost[g:g + 1], xyz[g:g + 1] = _side_positions(p, rel, normal, table, es[g:g + 1], slack[g:g + 1], tol, lim,
-                                                      float(setting[es[g]]))
-    return cost, xyz
+    out, tilted = [], []
+    for i in range(len(normals)):
+        es = np.flatnonzero(usable[i])
+        p, lim = points[:, i], None if limits is None else limits[:, i]
+        rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
+        cost = np.empty((len(es), len(p), len(hole_xy)))
+        xyz = np.empty((*cost.shape, 3))
+        side = table["direction"][es] == "side"
+        flat = side & (setting[i, es] == 0)
+        if (~side).any():
+            cost[~side], xyz[~side] = _ring_positions(p, hole_xy, table, es[~side], tol, lim)
+        if flat.any():
+            cost[flat], xyz[flat] = _side_positions(p, rel, normals[i], table, es[flat], tan_tol[es[flat]], tol, lim)
+        for g in np.flatnonzero(side & ~flat):
+            e = es[g]
+            tilted.append((cost, xyz, g, p, rel, normals[i], e, _tilted_slack(normals[i], setting[i, e], tan_tol[e]),
+                           float(setting[i, e]), lim))
+        out.append((es, cost, xyz))
+    if tilted:
+        for (cost, xyz, g, *_), (c, x) in zip(tilted, _tilted_positions([t[3:] for t in tilted], table, tol),
+                                              strict=True):
+            cost[g], xyz[g] = c, x
+    return out
 
 
 def _usable(normals: np.ndarray, roles: np.ndarray, table, cfg) -> np.ndarray:
@@ -271,11 +281,45 @@ def _lateral(d: np.ndarray, lateral: np.ndarray, slack_tan: float, rmin: float, 
     return best_l
 
 
+def _side_frame(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, h: np.ndarray, lim: np.ndarray | None,
+                tilted: bool = False):
+    """A side contact's coordinates of movement in P positions in front of each hole: (u, t, slope,
+    depth d0 (P, H), lateral offset (P, H), z0 (P, 1), the height range (E, P, 1) twice (that of the
+    heights ``h`` (E, 2) and the face; the face's only when ``tilted``), the tangent range w0, w1
+    (P, H)); see :func:`_side_positions`."""
+    u = normal[:2] / np.linalg.norm(normal[:2])
+    t = np.array([-u[1], u[0]])
+    slope = -normal[2] / np.linalg.norm(normal[:2])
+    d0 = rel @ u                               # (P, H) depth of the contact in front of the hole
+    lateral = rel @ t                          # (P, H) its offset from the hole's axis
+    z0 = p[:, 2][:, None]
+    shape = (len(h), len(p))
+    zlo = np.broadcast_to(-np.inf if tilted else h[:, :1], shape)
+    zhi = np.broadcast_to(np.inf if tilted else h[:, 1:], shape)
+    w0, w1 = np.full_like(d0, -np.inf), np.full_like(d0, np.inf)
+    if lim is not None:
+        shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
+        w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
+        zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
+    return u, t, slope, d0, lateral, z0, zlo[..., None], zhi[..., None], w0, w1
+
+
+def _side_moves(p: np.ndarray, u: np.ndarray, t: np.ndarray, slope, lateral: np.ndarray, z0: np.ndarray,
+                z: np.ndarray, best_l: np.ndarray, feasible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cost (..., P, H) mm, inf where not ``feasible``; positions (..., P, H, 3)) of a side contact
+    moved to height z and lateral offset ``best_l`` (:func:`_side_frame`'s coordinates)."""
+    s = np.where(feasible, best_l - lateral, 0.0)
+    dz = z - z0
+    cost = np.where(feasible, np.hypot(s, dz * np.sqrt(1.0 + slope * slope)), np.inf)
+    xy = p[:, None, :2] + s[..., None] * t + (slope * dz)[..., None] * u
+    return cost, np.concatenate([xy, z[..., None]], axis=-1)
+
+
 def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, es: np.ndarray, tan_tol: np.ndarray,
-                    tol: float, lim: np.ndarray | None, setting: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                    tol: float, lim: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """Side elements' nearest positions for one contact in P positions, one per hole: (cost (E, P, H)
-    in mm, inf where none; the positions (E, P, H, 3)) for the elements ``es`` (E,), each with its
-    push's slack ``tan_tol`` (E,).
+    in mm, inf where none; the positions (E, P, H, 3)) for the elements ``es`` (E,) that do not
+    tilt, each with its push's slack ``tan_tol`` (E,).
 
     The contact slides along its face's horizontal tangent by s and up or down its face (staying
     on the face's plane: a rise dz moves it ``-dz n_z / |n_xy|`` along the normal's horizontal
@@ -283,74 +327,71 @@ def _side_positions(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, table, e
     push off the normal within the angle, a flat pad must face the face squarely; the reach
     sqrt(d^2 + l^2) must be in range, so the new offset l from the hole's axis lies in [lo, hi] or
     [-hi, -lo], and (with ``lim``) within the face's extent along the tangent, [w0, w1]. A tilting
-    element set ``setting`` degrees above horizontal (then ``es`` is that one element) has its pivot
-    ``reach tan(setting)`` below the contact: the pivot, not the contact, must lie in the height
-    range (:func:`_tilted_heights`).
+    element: :func:`_tilted_positions`.
     """
-    h, r = table["h"][es], table["r"][es]                                  # (E, 2)
-    shape = (len(es), len(p))
-    u = normal[:2] / np.linalg.norm(normal[:2])
-    t = np.array([-u[1], u[0]])
-    slope = -normal[2] / np.linalg.norm(normal[:2])
-    d0 = rel @ u                               # (P, H) depth of the contact in front of the hole
-    lateral = rel @ t                          # (P, H) its offset from the hole's axis
-    z0 = p[:, 2][:, None]
-    zlo = np.broadcast_to(-np.inf if setting else h[:, :1], shape)
-    zhi = np.broadcast_to(np.inf if setting else h[:, 1:], shape)
-    w0, w1 = np.full_like(d0, -np.inf), np.full_like(d0, np.inf)
-    if lim is not None:
-        shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
-        w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
-        zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
-    zlo, zhi = zlo[..., None], zhi[..., None]            # (E, P, 1)
-    if not setting:
-        z = np.broadcast_to(np.clip(z0, zlo, np.maximum(zlo, zhi)), (len(es), *d0.shape))
-        d = d0 + slope * (z - z0)
-        best_l = _lateral(d, lateral, tan_tol[:, None, None], r[:, 0, None, None], r[:, 1, None, None], tol, w0, w1)
-        feasible = np.isfinite(best_l) & (zlo <= zhi)
-    else:
-        z, best_l, feasible = (a[None] for a in _tilted_heights(d0, lateral, z0, zlo[0], zhi[0], w0, w1, slope, setting,
-                                                                 table, int(es[0]), float(tan_tol[0]), tol))
-    s = np.where(feasible, best_l - lateral, 0.0)
-    dz = z - z0
-    cost = np.where(feasible, np.hypot(s, dz * np.sqrt(1.0 + slope * slope)), np.inf)
-    xy = p[:, None, :2] + s[..., None] * t + (slope * dz)[..., None] * u
-    xyz = np.concatenate([xy, z[..., None]], axis=-1)
-    return cost, xyz
+    r = table["r"][es]                                                     # (E, 2)
+    u, t, slope, d0, lateral, z0, zlo, zhi, w0, w1 = _side_frame(p, rel, normal, table["h"][es], lim)
+    z = np.broadcast_to(np.clip(z0, zlo, np.maximum(zlo, zhi)), (len(es), *d0.shape))
+    d = d0 + slope * (z - z0)
+    best_l = _lateral(d, lateral, tan_tol[:, None, None], r[:, 0, None, None], r[:, 1, None, None], tol, w0, w1)
+    return _side_moves(p, u, t, slope, lateral, z0, z, best_l, np.isfinite(best_l) & (zlo <= zhi))
 
 
-def _tilted_heights(d0, lateral, z0, zlo, zhi, w0, w1, slope: float, setting: float, table, e: int, tan_tol: float,
-                    tol: float):
-    """A tilting side element's contact heights for :func:`_side_positions`: (z, offset l, feasible),
-    each (P, H). The pivot ``z - reach tan(setting)`` must lie in the height range while the reach
-    changes with z (the contact moves up its face): no closed form, so the heights the contact can
-    have at all (the pivot range plus ``reach tan(setting)``) are sampled, and the nearest sample
-    that works is bisected towards the contact's own height. Only the holes from which some of
-    those heights is within reach are tried."""
-    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
-    rise = float(np.tan(np.radians(setting)))
-    shape = d0.shape
-    top = np.broadcast_to(np.minimum(zhi, hmax + max(rmin * rise, rmax * rise)), shape)
-    bottom = np.broadcast_to(np.maximum(zlo, hmin + min(rmin * rise, rmax * rise)), shape)
-    target = np.clip(np.broadcast_to(z0, shape), bottom, np.maximum(bottom, top))
-    z, best_l, feasible = target.copy(), np.full(shape, np.nan), np.zeros(shape, dtype=bool)
-    near = (top >= bottom) & (np.hypot(d0, lateral) <= rmax + tol + abs(slope) * (top - bottom))
+def _tilted_positions(pairs: list[tuple], table, tol: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Tilting side elements' nearest positions, one contact and element per pair (p (P, 3), rel
+    (P, H, 2), its normal, the element, its slack's tan, its setting in degrees above horizontal, the
+    contact's limits or None): per pair (cost (P, H) mm, inf where none; positions (P, H, 3)).
+
+    As :func:`_side_positions`, but the element's pivot ``reach tan(setting)`` below the contact,
+    not the contact, must lie in the height range (:func:`_tilted_heights`, every pair's holes at once).
+    """
+    frames, columns = [], []
+    for p, rel, normal, e, tan_tol, setting, lim in pairs:
+        frame = _side_frame(p, rel, normal, table["h"][[e]], lim, tilted=True)
+        u, t, slope, d0, lateral, z0, zlo, zhi, w0, w1 = frame
+        frames.append((p, u, t, slope, lateral, z0, d0.shape))
+        (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+        per_hole = [np.broadcast_to(a, d0.shape).ravel() for a in (d0, lateral, z0, zlo[0], zhi[0], w0, w1)]
+        rise = float(np.tan(np.radians(setting)))
+        columns.append(per_hole + [np.full(d0.size, v) for v in (slope, rise, hmin, hmax, rmin, rmax, tan_tol)])
+    z, best_l, feasible = _tilted_heights(*(np.concatenate(c) for c in zip(*columns, strict=True)), tol)
+    out, start = [], 0
+    for p, u, t, slope, lateral, z0, shape in frames:
+        n = int(np.prod(shape))
+        piece = (a[start:start + n].reshape(shape) for a in (z, best_l, feasible))
+        out.append(_side_moves(p, u, t, slope, lateral, z0, *piece))
+        start += n
+    return out
+
+
+def _tilted_heights(d0, lateral, z0, zlo, zhi, w0, w1, slope, rise, hmin, hmax, rmin, rmax, tan_tol, tol: float):
+    """Tilting side elements' contact heights for :func:`_tilted_positions`: (z, offset l,
+    feasible), each (N,) like every argument (a contact in front of a hole, and its element's
+    figures: ``rise`` the tan of its setting). The pivot ``z - reach rise`` must lie in the height
+    range while the reach changes with z (the contact moves up its face): no closed form, so the
+    heights the contact can have at all (the pivot range plus ``reach rise``) are sampled, and the
+    nearest sample that works is bisected towards the contact's own height. Only the holes from
+    which some of those heights is within reach are tried."""
+    top = np.minimum(zhi, hmax + np.maximum(rmin * rise, rmax * rise))
+    bottom = np.maximum(zlo, hmin + np.minimum(rmin * rise, rmax * rise))
+    target = np.clip(z0, bottom, np.maximum(bottom, top))
+    z, best_l, feasible = target.copy(), np.full(len(d0), np.nan), np.zeros(len(d0), dtype=bool)
+    near = (top >= bottom) & (np.hypot(d0, lateral) <= rmax + tol + np.abs(slope) * (top - bottom))
     if not near.any():
         return z, best_l, feasible
-    idx = np.nonzero(near)
-    D0, L, Z0 = d0[idx], lateral[idx], np.broadcast_to(z0, shape)[idx]
-    ZLO, ZHI = np.broadcast_to(zlo, shape)[idx], np.broadcast_to(zhi, shape)[idx]
-    W0, W1 = np.broadcast_to(w0, shape)[idx], np.broadcast_to(w1, shape)[idx]
+    idx = np.flatnonzero(near)
+    D0, L, Z0, ZLO, ZHI, W0, W1 = d0[idx], lateral[idx], z0[idx], zlo[idx], zhi[idx], w0[idx], w1[idx]
+    S, RISE, HMIN, HMAX, RMIN, RMAX, TAN = slope[idx], rise[idx], hmin[idx], hmax[idx], rmin[idx], rmax[idx], tan_tol[idx]
     B, T, goal = bottom[idx], top[idx], target[idx]
 
     def at(zz, sel=slice(None)):
         """(feasible, offset l) of the contacts ``sel`` moved up their faces to heights zz."""
-        d = D0[sel] + slope * (zz - Z0[sel])
-        lz = _lateral(d, L[sel], tan_tol, rmin, rmax, tol, W0[sel], W1[sel])
-        pivot = zz - np.hypot(d, lz) * rise
+        d = D0[sel] + S[sel] * (zz - Z0[sel])
+        lz = _lateral(d, L[sel], TAN[sel], RMIN[sel], RMAX[sel], tol, W0[sel], W1[sel])
+        pivot = zz - np.hypot(d, lz) * RISE[sel]
         # the pivot inside its range itself: the realisation's tolerance is left for the projection
-        return (np.isfinite(lz) & (zz >= ZLO[sel] - 1e-9) & (zz <= ZHI[sel] + 1e-9) & (pivot >= hmin)
-                & (pivot <= hmax)), lz
+        return (np.isfinite(lz) & (zz >= ZLO[sel] - 1e-9) & (zz <= ZHI[sel] + 1e-9) & (pivot >= HMIN[sel])
+                & (pivot <= HMAX[sel])), lz
 
     ok, _ = at(goal)
     found = np.where(ok, goal, np.nan)
