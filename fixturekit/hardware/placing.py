@@ -95,7 +95,8 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     Why one long function: the contacts are snapped one after another on state that all of them
     share (the holes taken and the tips placed, per position); every element that fits a contact is
     tried at once, (E, P, H) arrays (:func:`_positions`), and each kind of element's geometry is its
-    own function (:func:`_side_positions`, :func:`_ring_positions`).
+    own function (:func:`_side_positions`, :func:`_ring_positions`); a tip that would meet an earlier
+    contact's is checked only where it would be chosen (:func:`_nearest_apart`).
 
     Parameters
     ----------
@@ -184,11 +185,9 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
                 # a side or down element's post rises past the part's underside
                 post = (table["direction"][es] != "up")[:, None, None]
                 cost[post & (outside[None] < (table["radius"][es] + cfg.element_clearance)[:, None, None])] = np.inf
-            _keep_apart(cost, xyz - (tip[es][:, None] * normals[i])[:, None, None], tip[es], centres, radii, placed,
-                        cfg.element_clearance)
             # each element's nearest hole, then the first element of least cost (the catalogue's order breaks ties)
-            k = np.argmin(cost, axis=2)                                             # (E, P)
-            c = np.take_along_axis(cost, k[..., None], axis=2)[..., 0]
+            k, c = _nearest_apart(cost, xyz, tip[es][:, None] * normals[i], tip[es], centres, radii, placed,
+                                  cfg.element_clearance)                            # (E, P)
             best = np.argmin(np.where(np.isnan(c), np.inf, c), axis=0)              # (P,)
             c, k, e_best = c[best, rows], k[best, rows], es[best]
             ok = c < np.inf
@@ -441,23 +440,38 @@ def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, es: np.ndarray, t
     return cost, xyz
 
 
-def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: np.ndarray, centres: np.ndarray,
-                radii: np.ndarray, placed: list[int], clearance: float) -> None:
-    """Refuse (cost (E, P, H) inf) positions whose tip, a ball of its element's ``radius`` (E,)
-    centred at ``centres_here`` (E, P, H, 3), would come within ``clearance`` of the tip of a
-    contact snapped before."""
+def _nearest_apart(cost: np.ndarray, xyz: np.ndarray, offset: np.ndarray, radius: np.ndarray, centres: np.ndarray,
+                   radii: np.ndarray, placed: list[int], clearance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each element's least-cost hole in each position among those whose tip, a ball of the
+    element's ``radius`` (E,) centred ``offset`` (E, 3) below the position ``xyz`` (E, P, H, 3),
+    keeps ``clearance`` from the tip of every contact snapped before (``placed``; their tips'
+    ``centres`` (P, m, 3) and ``radii`` (P, m)): (hole (E, P), its cost (E, P), inf where none).
+
+    Only the holes that would be chosen are checked: one that fails is refused (its ``cost`` set to
+    inf) and the next is taken, until each choice passes, which is the least cost over the holes that
+    pass (the first of equal ones) without checking every hole.
+    """
+    k = np.argmin(cost, axis=2)
+    c = np.take_along_axis(cost, k[..., None], axis=2)[..., 0]
     if not placed:
-        return
-    ee, rows, cols = np.nonzero(np.isfinite(cost))
-    if not len(rows):
-        return
-    here = centres_here[ee, rows, cols]                               # (k, 3)
-    r = radius[ee]
-    for j in placed:
-        gap = r + radii[rows, j] + clearance
-        delta = here - centres[rows, j]
-        near = np.einsum("ij,ij->i", delta, delta) < gap * gap
-        cost[ee[near], rows[near], cols[near]] = np.inf
+        return k, c
+    ee, rows = np.nonzero(np.isfinite(c))
+    while len(ee):
+        kk = k[ee, rows]
+        here = xyz[ee, rows, kk] - offset[ee]                             # (n, 3)
+        r = radius[ee]
+        near = np.zeros(len(ee), dtype=bool)
+        for j in placed:
+            gap = r + radii[rows, j] + clearance
+            delta = here - centres[rows, j]
+            near |= np.einsum("ij,ij->i", delta, delta) < gap * gap
+        ee, rows = ee[near], rows[near]
+        cost[ee, rows, kk[near]] = np.inf
+        k[ee, rows] = np.argmin(cost[ee, rows], axis=1)
+        c[ee, rows] = cost[ee, rows, k[ee, rows]]
+        keep = np.isfinite(c[ee, rows])
+        ee, rows = ee[keep], rows[keep]
+    return k, c
 
 
 @dataclass(frozen=True)
@@ -577,12 +591,17 @@ def _limits(regions, R: np.ndarray, normals: np.ndarray, side: np.ndarray, inset
     :func:`_side`."""
     out = np.empty((len(normals), 2, 2))
     rasters: list = []
+    done: dict[tuple, tuple] = {}          # contacts on one flat face share its raster
     for i, verts in enumerate(regions):
         v = np.asarray(verts, dtype=float) @ R.T
         c = np.stack([v[..., :2] @ _tangent(normals[i]), v[..., 2]], axis=-1) if side[i] else v[..., :2]
         flat = c.reshape(-1, 2)
         out[i, 0], out[i, 1] = flat.min(axis=0) + insets[i], flat.max(axis=0) - insets[i]
-        rasters.append(_face_raster(c, edge) if v.ndim == 3 else None)
+        if v.ndim == 3:
+            key = (c.shape, c.tobytes())
+            if key not in done:
+                done[key] = _face_raster(c, edge)
+        rasters.append(done[key] if v.ndim == 3 else None)
     return out, rasters
 
 
@@ -720,20 +739,21 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         fits = True
         outside = None if footprint is None or len(footprint) < 3 else _outside(f, offsets[on_plate], hole_xy)
         base, rasters = (None, None) if regions is None else _limits(regions, R, n_rot, side, insets, inset)
-        for seat in seats:
-            shift = np.column_stack([offsets[on_plate], np.full(on_plate.sum(), seat)])      # (P, 3)
-            moved_pts = p_rot[None] + shift[:, None, :]
-            moves = _limit_shift(shift, n_rot, side)
-            limits = None if base is None else base[None] + moves
-            shapes = None if rasters is None else [
-                None if r is None else (r[0][None] + moves[:, i, 0], r[1], r[2]) for i, r in enumerate(rasters)]
-            targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits, shapes=shapes,
-                                                     outside=outside)
-            reached |= np.isfinite(moved).any(axis=0)
-            total = moved.sum(axis=1)
-            for k in np.flatnonzero(np.isfinite(total)):
-                found.append((float(total[k]), float(seat), yaw, offsets[on_plate][k], targets[k], moved[k],
-                              element[k], n_rot))
+        # every seat's offsets in one snap (the positions are snapped independently of each other)
+        n_off = int(on_plate.sum())
+        shift = np.column_stack([np.tile(offsets[on_plate], (len(seats), 1)), np.repeat(seats, n_off)])   # (S P, 3)
+        moved_pts = p_rot[None] + shift[:, None, :]
+        moves = _limit_shift(shift, n_rot, side)
+        limits = None if base is None else base[None] + moves
+        shapes = None if rasters is None else [
+            None if r is None else (r[0][None] + moves[:, i, 0], r[1], r[2]) for i, r in enumerate(rasters)]
+        targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits, shapes=shapes,
+                                                 outside=None if outside is None else np.tile(outside, (len(seats), 1)))
+        reached |= np.isfinite(moved).any(axis=0)
+        total = moved.sum(axis=1)
+        for k in np.flatnonzero(np.isfinite(total)):
+            found.append((float(total[k]), float(shift[k, 2]), yaw, offsets[on_plate][k % n_off], targets[k], moved[k],
+                          element[k], n_rot))
     found.sort(key=lambda f: (round(f[0], 6), f[1]))
     # the best of each (yaw, seat): neighbouring offsets are near-copies of one placement
     best, seen = [], set()
