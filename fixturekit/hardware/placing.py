@@ -261,10 +261,11 @@ def _tilted_slack(normal: np.ndarray, setting: float, tan_tol: float) -> float:
     return float(np.sqrt(1 - c * c) / c)
 
 
-def _lateral(d: np.ndarray, lateral: np.ndarray, slack_tan: float, rmin: float, rmax: float, tol: float,
-             w0: np.ndarray, w1: np.ndarray) -> np.ndarray:
-    """(P, H) the side contact's new offset from each hole's axis nearest to ``lateral`` (NaN where
-    none): within the push's slack ``d tan``, the reach range and the face's extent [w0, w1]."""
+def _lateral(d: np.ndarray, lateral: np.ndarray, slack_tan, rmin, rmax, tol: float, w0: np.ndarray,
+             w1: np.ndarray) -> np.ndarray:
+    """The side contact's new offset from each hole's axis nearest to ``lateral`` (NaN where none):
+    within the push's slack ``d tan``, the reach range and the face's extent [w0, w1]. Elementwise:
+    the arguments broadcast (for example (E, P, H) against (E, 1, 1) per element figures)."""
     slack = np.maximum(d, 0.0) * slack_tan
     with np.errstate(invalid="ignore"):
         hi = np.minimum(slack, np.sqrt((rmax + tol) ** 2 - d**2))
