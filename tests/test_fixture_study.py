@@ -14,6 +14,7 @@ from fixturekit import run_study
 from fixturekit.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from fixturekit.config import StudyConfig
 from fixturekit.errors import ConfigError
+from fixturekit.io.part import part_from_mesh
 from fixturekit.study.check import check_layouts_given
 from fixturekit.tables import CONTACT_EXTRAS, FIXTURE_COLUMNS
 
@@ -214,9 +215,12 @@ def test_the_readme_worked_example_configuration_is_valid():
     assert config.rank_key() == "fixture" and config.setup.up == "+z" and config.fixture.clamp_rating == 2500.0
 
 
-def test_a_scheme_the_part_cannot_take_is_reported_not_raised(parts_dir):
-    # the flange: round, but its bolt holes make it no body of revolution, and it has no three flat datums
-    r = run_study(parts_dir / "flange.stl", StudyConfig().replace(**{"fixture.scheme": "3-2-1"}))
+def test_a_scheme_the_part_cannot_take_is_reported_not_raised():
+    # a hexagonal bar: in each pose its only side faces square to the plate are two parallel ones,
+    # so no three datums 30 degrees from parallel, and it has no round side for a V
+    prism = trimesh.creation.cylinder(radius=20.0, height=80.0, sections=6)
+    prism.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1.0, 0.0, 0.0]))
+    r = run_study(part_from_mesh(prism, name="hexagon.stl"), StudyConfig().replace(**{"fixture.scheme": "3-2-1"}))
     assert r.best is None and len(r.layouts) == 0
     assert r.summary["note"].startswith("no 3-2-1 layout") and "planar" in r.summary["note"]
 

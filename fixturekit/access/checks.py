@@ -87,7 +87,7 @@ from .queries import (
 from .verdicts import CandidateAccess, CandidateVerdicts, LayoutAccess
 
 __all__ = ["CandidateAccess", "CandidateVerdicts", "FixelModels", "LayoutAccess", "candidate_verdicts",
-           "check_candidates", "check_layouts", "fixel_models", "fixel_pair_distances", "layout_pairs", "tool_corridor", "with_baseplate"]
+           "check_candidates", "check_layouts", "fixel_models", "fixel_pair_distances", "layout_pairs", "pin_reach", "tool_corridor", "with_baseplate", "with_pins"]
 
 logger = logging.getLogger(__name__)
 
@@ -186,6 +186,84 @@ def with_baseplate(access: CandidateAccess, mesh: trimesh.Trimesh, config: Study
     reason = np.asarray(access.reason, dtype=object).copy()
     status[hit] = CROSSES_BASEPLATE
     reason[hit] = [f"fixel crosses the baseplate under the part by {_fmt(r, config.units)}" for r in reach[hit]]
+    return dataclasses.replace(access, status=status, reason=reason)
+
+
+#: a pin's side is vertical: it touches contacts whose inward normal is this close to horizontal (degrees)
+_PIN_LEVEL_DEG = 5.0
+
+
+def pin_reach(mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, config: StudyConfig) -> np.ndarray:
+    """(n,) whether a locating pin standing up from the baseplate touches each contact with its side.
+
+    A bolt hole's wall is out of reach of a fixel standing along its normal (the fixel crosses the
+    hole into its other wall), but a shop locates a part by such a hole with a pin through it from
+    below. The pin, of radius ``fixel.tip_radius``, stands on the axis ``tip_radius`` behind the
+    contact (against its inward normal), from the baseplate's top face (``access.plate_gap``
+    below the part's lowest point, as :func:`with_baseplate` puts it) up to the contact's height
+    plus its radius; it reaches the contact when its inward normal is horizontal (within
+    ``_PIN_LEVEL_DEG``) and the pin, thinned by ``access.contact_allowance``, meets the part
+    nowhere (FCL). A hole open only upwards, or narrower than the pin, is not reached.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        The part, closed.
+    points, normals : (n, 3) float
+        Contacts and their unit inward normals, part units.
+    config : StudyConfig
+        Resolved (:func:`~fixturekit.config.resolve_lengths`); its set-up's up (``setup.up``).
+
+    Returns
+    -------
+    (n,) bool
+    """
+    _check_mesh(mesh)
+    _check_config(config)
+    points, normals, _ = check_contacts(points, normals, unit=True, allow_empty=True)
+    up = -np.asarray(config.baseplate_normal(), dtype=float)
+    level = np.abs(normals @ up) <= np.sin(np.radians(_PIN_LEVEL_DEG))
+    out = np.zeros(len(points), dtype=bool)
+    if not level.any():
+        return out
+    radius = float(config.fixel.tip_radius)
+    allowance = float(config.access.contact_allowance)
+    gap = config.fixel.length if config.access.plate_gap is None else config.access.plate_gap
+    plate = float(np.min(np.asarray(mesh.vertices) @ up)) - float(gap)
+    idx = np.flatnonzero(level)
+    flat = normals[idx] - (normals[idx] @ up)[:, None] * up
+    flat /= np.linalg.norm(flat, axis=1)[:, None]
+    axis = points[idx] - radius * flat                            # the pin's axis at the contact's height
+    top = points[idx] @ up + radius
+    # one pin as long as the longest, each standing with its top at its contact's: below the
+    # plate's top face it meets nothing of the part, which lies above it
+    length = float(top.max() - plate)
+    solid = trimesh.creation.cylinder(radius=max(radius - allowance, 0.5 * radius), height=length, sections=24)
+    pin, part = collision.bvh_model(solid), collision.bvh_model(mesh)
+    frame = np.eye(3)
+    frame[:, 2] = up
+    frame[:, 0] = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+    frame[:, 0] /= np.linalg.norm(frame[:, 0])
+    frame[:, 1] = np.cross(up, frame[:, 0])
+    poses = np.tile(np.eye(4), (len(idx), 1, 1))
+    poses[:, :3, :3] = frame
+    poses[:, :3, 3] = axis + (top - points[idx] @ up - 0.5 * length)[:, None] * up
+    hit, _ = collision.collide_many(pin, poses, part)
+    out[idx] = ~hit
+    return out
+
+
+def with_pins(access: CandidateAccess, pins: np.ndarray) -> CandidateAccess:
+    """The verdicts of ``access`` with the candidates ``pins`` (indices) reached by a pin
+    (:func:`pin_reach`): their status becomes OK. The fixel-fixel table keeps their fixels'
+    poses along the normal."""
+    pins = np.asarray(pins, dtype=np.int64)
+    if len(pins) == 0:
+        return access
+    status = np.asarray(access.status).copy()
+    reason = np.asarray(access.reason, dtype=object).copy()
+    status[pins], reason[pins] = OK, ""
+    status.flags.writeable = reason.flags.writeable = False
     return dataclasses.replace(access, status=status, reason=reason)
 
 

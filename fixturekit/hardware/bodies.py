@@ -22,7 +22,12 @@ Shapes (``D`` the body diameter, ``r`` the tip radius, ``t`` the arm thickness, 
   head (``Element.tilt``, set to ``tilt`` degrees above horizontal) has its pivot on the post's
   axis ``reach tan(tilt)`` below the contact, the post rising ``max(D / 2, r)`` above the pivot,
   and its plunger and pad along the push direction ``cos(tilt) u + sin(tilt) z`` from the pivot
-  to the contact.
+  to the contact;
+- a pin (``Element.pin``, a side locator): the pin, a cylinder of radius r whose side is the
+  contact, standing on its axis r behind the contact (against the contact's inward normal: it
+  pushes along the normal, not from its hole) from the arm's top up to r above the contact; an
+  arm of w x t on the plate from the hole to the pin, and the holder's base of diameter D, t high,
+  in the hole.
 
 A swivel pad (``Element.swivel``) is a flat pad turned onto the face: its axis lies along the
 contact's inward normal, and a side element's plunger stops r short of the contact (the pad's
@@ -49,13 +54,17 @@ _SEGMENTS = 32
 _THINNEST = 1e-6
 
 
-def push_direction(element: Element, angle_deg: float, tilt_deg: float = 0.0) -> np.ndarray:
+def push_direction(element: Element, angle_deg: float, tilt_deg: float = 0.0, normal=None) -> np.ndarray:
     """(3,) unit vector along which the element pushes on the part.
 
     ``up`` is +z, ``down`` is -z, ``side`` the horizontal direction ``angle_deg`` from +x (from
     the hole's centre towards the contact), raised ``tilt_deg`` above horizontal for a tilting
-    head (negative: pushing down).
+    head (negative: pushing down); a pin pushes along ``normal`` (the contact's inward normal)
+    made horizontal, where given.
     """
+    if element.pin and normal is not None and np.hypot(normal[0], normal[1]) > 0:
+        n = np.array([normal[0], normal[1], 0.0], dtype=float)
+        return n / np.linalg.norm(n)
     if element.direction == "up":
         return np.array([0.0, 0.0, 1.0])
     if element.direction == "down":
@@ -155,10 +164,18 @@ def _primitives_cached(element: Element, hx: float, hy: float, height: float, re
     u = np.array([np.cos(a), np.sin(a)])
     contact_xy = hole + reach * u
     contact = np.array([*contact_xy, height])
-    push = push_direction(element, angle_deg, tilt)
+    push = push_direction(element, angle_deg, tilt, normal)
     D, r = element.diameter, element.tip_radius
     w, t = element.arm_width, element.arm_thickness
-    out: list[Primitive | None] = [_tip(element, contact, push, normal)]
+    if element.pin:
+        axis_xy = contact_xy - r * push[:2]
+        out: list[Primitive | None] = [_cylinder(r, t, height + r, axis_xy), _bar(hole, axis_xy, w, 0.0, t),
+                                       _cylinder(D / 2, 0.0, t, hole)]
+        pieces = tuple(p for p in out if p is not None)
+        for p in pieces:
+            p.pose.flags.writeable = False
+        return pieces
+    out = [_tip(element, contact, push, normal)]
     if element.direction == "up":
         base = height - r
         if reach > 0:
@@ -269,7 +286,7 @@ def element_pieces(element: Element, hole_xy: np.ndarray, height: float, reach: 
                             float(angle_deg), _key(normal), float(lift), float(tilt))
     if backoff == 0:
         return pieces
-    shift = -backoff * push_direction(element, angle_deg, tilt)
+    shift = -backoff * push_direction(element, angle_deg, tilt, normal)
     return tuple(trimesh.Trimesh(p.vertices + shift, p.faces, process=False) for p in pieces)
 
 

@@ -29,7 +29,12 @@ between the hole and a contact on a pocket's floor), ``tilt`` ([lo, hi] degrees,
 default; side elements only: the elevations above horizontal at which a tilting head's push
 direction may be set, negative pushing down, as on the angle brackets of the modular systems; the
 element is set to the contact normal's elevation clipped to the range, and its ``height`` is then
-the head's pivot on the post's axis, the contact lying ``reach * tan(tilt)`` above it). Other fields are kept
+the head's pivot on the post's axis, the contact lying ``reach * tan(tilt)`` above it), ``pin``
+(false by default; side locators only: a locating pin standing in an offset holder, which
+touches the part with its side, as a pin in a bolt hole stops a flange's spin: the pin, of radius
+``tip_radius``, stands ``tip_radius`` behind the contact; the holder's base, of ``diameter``, is
+bolted in the hole and its arm runs to the pin in any direction, so that ``reach``, the contact's
+distance from the hole's centre, is not along the push). Other fields are kept
 in ``extra`` (:attr:`Plate.extra`, :attr:`Element.extra`) and otherwise ignored, so a vendor's file may carry its own data.
 
 The grid: holes at ``(i * pitch, j * pitch)`` for ``i = 0 .. nx - 1``, ``j = 0 .. ny - 1`` with
@@ -69,7 +74,7 @@ SHIPPED = {"default": DEFAULT_CATALOG, "small": SMALL_CATALOG, DEFAULT_CATALOG: 
 _PLATE_KEYS = {"pitch", "hole_diameter", "size", "thickness", "id", "description"}
 _ELEMENT_KEYS = {"id", "role", "direction", "height", "reach", "diameter", "tip_radius", "force_max",
                  "description", "parts", "tip", "arm_width", "arm_thickness", "swivel", "spindle",
-                 "tilt"}
+                 "tilt", "pin"}
 
 
 @dataclass(frozen=True)
@@ -146,6 +151,9 @@ class Element:
     #: (lo, hi) degrees above horizontal at which a side element's push may be set (negative: down;
     #: (0, 0): it pushes horizontally)
     tilt: tuple[float, float] = (0.0, 0.0)
+    #: a locating pin in an offset holder, touching with its side (side locators only): its hole
+    #: lies ``reach`` from the contact in any direction, not behind it
+    pin: bool = False
     #: fields of the file this package does not read, as (name, value) pairs
     extra: tuple[tuple[str, Any], ...] = ()
 
@@ -289,12 +297,21 @@ def _element(data: Any, i: int, source: str) -> Element:
     if spindle > 0 and direction != "down":
         _fail(source, where, f"'spindle' is for a clamp pressing down (direction = \"down\"), got direction {direction!r}")
     tilt = _tilt(data, source, where, direction)
+    pin = data.get("pin", False)
+    if not isinstance(pin, bool):
+        _fail(source, where, f"'pin' must be true or false, got {pin!r}")
+    if pin and (direction != "side" or role != "locator" or tilt != (0.0, 0.0)):
+        _fail(source, where, "'pin' is for a locator pushing sideways (role = \"locator\", direction = \"side\", "
+                             f"no 'tilt'), got role {role!r}, direction {direction!r}")
+    if pin and reach[0] < diameter / 2 + tip_radius:
+        _fail(source, where, f"'reach' of a pin must start at least at the holder's radius plus the pin's, "
+                             f"{diameter / 2 + tip_radius:g} mm, got {list(reach)!r}")
     extra = tuple(sorted((k, _frozen(v)) for k, v in data.items() if k not in _ELEMENT_KEYS))
     return Element(id=eid, role=role, direction=direction, height=height, reach=reach, diameter=diameter,
                    tip_radius=tip_radius, force_max=force_max,
                    description=_text(data, "description", source, where, required=False),
                    parts=parts, tip=tip, arm_width=arm_width, arm_thickness=arm_thickness, swivel=swivel,
-                   spindle=spindle, tilt=tilt, extra=extra)
+                   spindle=spindle, tilt=tilt, pin=pin, extra=extra)
 
 
 #: the steepest setting a tilting head may have, degrees either side of horizontal

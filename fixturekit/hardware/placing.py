@@ -134,8 +134,10 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     reach and its push direction (from the hole's centre to the contact) within
     ``angle_tol_deg`` of the normal (onto the hole's axis for a flat tip), and up or down into the
     element's height range; an up or down contact moves horizontally onto the ring of the
-    element's reach around a hole, its height in the element's range. Contacts are snapped side
-    ones first, each to a hole no earlier contact took.
+    element's reach around a hole, its height in the element's range; a pin's contact (a hole's
+    wall) stays where it is, taken where no other element reaches it and some hole lies within
+    its holder's reach (:func:`_pin_positions`). Contacts are snapped side ones first, each to a
+    hole no earlier contact took.
     """
     cfg = _config(config)
     points = np.asarray(points, dtype=np.float64)
@@ -172,9 +174,13 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         p = points[:, i]                                   # (P, 3)
         rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
         best_hole = np.full(P, -1, dtype=np.int64)
-        for e in np.flatnonzero(usable[i]):
+        # a pin last, and only where nothing else reaches (the realisation prefers a stop)
+        for e in sorted(np.flatnonzero(usable[i]), key=lambda e: table["pin"][e]):
             lim = None if limits is None else limits[:, i]
-            if table["direction"][e] == "side":
+            if table["pin"][e]:
+                cost, xyz = _pin_positions(p, hole_xy, table, e, tol)
+                cost[np.isfinite(moved[:, i])] = np.inf
+            elif table["direction"][e] == "side":
                 slack = tan_tol[e] if setting[i, e] == 0 else _tilted_slack(normals[i], setting[i, e], tan_tol[e])
                 cost, xyz = _side_positions(p, rel, normals[i], table, e, slack, tol, lim, setting[i, e])
             else:
@@ -184,7 +190,7 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
                 lo_i, cell, cells = shapes[i]
                 c = np.stack([xyz[..., :2] @ _tangent(normals[i]), xyz[..., 2]], axis=-1) if side[i] else xyz[..., :2]
                 cost[~_on_face(c, lo_i, cell, cells)] = np.inf
-            if outside is not None and table["direction"][e] != "up":
+            if outside is not None and table["direction"][e] != "up" and not table["pin"][e]:
                 cost[outside < table["radius"][e] + cfg.element_clearance] = np.inf
             _keep_apart(cost, xyz - tip[e] * normals[i], tip[e], centres, radii, placed, cfg.element_clearance)
             k = np.argmin(cost, axis=1)
@@ -365,6 +371,17 @@ def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, e: int, tol: floa
         cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=2)] = np.inf
     xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:2], 1))], axis=2)
     return cost, xyz
+
+
+def _pin_positions(p: np.ndarray, hole_xy: np.ndarray, table, e: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """A pin's positions for one contact in P positions, one per hole: (cost (P, H), 0 where the
+    contact, where it is, lies within the holder's reach of the hole and the pin's height range,
+    inf elsewhere; the positions (P, H, 3), the contact's own). A pin touches a hole's wall, which
+    it cannot slide along as a stop slides along a flat; its holder turns to any hole in reach."""
+    (hmin, hmax), (rmin, rmax) = table["h"][e], table["r"][e]
+    d = np.linalg.norm(p[:, None, :2] - hole_xy[None], axis=2)            # (P, H)
+    ok = (d >= rmin - tol) & (d <= rmax + tol) & ((p[:, 2] >= hmin - tol) & (p[:, 2] <= hmax + tol))[:, None]
+    return np.where(ok, 0.0, np.inf), np.broadcast_to(p[:, None, :], (*d.shape, 3))
 
 
 def _keep_apart(cost: np.ndarray, centres_here: np.ndarray, radius: float, centres: np.ndarray, radii: np.ndarray,

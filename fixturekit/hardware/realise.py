@@ -8,7 +8,8 @@ preload) is realised by element ``e`` in hole ``h`` when
 - its push direction is within ``hardware.angle_tol_deg`` of the contact's inward normal: +z for
   ``up``, -z for ``down``, and for ``side`` the horizontal direction ``u`` from the hole's centre
   to the contact, or for a tilting side element (``e.tilt = (lo, hi)``) ``cos t u + sin t z``
-  with its setting ``t = clip(elevation of the normal, lo, hi)``;
+  with its setting ``t = clip(elevation of the normal, lo, hi)``; a pin (``e.pin``, a side
+  locator) pushes along the normal, its holder turned to the hole from any direction;
 - the contact's height ``z`` lies in ``e.height`` (a tilting element's pivot, ``z - reach tan t``)
   and its horizontal distance from the hole's centre (the reach) in ``e.reach``, both within
   ``hardware.position_tol``;
@@ -17,7 +18,8 @@ preload) is realised by element ``e`` in hole ``h`` when
 - given the part, ``e``'s body clears the part and every other contact's element.
 
 Of the pairs that qualify the simplest is preferred: the fewest parts, then the smallest reach,
-then the smallest rating (a clamp), then the catalogue's order. The tests over holes are numpy
+then the smallest rating (a clamp), then the catalogue's order; a pin comes after every other
+element (it is for a hole's wall, where a stop's body meets the part). The tests over holes are numpy
 operations on all holes at once; the body tests (FCL) run on each contact's preferred pairs until
 ``_OPTIONS`` of them clear the part. One pair per contact is then chosen by a depth-first search
 over those options (:func:`_arrange`): no two contacts share a hole or bring their bodies within
@@ -249,6 +251,7 @@ def _table(catalog: Catalog) -> dict[str, np.ndarray]:
         "radius": np.array([e.diameter / 2 for e in els], dtype=np.float64),
         "swivel": np.array([e.swivel for e in els], dtype=np.float64),
         "tilt": np.array([e.tilt for e in els], dtype=np.float64).reshape(-1, 2),
+        "pin": np.array([e.pin for e in els], dtype=bool),
     }
 
 
@@ -366,7 +369,8 @@ def _pairs(point, normal, elements: np.ndarray, setting: np.ndarray, table, hole
     d = np.hypot(delta[:, 0], delta[:, 1])                    # (H,)
     r = table["r"][elements]                                   # (k0, 2)
     ok = (d[None, :] >= r[:, :1] - tol) & (d[None, :] <= r[:, 1:] + tol) & free[None, :]
-    side = table["direction"][elements] == "side"
+    # a side element pushes from its hole towards the contact; a pin's holder may point anywhere
+    side = (table["direction"][elements] == "side") & ~table["pin"][elements]
     if side.any():
         with np.errstate(invalid="ignore", divide="ignore"):
             u = delta / d[:, None]
@@ -383,7 +387,8 @@ def _pairs(point, normal, elements: np.ndarray, setting: np.ndarray, table, hole
     e_i, h_i = np.nonzero(ok)
     e_idx = elements[e_i]
     rating = np.where(np.isinf(table["force"][e_idx]), 0.0, table["force"][e_idx])
-    order = np.lexsort((e_idx, rating, d[h_i], table["parts"][e_idx]))
+    # fewer parts first, then the nearest hole, the lower rating; a pin only after every stop
+    order = np.lexsort((e_idx, rating, d[h_i], table["parts"][e_idx], table["pin"][e_idx]))
     e_idx, h_i, tilt = e_idx[order], h_i[order], setting[e_i[order]]
     reach = d[h_i]
     angle = np.where(reach > tol, np.degrees(np.arctan2(delta[h_i, 1], delta[h_i, 0])), 0.0)
@@ -501,7 +506,9 @@ def _post_tops(elements: list[Element], height: float, reach: np.ndarray, tilt: 
     side element's pivot ``reach tan tilt`` below it)."""
     out = []
     for e, pivot in zip(elements, height - reach * np.tan(np.radians(tilt)), strict=True):
-        if e.direction == "up":
+        if e.pin:                      # the holder's base; the pin stands in the part's hole
+            out.append(e.arm_thickness)
+        elif e.direction == "up":
             out.append(height - e.tip_radius)
         elif e.direction == "down":
             out.append(height + e.tip_radius + e.arm_thickness)
@@ -528,7 +535,7 @@ class _Option:
 def _hole_reason(i: int, fits: np.ndarray, table, nearest: float, cfg) -> str:
     """Why no grid hole holds an element that fits contact ``i``, in words."""
     r = table["r"][fits]
-    side = table["direction"][fits] == "side"
+    side = (table["direction"][fits] == "side") & ~table["pin"][fits]
     why = (f"contact {i}: no grid hole within reach of an element that fits (the nearest hole is {nearest:.1f} mm "
            f"away horizontally; those elements reach {r[:, 0].min():.1f} to {r[:, 1].max():.1f} mm")
     if side.all():

@@ -23,7 +23,7 @@ from .checks import BuildCheck, LoadingCheck
 from .realise import Realisation, grid_label
 
 __all__ = ["BOM_COLUMNS", "FIXTURE_COLUMNS", "bom_table", "clamp_order", "datum_groups", "datum_labels",
-           "face_side", "fixture_table", "setup_html"]
+           "face_side", "fixture_table", "pins_in_holes", "setup_html"]
 
 #: fixture.csv: one row per contact. hole_x, hole_y: the hole's centre; height: the element's
 #: setting (the contact's height above the plate); reach: the contact's horizontal distance from
@@ -99,6 +99,17 @@ def bom_table(realisation: Realisation) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(BOM_COLUMNS)).astype(BOM_COLUMNS)
 
 
+def _groups(realisation: Realisation, groups) -> np.ndarray:
+    """The given datum groups (checked), else :func:`datum_groups`."""
+    if groups is None:
+        return datum_groups(realisation)
+    groups = np.asarray(groups, dtype=np.int64)
+    if groups.shape != (len(realisation),) or np.any((groups < -1) | (groups > 2)) \
+            or np.any((groups == -1) != (np.asarray(realisation.roles) == "clamp")):
+        raise ValueError(f"groups must hold {len(realisation)} datums (0, 1, 2 for locators, -1 for clamps)")
+    return groups
+
+
 def datum_groups(realisation: Realisation) -> np.ndarray:
     """(m,) int: 0, 1, 2 for the primary, secondary and tertiary locators, -1 for clamps.
 
@@ -110,7 +121,11 @@ def datum_groups(realisation: Realisation) -> np.ndarray:
     _check(realisation)
     out = np.full(len(realisation), -1, dtype=np.int64)
     side: list[list[int]] = []
-    for i, e in enumerate(realisation.elements()):
+    elements = realisation.elements()
+    # a side element pushes from its hole towards the contact; a pin along the contact's normal
+    pushes = [np.degrees(np.arctan2(realisation.normals[i, 1], realisation.normals[i, 0]))
+              if e is not None and e.pin else realisation.angle[i] for i, e in enumerate(elements)]
+    for i, e in enumerate(elements):
         if e is None or realisation.roles[i] != "locator":
             continue
         if e.direction == "up":
@@ -118,7 +133,7 @@ def datum_groups(realisation: Realisation) -> np.ndarray:
             continue
         if e.direction == "side":
             for group in side:
-                diff = (realisation.angle[i] - realisation.angle[group[0]] + 180) % 360 - 180
+                diff = (pushes[i] - pushes[group[0]] + 180) % 360 - 180
                 if abs(diff) <= 30:
                     group.append(i)
                     break
@@ -126,9 +141,12 @@ def datum_groups(realisation: Realisation) -> np.ndarray:
                 side.append([i])
             continue
         out[i] = 2
-    if len(side) == 2 and len(side[0]) == len(side[1]) == 1 and not (out == 2).any():
-        # two side stops alone are the V a round part is pushed into: one datum
-        side = [side[0] + side[1]]
+    pins = [g for g in side if all(elements[i].pin for i in g)]
+    stops = [g for g in side if g not in pins]
+    if len(stops) == 2 and len(stops[0]) == len(stops[1]) == 1 and not (out == 2).any() and len(pins) <= 1:
+        # two side stops alone are the V a round part is pushed into: one datum (a pin in a hole
+        # besides is the tertiary that stops its spin)
+        side = [stops[0] + stops[1], *pins]
     side.sort(key=lambda g: (-len(g), g[0]))
     for rank, group in enumerate(side):
         out[group] = min(rank + 1, 2)
@@ -364,19 +382,24 @@ def _elevation_svg(part: trimesh.Trimesh, r: Realisation) -> str:
     return "".join(out)
 
 
-def _loading_steps(r: Realisation, groups: np.ndarray, datums: Sequence[str] | None) -> list[str]:
+def _loading_steps(r: Realisation, groups: np.ndarray, datums: Sequence[str] | None, in_hole=None) -> list[str]:
     """The loading order in words (HTML): rest, push to the side datums, then each clamp in
     :func:`clamp_order`, one numbered step each."""
     def names(idx) -> str:
         return ", ".join(f"{i} ({_esc(r.labels[i])})" for i in idx)
 
-    labels = datum_labels(r, datums)
+    labels = datum_labels(r, datums, groups, in_hole)
     steps = []
     verbs = ("Rest", "Push", "Push")
     for k in range(min(3, len(labels))):
         idx = np.flatnonzero(groups == k)
         letter, where = labels[k].split(": ", 1)
         onto = "on" if k == 0 else "against"
+        if k == 2 and in_hole is not None and np.all(np.asarray(in_hole)[idx]):
+            # the part, lowered with its hole over the pin, turns until the hole's wall meets it
+            steps.append(f"Turn the part until datum <b>{_esc(letter)}</b>, {_esc(where)}, touches "
+                         f"locator{'s' if len(idx) > 1 else ''} {names(idx)}; keep the part against A, B and C.")
+            continue
         steps.append(f"{verbs[k]} datum <b>{_esc(letter)}</b>, {_esc(where)}, {onto} "
                      f"locator{'s' if len(idx) > 1 else ''} {names(idx)}"
                      f"{'; keep the part against A, B and C' if k == 2 else ''}.")
@@ -483,7 +506,26 @@ def face_side(outward) -> str:
     return f"the face sloping {'down' if tilt < 0 else 'up'} towards {towards}"
 
 
-def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None) -> list[str]:
+def pins_in_holes(realisation: Realisation, part_mesh: trimesh.Trimesh) -> np.ndarray:
+    """(m,) whether each contact is a pin's in a hole of the part: the pin's axis, at the contact's
+    height, has the part all round it (rays in eight horizontal directions meet it)."""
+    _check(realisation)
+    r = realisation
+    out = np.zeros(len(r), dtype=bool)
+    idx = [i for i, e in enumerate(r.elements()) if e is not None and e.pin]
+    if not idx:
+        return out
+    a = np.arange(8) * np.pi / 4
+    rays = np.column_stack([np.cos(a), np.sin(a), np.zeros(8)])
+    for i in idx:
+        n = np.array([r.normals[i, 0], r.normals[i, 1], 0.0])
+        axis = r.points[i] - r.catalog.element(r.element[i]).tip_radius * n / max(np.linalg.norm(n), 1e-12)
+        out[i] = bool(np.all(part_mesh.ray.intersects_any(np.repeat(axis[None], 8, axis=0), rays)))
+    return out
+
+
+def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None, groups=None,
+                 in_hole=None) -> list[str]:
     """Each datum as the operator finds it: "A: the underside (face 2)", "B: the −x side face (face 0)".
 
     Parameters
@@ -491,6 +533,10 @@ def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None) 
     realisation : Realisation
     datums : sequence of str, optional
         The primary, secondary and tertiary datum faces' names in the study ("face 2"), kept in brackets.
+    groups : (m,) int, optional
+        Each contact's datum, as :func:`setup_html` takes it.
+    in_hole : (m,) bool, optional
+        :func:`pins_in_holes`: a datum of pins in the part's holes is "the wall of a hole".
 
     Returns
     -------
@@ -500,7 +546,7 @@ def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None) 
         (:func:`face_side`), and the given name.
     """
     _check(realisation)
-    groups = datum_groups(realisation)
+    groups = _groups(realisation, groups)
     out = []
     for k, letter in enumerate(_DATUM_LETTERS):
         if not (groups == k).any():
@@ -513,6 +559,8 @@ def datum_labels(realisation: Realisation, datums: Sequence[str] | None = None) 
             # two stops 60 degrees and more apart: the V a round part is pushed into
             on = side[4:-10] if side.startswith("the ") and side.endswith(" side face") else ""
             side = "the round side, in a V" + (f" on its {on} side" if on else "")
+        if in_hole is not None and np.all(np.asarray(in_hole)[groups == k]):
+            side = "the wall of a hole, on a pin" if len(normals) == 1 else "the walls of holes, on pins"
         name = str(datums[k]).strip() if datums and k < len(datums) else ""
         out.append(f"{letter}: {side}" + (f" ({name})" if name else ""))
     return out
@@ -564,7 +612,7 @@ def _css() -> str:
 
 def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_name: str = "part",
                datums: Sequence[str] | None = None, build: BuildCheck | None = None,
-               loading: LoadingCheck | None = None, setup_note: str = "") -> str:
+               loading: LoadingCheck | None = None, setup_note: str = "", groups=None) -> str:
     """The printable setup sheet: one A4 page of self-contained HTML (inline CSS and SVG, no scripts).
 
     Why one long function: it lays out one page whose sections (views, elements, datums, loading
@@ -585,6 +633,10 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
         :func:`~fixturekit.hardware.checks.loading_check`, shown in the checks line.
     setup_note : str
         A sentence on the set-up pose (e.g. "resting on face 3, +z up").
+    groups : (m,) int, optional
+        Each contact's datum (0, 1, 2; -1 for clamps) where the layout's scheme says it (a study's
+        3-2-1 lists its locators primary first); else :func:`datum_groups` reads it off the
+        elements.
 
     Returns
     -------
@@ -595,7 +647,8 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
     if not isinstance(part_mesh, trimesh.Trimesh):
         raise TypeError(f"part_mesh must be a trimesh.Trimesh, got {type(part_mesh).__name__}")
     r = realisation
-    groups = datum_groups(r)
+    groups = _groups(r, groups)
+    in_hole = pins_in_holes(r, part_mesh)
     plate = r.catalog.plate
     rows = []
     role_words = {0: "A primary", 1: "B secondary", 2: "C tertiary", -1: "clamp"}
@@ -612,8 +665,8 @@ def setup_html(part_mesh: trimesh.Trimesh, realisation: Realisation, *, part_nam
     bom = bom_table(r)
     bom_rows = "".join(f"<tr><td>{int(q)}</td><td>{_esc(el)}</td><td>{_esc(d)}</td></tr>"
                        for el, d, q in bom.itertuples(index=False))
-    steps = "".join(f"<li>{s}</li>" for s in _loading_steps(r, groups, datums))
-    datum_text = "<br>".join(f"<b>{_esc(d)}</b>" for d in datum_labels(r, datums)) or "as the locators give them"
+    steps = "".join(f"<li>{s}</li>" for s in _loading_steps(r, groups, datums, in_hole))
+    datum_text = "<br>".join(f"<b>{_esc(d)}</b>" for d in datum_labels(r, datums, groups, in_hole)) or "as the locators give them"
     checks = []
     if build is not None:
         checks.append("elements clear the part, the plate and each other" if build.status == "OK"

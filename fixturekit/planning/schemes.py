@@ -62,6 +62,8 @@ class SchemeLayouts:
         Datum triples tried.
     reason : str
         Why there is no layout, in words ("" when there are some).
+    round_side : int
+        See the attribute's comment.
     """
 
     layouts: np.ndarray
@@ -69,6 +71,9 @@ class SchemeLayouts:
     datums: np.ndarray
     triples: int
     reason: str = ""
+    #: the round side's face where the layouts locate a part that is not a body of revolution in a
+    #: V on it and stop its spin with the tertiary (a flange's rim), else -1
+    round_side: int = -1
 
 
 def _named_face(faces, selector: str, field: str) -> list[int]:
@@ -120,7 +125,8 @@ def _widest_pairs(pts: np.ndarray, direction: np.ndarray, k: int) -> list[np.nda
     return [pairs[i] for i in order if gap[i] > 0]
 
 
-def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, symmetry=None) -> SchemeLayouts:
+def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, symmetry=None,
+                   pins: np.ndarray | None = None) -> SchemeLayouts:
     """3-2-1 or N-2-1 layouts with clamps over the usable candidates.
 
     Why one long function: the datum-face choice, the locator sets on them and the clamps over
@@ -142,6 +148,12 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, s
         about 90 degrees apart, at one height), as a shop sets a turned part against a V-block or
         two stops. Its spin about the axis moves no surface, so five locators locate it. A 3-2-1
         layout whose tertiary does not stop that spin (a facet of the round side) is dropped.
+    pins : (q,) int, optional
+        Candidates a locating pin from the plate reaches (:func:`fixturekit.access.checks.pin_reach`)
+        that ``usable`` lacks: a bolt hole's wall. A part with no 3-2-1 layout and no axis of
+        revolution, but with a round side standing upright (a convex cylindrical face, a flange's
+        rim), gets 3-2-1 layouts of the same V plus a tertiary that stops its spin, among the
+        usable candidates and these: a pin in a bolt hole, a stop on a flat or a key.
 
     Returns
     -------
@@ -230,7 +242,21 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, s
         m = n_loc + n_clamps
         rows, datums, triples = _round_layouts(candidates, usable, prim, pools, face_of, symmetry, up, sin_side,
                                                n_primary, n_clamps, cos_par, config)
+    side = None
+    if not rows and symmetry is None and not str(fx.secondary).strip() and not str(fx.tertiary).strip():
+        side = _round_side(candidates, usable, faces, up, cos_primary)
+    if side is not None:
+        spin_pool = np.union1d(usable, np.asarray([] if pins is None else pins, dtype=np.int64))
+        rows, datums, triples = _round_layouts(candidates, usable, prim, pools, face_of, side[:2], up, sin_side,
+                                               n_primary, n_clamps, cos_par, config, spin_pool=spin_pool)
     roles = np.array(["locator"] * n_loc + ["clamp"] * n_clamps, dtype=object)
+    if not rows and side is not None:
+        reason = (f"no {fx.scheme} layout: the part has no three flat datums, and its round side (face "
+                  f"{side[2]}) gets a V, but no flat primary face looking down, or no two usable candidates "
+                  "90 degrees apart on the round side, or no locator that stops its spin about the side's axis "
+                  "(a pin in a hole from the plate, a stop on a flat), or no clamp candidates, were found")
+        return SchemeLayouts(np.zeros((0, m), dtype=np.int64), np.zeros((0, m), dtype=object),
+                             np.zeros((0, 3), dtype=np.int64), triples, reason)
     if not rows and upright:
         reason = (f"no {fx.scheme} layout: the part is round about its axis (a body of revolution) and gets "
                   f"{n_primary}-2 layouts (a V on its round side), but no flat primary face looking down, or no "
@@ -251,7 +277,8 @@ def scheme_layouts(candidates, usable: np.ndarray, faces, config: StudyConfig, s
     _, first = np.unique(layouts, axis=0, return_index=True)
     first = np.sort(first)
     layouts, datums = layouts[first], datums[first]
-    return SchemeLayouts(layouts, np.tile(roles, (len(layouts), 1)), datums, triples)
+    return SchemeLayouts(layouts, np.tile(roles, (len(layouts), 1)), datums, triples,
+                         round_side=-1 if side is None else side[2])
 
 
 #: a V's two inward normals lie this far from 90 degrees apart at most (degrees), their heights
@@ -320,9 +347,46 @@ def _vee_pairs(candidates, usable: np.ndarray, symmetry, up: np.ndarray, sin_sid
     return out
 
 
+def _round_side(candidates, usable: np.ndarray, faces, up: np.ndarray, cos_primary: float):
+    """The round side a V locates a part by that is not a body of revolution (a flange's rim):
+    (a point of its axis, the axis, the face) of the largest convex cylindrical face standing
+    upright (its axis within ``setup.primary_angle_deg`` of up) with two usable candidates, or None."""
+    best = None
+    for f in np.flatnonzero(np.asarray(faces.kind) == "cylindrical"):
+        a = np.asarray(faces.axis[f], dtype=float)
+        if not np.all(np.isfinite(a)) or abs(a @ up) < cos_primary:
+            continue
+        idx = usable[candidates.face_id[usable] == f]
+        if len(idx) < 2:
+            continue
+        radial, _, _ = _radial(candidates.points[idx], (faces.axis_point[f], a))
+        # convex: the inward normals point towards the axis (a hole's wall points away)
+        if np.mean(np.sum(candidates.normals[idx] * radial, axis=1) < 0) <= 0.5:
+            continue
+        if best is None or faces.area[f] > faces.area[best]:
+            best = int(f)
+    return None if best is None else (np.asarray(faces.axis_point[best], float), np.asarray(faces.axis[best], float), best)
+
+
+def _spin_stop(candidates, locators: np.ndarray, pool: np.ndarray, symmetry, up: np.ndarray, sin_side: float):
+    """The tertiary that stops a V-located part's spin about its round side's axis: of the side
+    candidates of ``pool`` off the locators' faces that push across the spin (:func:`_stops_spin`),
+    the one that makes |det J| largest, or None."""
+    fid = candidates.face_id
+    pool = pool[~np.isin(fid[pool], fid[locators])]
+    pool = pool[np.abs(candidates.normals[pool] @ up) <= sin_side]
+    if len(pool) == 0:
+        return None
+    pool = pool[_stops_spin(candidates.points[pool][:, None], candidates.normals[pool][:, None], symmetry)]
+    return _best_tertiary(candidates, locators, pool) if len(pool) else None
+
+
 def _round_layouts(candidates, usable, primaries, pools, face_of, symmetry, up, sin_side, n_primary, n_clamps,
-                   cos_par, config: StudyConfig):
-    """A round part's N-2 layouts: (rows, datums, primaries tried) for :func:`scheme_layouts`."""
+                   cos_par, config: StudyConfig, spin_pool: np.ndarray | None = None):
+    """A round part's N-2 layouts: (rows, datums, primaries tried) for :func:`scheme_layouts`.
+
+    With ``spin_pool`` (a round side on a part that is not a body of revolution) each gets a
+    tertiary that stops the spin (:func:`_spin_stop`): N-2-1 layouts."""
     rows, datums = [], []
     pairs = _vee_pairs(candidates, usable, symmetry, up, sin_side, _VEE_VARIANTS)
     cos_straight = np.cos(np.radians(config.hardware.angle_tol_deg))
@@ -334,7 +398,14 @@ def _round_layouts(candidates, usable, primaries, pools, face_of, symmetry, up, 
         for p_set in _spread(candidates.points[pools[f1]], n_primary, _PRIMARY_VARIANTS):
             for pair in pairs:
                 locators = np.concatenate([pools[f1][p_set], pair])
-                if locator_rank(candidates.points[locators], candidates.normals[locators], symmetry) != 6:
+                third = -1
+                if spin_pool is not None:
+                    t = _spin_stop(candidates, locators, spin_pool, symmetry, up, sin_side)
+                    if t is None:
+                        continue
+                    locators, third = np.append(locators, t), int(candidates.face_id[t])
+                if locator_rank(candidates.points[locators], candidates.normals[locators],
+                                symmetry if spin_pool is None else None) != 6:
                     continue
                 # the further clamps press down (primary, V, primary, ...) or into the V again
                 orders = {tuple(k % 2 for k in range(n_clamps)), tuple(min(k, 1) for k in range(n_clamps))}
@@ -344,7 +415,7 @@ def _round_layouts(candidates, usable, primaries, pools, face_of, symmetry, up, 
                     if clamps is None:
                         continue
                     rows.append(np.concatenate([locators, clamps]))
-                    datums.append((face_of[f1], int(candidates.face_id[pair[0]]), -1))
+                    datums.append((face_of[f1], int(candidates.face_id[pair[0]]), third))
         if len(rows) >= config.search.max_layouts:
             break
     return rows, datums, tried

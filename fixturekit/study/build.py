@@ -105,10 +105,17 @@ def build_fixtures(part, table: pd.DataFrame, contacts: pd.DataFrame, config: St
         info["elements"] = len(r)
         faces = c["face_id"].to_numpy()
         names = datum_names or [f"face {f}" for f in dict.fromkeys(faces[c["role"].to_numpy(str) == "locator"])]
+        groups = None
+        if config.fixture.scheme != "free":
+            # a scheme lists its locators primary first, then the secondary pair (or a V), then the tertiary
+            n_primary = config.fixture.n_locators() - 3
+            k = np.arange(len(c))
+            groups = np.where(c["role"].to_numpy(str) == "clamp", -1, np.where(k < n_primary, 0, np.where(
+                k < n_primary + 2, 1, 2)))
         shop = {"fixture": fixture_table(r), "bom": bom_table(r), "realisation": r,
                 "solids": fixture_solids(r, T, mm_per_unit=UNITS[part.units]),
                 "setup_html": setup_html(mesh, r, part_name=part.name, datums=list(names)[:3], build=check,
-                                         loading=load, setup_note=f"up = ({', '.join(f'{x:.3g}' for x in up)}) "
+                                         loading=load, groups=groups, setup_note=f"up = ({', '.join(f'{x:.3g}' for x in up)}) "
                                                               "in the part's coordinates")}
     return table, contacts, info, shop
 

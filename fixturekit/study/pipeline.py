@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .. import status
-from ..access.checks import with_baseplate
+from ..access.checks import pin_reach, with_baseplate, with_pins
 from ..closure.ray_shooting import check_solver_health
 from ..config import StudyConfig
 from ..errors import ConfigError
@@ -148,6 +148,11 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
             # a scheme builds its own layouts; the free search does not run
             with timer("scheme"):
                 run = _scheme_records(ctx, cand_access, pose_config)
+            if run.access is not None:
+                # its layouts stop the spin with a pin in a hole: those candidates are usable now
+                cand_access = run.access
+                usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
+                ctx = dataclasses.replace(ctx, usable=usable)
         score = _best_key(run.records, pose_config)
         tried.append({"up": list(pose.up), "source": pose.source, "probability": pose.probability,
                       "layouts": int(sum(len(r) for r, _, _ in run.records)),
@@ -218,6 +223,8 @@ class _Run:
     to_refine: tuple | None = None
     #: the grid placement of each snapped layout (:func:`fixturekit.study.snapping.snap_fixtures`)
     placements: dict = field(default_factory=dict)
+    #: the candidate access verdicts with the pins the scheme's layouts use (None: unchanged)
+    access: object = None
 
 
 def _best_key(records: list, config: StudyConfig) -> float:
@@ -302,8 +309,18 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     only when it is better, its locators still fix the part, and it passes every check again.
     """
     candidates = ctx.candidates
-    built = scheme_layouts(candidates, ctx.usable, ctx.faces, config, symmetry=ctx.part.revolution)
+    pins = np.zeros(0, dtype=np.int64)
+    if ctx.part.revolution is None:
+        # a locating pin from the plate reaches a bolt hole's wall that a fixel standing on its normal cannot
+        shut = np.flatnonzero(np.isin(np.asarray(cand_access.status), (status.COLLIDES, status.NO_ACCESS)))
+        pins = shut[pin_reach(ctx.part.mesh, candidates.points[shut], candidates.normals[shut], config)]
+    built = scheme_layouts(candidates, ctx.usable, ctx.faces, config, symmetry=ctx.part.revolution, pins=pins)
+    used = np.intersect1d(pins, built.layouts)
+    if len(used):
+        cand_access = with_pins(cand_access, used)
+        ctx = dataclasses.replace(ctx, usable=np.union1d(ctx.usable, used))
     info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts),
+            "round_side": built.round_side,
             "refined": 0, "reason": built.reason, "clamp_lps": 0}
     evaluator = Evaluator(candidates, cand_access, config, ctx.timer, workers=ctx.workers)
     if len(built.layouts) == 0:
@@ -324,7 +341,7 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
             if refined is not None:
                 out.append(refined)
                 info["refined"] = len(refined[0])
-        return _Run(out, lp, scheme=info)
+        return _Run(out, lp, scheme=info, access=cand_access if len(used) else None)
     _, loads = load_wrenches(config, ctx.part)
     with ctx.timer("clamping"):
         rec = score_fixture(rec, candidates.points[built.layouts], candidates.normals[built.layouts], loads, config,
@@ -334,7 +351,8 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     keys = fixture_keys(rec)
     fit = np.flatnonzero(keys < UNFIT)
     top = fit[np.argsort(keys[fit], kind="stable")[: min(sc.refine_top, _FIXTURE_REFINE_TOP)]]
-    return _Run(out, lp, scheme=info, to_refine=(built.layouts[top], built.roles[top], loads))
+    return _Run(out, lp, scheme=info, to_refine=(built.layouts[top], built.roles[top], loads),
+                access=cand_access if len(used) else None)
 
 
 def _catalogs(config: StudyConfig) -> list:

@@ -437,6 +437,11 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
         # a round part's N-2: a V on its round side, no tertiary
         n_primary = config.fixture.n_locators() - 3
         where = f"{n_primary}-2 on faces {', '.join(map(str, locator_faces))}, a V on the round side"
+    round_side = int(((summary.get("search") or {}).get("scheme") or {}).get("round_side", -1))
+    if round_side >= 0 and scheme != "free":
+        # a V on a round side that is not a body of revolution's, and a tertiary that stops the spin
+        spin_face = int(mine["face_id"].to_numpy()[roles == "locator"][-1])
+        where += f": a V on the round side (face {round_side}), the spin stopped on face {spin_face}"
     if pd.notna(lrank) and int(lrank) == 6 and spin:
         parts.append(f"Locates the part ({where}; its spin about its axis, which moves no surface, is left free)")
     elif pd.notna(lrank) and int(lrank) == 6:
