@@ -382,10 +382,11 @@ def _random_snaps(rng, count: int):
 def test_snap_points_equals_the_one_element_at_a_time_reference_bit_for_bit(rng):
     """snap_points tries every element that fits a contact at once; the reference
     (tests/placing_reference.py, the code before) one after another. On random problems both give
-    the same targets, moves, elements and holes to the last bit, and most contacts do snap."""
+    the same targets, moves, elements and holes to the last bit; most contacts do snap, some to a
+    tilting element and some (where no stop reaches) to a pin."""
     from placing_reference import snap_points_reference
 
-    snapped = tilted = total = 0
+    snapped = tilted = pins = total = 0
     for points, normals, roles, catalog, cfg, kw in _random_snaps(rng, 120):
         fast = snap_points(points, normals, roles, catalog, cfg, **kw)
         ref = snap_points_reference(points, normals, roles, catalog, cfg, **kw)
@@ -393,5 +394,7 @@ def test_snap_points_equals_the_one_element_at_a_time_reference_bit_for_bit(rng)
             assert np.array_equal(a, b)
         snapped += int(np.isfinite(fast[1]).sum())
         total += fast[1].size
-        tilted += int(sum(np.any(catalog.elements[e].tilt) for e in fast[2].ravel() if e >= 0))
-    assert snapped > total // 3 and tilted > 0
+        chosen = [catalog.elements[e] for e in fast[2].ravel() if e >= 0]
+        tilted += sum(bool(np.any(e.tilt)) for e in chosen)
+        pins += sum(e.pin for e in chosen)
+    assert snapped > total // 3 and tilted > 0 and pins > 0

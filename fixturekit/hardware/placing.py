@@ -136,8 +136,10 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     reach and its push direction (from the hole's centre to the contact) within
     ``angle_tol_deg`` of the normal (onto the hole's axis for a flat tip), and up or down into the
     element's height range; an up or down contact moves horizontally onto the ring of the
-    element's reach around a hole, its height in the element's range. Contacts are snapped side
-    ones first, each to a hole no earlier contact took.
+    element's reach around a hole, its height in the element's range; a pin's contact (a hole's
+    wall) stays where it is, taken where no other element reaches it and some hole lies within
+    its holder's reach (:func:`_pin_positions`). Contacts are snapped side ones first, each to a
+    hole no earlier contact took.
     """
     cfg = _config(config)
     points = np.asarray(points, dtype=np.float64)
@@ -183,11 +185,14 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
                 cost[~_on_face(c, lo_i, cell, cells)] = np.inf
             if outside is not None:
                 # a side or down element's post rises past the part's underside
-                post = (table["direction"][es] != "up")[:, None, None]
+                post = ((table["direction"][es] != "up") & ~table["pin"][es])[:, None, None]
                 cost[post & (outside[None] < (table["radius"][es] + cfg.element_clearance)[:, None, None])] = np.inf
             # each element's nearest hole, then the first element of least cost (the catalogue's order breaks ties)
             k, c = _nearest_apart(cost, xyz, tip[es][:, None] * normals[i], tip[es], centres, radii, placed,
                                   cfg.element_clearance)                            # (E, P)
+            pin = table["pin"][es]
+            if pin.any():       # a pin (es lists them last) only where nothing else reaches
+                c[np.ix_(pin, np.isfinite(c[~pin]).any(axis=0))] = np.inf
             best = np.argmin(np.where(np.isnan(c), np.inf, c), axis=0)              # (P,)
             c, k, e_best = c[best, rows], k[best, rows], es[best]
             ok = c < np.inf
@@ -210,22 +215,28 @@ def _positions(points: np.ndarray, hole_xy: np.ndarray, normals: np.ndarray, tab
     per contact (the elements ``es`` (E,), cost (E, P, H) in mm, inf where none; the positions
     (E, P, H, 3)), in the order of ``es``.
 
-    Per contact, its up and down elements together (:func:`_ring_positions`) and its side elements
-    that do not tilt together (:func:`_side_positions`); the tilting ones of every contact at their
+    Per contact, its up and down elements together (:func:`_ring_positions`), its side elements
+    that do not tilt together (:func:`_side_positions`), its pins (last: :func:`_pin_positions`)
+    together; the tilting ones of every contact at their
     settings (``setting`` (m, E) degrees, :func:`_setting`) together (:func:`_tilted_positions`).
     ``tan_tol`` (E,): the tan of each element's slack off the normal.
     """
     out, tilted = [], []
     for i in range(len(normals)):
-        es = np.flatnonzero(usable[i])
+        # a pin last, and only where nothing else reaches (the realisation prefers a stop)
+        es = np.array(sorted(np.flatnonzero(usable[i]), key=lambda e: table["pin"][e]), dtype=np.int64)
         p, lim = points[:, i], None if limits is None else limits[:, i]
         rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
         cost = np.empty((len(es), len(p), len(hole_xy)))
         xyz = np.empty((*cost.shape, 3))
-        side = table["direction"][es] == "side"
+        pin = table["pin"][es]
+        side = (table["direction"][es] == "side") & ~pin
         flat = side & (setting[i, es] == 0)
-        if (~side).any():
-            cost[~side], xyz[~side] = _ring_positions(p, hole_xy, table, es[~side], tol, lim)
+        ring = ~side & ~pin
+        if ring.any():
+            cost[ring], xyz[ring] = _ring_positions(p, hole_xy, table, es[ring], tol, lim)
+        if pin.any():
+            cost[pin], xyz[pin] = _pin_positions(p, hole_xy, table, es[pin], tol)
         if flat.any():
             cost[flat], xyz[flat] = _side_positions(p, rel, normals[i], table, es[flat], tan_tol[es[flat]], tol, lim)
         for g in np.flatnonzero(side & ~flat):
@@ -439,6 +450,20 @@ def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, es: np.ndarray, t
         cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=-1)] = np.inf
     xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:-1], 1))], axis=-1)
     return cost, xyz
+
+
+def _pin_positions(p: np.ndarray, hole_xy: np.ndarray, table, es: np.ndarray,
+                   tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pins' positions for one contact in P positions, one per hole: (cost (E, P, H), 0 where the
+    contact, where it is, lies within the holder's reach of the hole and the pin's height range,
+    inf elsewhere; the positions (E, P, H, 3), the contact's own) for the pins ``es`` (E,). A pin
+    touches a hole's wall, which it cannot slide along as a stop slides along a flat; its holder
+    turns to any hole in reach."""
+    h, r = table["h"][es], table["r"][es]                                  # (E, 2)
+    d = np.linalg.norm(p[:, None, :2] - hole_xy[None], axis=2)            # (P, H)
+    ok = ((d >= r[:, :1, None] - tol) & (d <= r[:, 1:, None] + tol)
+          & ((p[:, 2] >= h[:, :1] - tol) & (p[:, 2] <= h[:, 1:] + tol))[..., None])
+    return np.where(ok, 0.0, np.inf), np.broadcast_to(p[:, None, :], (len(es), *d.shape, 3))
 
 
 def _nearest_apart(cost: np.ndarray, xyz: np.ndarray, offset: np.ndarray, radius: np.ndarray, centres: np.ndarray,
