@@ -481,14 +481,12 @@ EXAMPLE_BLOCK = Path(__file__).resolve().parents[1] / "parts" / "block_pocket_ho
 
 @pytest.fixture(scope="module")
 def built_study(tmp_path_factory):
-    """The default study of the example block (80 x 60 x 30 mm, a pocket and holes), its report
-    written: one set-up pose (the default's choice, the most probable) and the best 3 fixtures
-    snapped (3 poses and 8 by default), since what is checked is rank 1 built from the catalogue."""
+    """The default study of the example block (80 x 60 x 30 mm, a pocket and holes), its report written."""
     import fixturekit as fk
     from fixturekit.report import write_report
 
     out = tmp_path_factory.mktemp("built")
-    result = fk.run_study(EXAMPLE_BLOCK, fk.StudyConfig().replace(**{"setup.poses": 1, "hardware.snap_top": 3}))
+    result = fk.run_study(EXAMPLE_BLOCK)
     write_report(result, out)
     return result, out
 
