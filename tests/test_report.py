@@ -801,3 +801,15 @@ def test_a_built_fixture_writes_its_cad_solids_and_a_rerun_without_one_removes_t
     assert json.loads(paths["solids"].read_text()) == solids
     assert paths["solids"].stat().st_mode & 0o777 == paths["layouts"].stat().st_mode & 0o777
     assert "solids" not in write_report(study, tmp_path) and not (tmp_path / "fixture-solids.json").exists()
+
+
+def test_the_details_panel_reads_a_rounding_zero_as_zero():
+    # a coordinate that is 0 but for the set-up's turn (5.6e-14) is shown as 0; real ones keep their digits
+    ranked = pd.DataFrame([{"layout_id": 3, "rank": 1, "status": "OK", "category": "d", "reason": "", "p": 0.2,
+                            "safety_factor": 5.0, "sigma": 0.1, "accessibility": 1.0, "min_clearance": 1.0,
+                            "wrench_rank": 6, "residual": 0.0, "faces": "0;1"}])
+    contacts = pd.DataFrame([{"layout_id": 3, "contact": k, "role": "locator", "face_id": 0, "x": x, "y": 12.5,
+                              "z": -3e-15, "nx": 1e-17, "ny": 0.0, "nz": 1.0, "normal_force": 1.0, "xi_bound": 1.0}
+                             for k, x in enumerate([5.6e-14, 40.0, 1e-6])])
+    rows = report_html._layout_details(ranked, contacts)["3"]["contacts"]
+    assert [r[3] for r in rows] == [0.0, 40.0, 1e-6] and {r[5] for r in rows} == {0.0} and rows[0][6] == 0.0

@@ -237,7 +237,12 @@ def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
 def _layout_details(ranked: pd.DataFrame, contacts: pd.DataFrame) -> dict[str, Any]:
     """Per ranked layout: its figures and contacts, for the details panel."""
     cols = ["contact", "role", "face_id", "x", "y", "z", "nx", "ny", "nz", "normal_force", "xi_bound"]
-    mine = contacts[contacts["layout_id"].isin(ranked["layout_id"])].sort_values(["layout_id", "contact"])
+    mine = contacts[contacts["layout_id"].isin(ranked["layout_id"])].sort_values(["layout_id", "contact"]).copy()
+    # a coordinate that is 0 but for rounding (5.6e-14 after the set-up's turn) reads 0
+    for group, scale in ((["x", "y", "z"], float(np.abs(mine[["x", "y", "z"]].to_numpy(float)).max(initial=1.0))),
+                         (["nx", "ny", "nz"], 1.0)):
+        values = mine[group].to_numpy(float)
+        mine[group] = np.where(np.abs(values) <= 1e-12 * scale, 0.0, values)
     grouped = {int(k): g[cols].to_numpy(dtype=object).tolist() for k, g in mine.groupby("layout_id")}
     out = {}
     for row in ranked.itertuples(index=False):
