@@ -98,7 +98,7 @@ def fixture_solids(realisation: Realisation, transform, *, mm_per_unit: float = 
     elements = []
     labels = r.labels
     for i, element in enumerate(r.elements()):
-        pieces = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i],
+        pieces = element_primitives(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.pad_normals[i],
                                     lift=r.lift[i], tilt=r.tilt[i])
         elements.append({
             "contact": i, "element": str(r.element[i]), "hole": str(labels[i]), "role": str(r.roles[i]),
@@ -154,7 +154,7 @@ def hardware_scene(part_mesh: trimesh.Trimesh, realisation: Realisation, to_part
     scene.add_geometry(plate, geom_name="plate", node_name="plate")
     labels = r.labels
     for i, element in enumerate(r.elements()):
-        body = element_solid(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.normals[i],
+        body = element_solid(element, r.hole_xy[i], r.height[i], r.reach[i], r.angle[i], normal=r.pad_normals[i],
                              lift=r.lift[i], tilt=r.tilt[i])
         body.apply_transform(to_part)
         body.visual.face_colors = _ROLE_COLORS[str(r.roles[i])]

@@ -89,7 +89,8 @@ def _rz(yaw: float) -> np.ndarray:
 
 
 def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, catalog: Catalog, config=None, *,
-                limits: np.ndarray | None = None, outside: np.ndarray | None = None, shapes: list | None = None):
+                limits: np.ndarray | None = None, outside: np.ndarray | None = None, shapes: list | None = None,
+                insets: np.ndarray | None = None):
     """Snap P copies of one layout (moved, not turned) to the grid, all at once.
 
     Why one long function: the contacts are snapped one after another on state that all of them
@@ -118,6 +119,10 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         (negative inside): a side or down element's post, which rises past the part's underside,
         must stand clear of the part by its radius and ``element_clearance`` (up elements stand
         under the part).
+    insets : (m,) float, optional
+        How far ``limits`` already lie inside each contact's face, mm: an element whose tip's half
+        radius is larger keeps its tip that much further in (so a face narrower than one element's
+        pad still takes an element with a smaller one).
 
     Returns
     -------
@@ -174,6 +179,8 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         best_hole = np.full(P, -1, dtype=np.int64)
         for e in np.flatnonzero(usable[i]):
             lim = None if limits is None else limits[:, i]
+            if lim is not None and insets is not None and 0.5 * tip[e] > insets[i]:
+                lim = lim + (0.5 * tip[e] - insets[i]) * np.array([[1.0], [-1.0]])
             if table["direction"][e] == "side":
                 slack = tan_tol[e] if setting[i, e] == 0 else _tilted_slack(normals[i], setting[i, e], tan_tol[e])
                 cost, xyz = _side_positions(p, rel, normals[i], table, e, slack, tol, lim, setting[i, e])
@@ -593,7 +600,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         from their edges, :func:`_face_raster`: off an L-shaped face's notch and a face's holes).
         (To within a raster cell: the caller projects the snapped contacts back onto their faces.)
     inset : float
-        mm; each contact keeps at least half its elements' largest tip radius from the extent's edge.
+        mm; each contact keeps at least this, and half its element's tip radius, from the extent's edge.
     steps : int
         Offsets tried along each grid axis within one pitch.
     keep : int
@@ -616,9 +623,11 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     for i in np.flatnonzero(~usable.any(axis=1)):
         return [], direction_reason(i, normals[i], roles[i], table, cfg)
     # a tip stays half its radius inside its face's extent (a pad mostly on the face; a ball beside
-    # a wall would touch the wall): the projection onto the face decides the rest
+    # a wall would touch the wall): the projection onto the face decides the rest. The limits keep
+    # the smallest fitting tip's inset and snap_points each larger tip's own: the largest for all
+    # would refuse a narrow edge face (a 6 mm plate edge) an element with a small pad
     tips = np.array([e.tip_radius for e in catalog.elements])
-    insets = np.maximum(inset, [0.5 * float(tips[usable[i]].max()) for i in range(len(points))])
+    insets = np.maximum(inset, [0.5 * float(tips[usable[i]].min()) for i in range(len(points))])
     seats = np.unique(np.round(_seats(points, usable, table, cfg.position_tol), 9))
     if len(seats) == 0:
         return [], "no seat height puts every up and down contact within an element's height range"
@@ -650,7 +659,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
             shapes = None if rasters is None else [
                 None if r is None else (r[0][None] + moves[:, i, 0], r[1], r[2]) for i, r in enumerate(rasters)]
             targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits, shapes=shapes,
-                                                     outside=outside)
+                                                     outside=outside, insets=insets)
             reached |= np.isfinite(moved).any(axis=0)
             total = moved.sum(axis=1)
             for k in np.flatnonzero(np.isfinite(total)):

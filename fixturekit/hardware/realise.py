@@ -16,6 +16,11 @@ preload) is realised by element ``e`` in hole ``h`` when
 - no other contact of the layout uses ``h``;
 - given the part, ``e``'s body clears the part and every other contact's element.
 
+A swivel pad is turned onto the contact's normal; where so turned it meets the part, it is turned
+onto the part's facet under the contact instead, when that is within its swivel of the push (a
+smoothed normal on a flat band next to a fillet leans towards the fillet, and a pad turned onto it
+stands into the band: the real pad swivels flat onto the facet it touches).
+
 Of the pairs that qualify the simplest is preferred: the fewest parts, then the smallest reach,
 then the smallest rating (a clamp), then the catalogue's order. The tests over holes are numpy
 operations on all holes at once; the body tests (FCL) run on each contact's preferred pairs until
@@ -135,6 +140,10 @@ class Realisation:
     contact_reason : (m,) object
         "" or one sentence ("contact 3: no element reaches 212.0 mm above the plate").
     catalog : Catalog
+    pad_normals : (m, 3) float
+        The unit inward normal each element's tip is turned onto (a swivel pad's axis, a ball's
+        centre line): the contact's normal, or the facet's under it where a swivel pad sits flat
+        on that instead (None given: ``normals``).
     """
 
     status: str
@@ -154,10 +163,13 @@ class Realisation:
     contact_status: np.ndarray
     contact_reason: np.ndarray
     catalog: Catalog
+    pad_normals: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.pad_normals is None:
+            object.__setattr__(self, "pad_normals", self.normals.copy())
         for name in ("points", "normals", "roles", "preload", "element", "hole_index", "hole_xy", "height",
-                     "reach", "angle", "lift", "tilt", "contact_status", "contact_reason"):
+                     "reach", "angle", "lift", "tilt", "contact_status", "contact_reason", "pad_normals"):
             getattr(self, name).flags.writeable = False
 
     def __len__(self) -> int:
@@ -190,7 +202,7 @@ class Realisation:
         if not self.element[i]:
             return ()
         return element_pieces(self.catalog.element(self.element[i]), self.hole_xy[i], self.height[i],
-                              self.reach[i], self.angle[i], backoff=backoff, normal=self.normals[i],
+                              self.reach[i], self.angle[i], backoff=backoff, normal=self.pad_normals[i],
                               lift=self.lift[i], tilt=self.tilt[i])
 
 
@@ -443,6 +455,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
     out_angle = np.full(m, np.nan)
     out_lift = np.zeros(m)
     out_tilt = np.zeros(m)
+    out_pad = normals.copy()
     status = np.full(m, "OK", dtype=object)
     reason = np.full(m, "", dtype=object)
 
@@ -465,7 +478,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
                           for e, h, a, b, t in zip(e_idx, h_i, reach, angle, tilt, strict=True)]
         else:
             options[i] = _clear_options(catalog, e_idx, h_i, reach, angle, tilt, hole_xy, points[i], normals[i], part,
-                                        cfg)
+                                        cfg, table)
         if not options[i]:
             del options[i]
             first = catalog.elements[e_idx[0]].id
@@ -479,6 +492,8 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
             o = opts[chosen[i]]
             out_e[i], out_h[i], out_reach[i], out_angle[i] = catalog.elements[o.element].id, o.hole, o.reach, o.angle
             out_lift[i], out_tilt[i] = o.lift, o.tilt
+            if o.pad_normal is not None:
+                out_pad[i] = o.pad_normal
         else:
             status[i] = "COLLIDES"
             clash = sorted(stuck.get(i, ()))
@@ -493,7 +508,7 @@ def realise_contacts(points: np.ndarray, normals: np.ndarray, roles, preloads, c
                        points=points, normals=normals, roles=roles, preload=preload, element=out_e,
                        hole_index=idx, hole_xy=xy, height=np.where(ok, points[:, 2], np.nan),
                        reach=out_reach, angle=out_angle, lift=out_lift, tilt=out_tilt, contact_status=status, contact_reason=reason,
-                       catalog=catalog)
+                       catalog=catalog, pad_normals=out_pad)
 
 
 def _post_tops(elements: list[Element], height: float, reach: np.ndarray, tilt: np.ndarray) -> np.ndarray:
@@ -513,8 +528,9 @@ def _post_tops(elements: list[Element], height: float, reach: np.ndarray, tilt: 
 @dataclass(eq=False)
 class _Option:
     """One (element, hole) pair that realises a contact: catalogue index, hole index, reach (mm),
-    angle (degrees), the BVH model of its body (None without a part), a down clamp's lift (mm) and a
-    tilting side element's setting (degrees)."""
+    angle (degrees), the BVH model of its body (None without a part), a down clamp's lift (mm), a
+    tilting side element's setting (degrees) and, where a swivel pad sits on the facet under the
+    contact rather than on the contact's normal, that facet's inward normal."""
 
     element: int
     hole: int
@@ -523,6 +539,7 @@ class _Option:
     model: collision.Model | None
     lift: float = 0.0
     tilt: float = 0.0
+    pad_normal: np.ndarray | None = None
 
 
 def _hole_reason(i: int, fits: np.ndarray, table, nearest: float, cfg) -> str:
@@ -537,7 +554,25 @@ def _hole_reason(i: int, fits: np.ndarray, table, nearest: float, cfg) -> str:
     return why + ")"
 
 
-def _clear_options(catalog, e_idx, h_i, reach, angle, tilt, hole_xy, point, normal, part, cfg) -> list[_Option]:
+def _facet_normal(part, point: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
+    """The inward unit normal of the part's facet nearest ``point`` (None where it is the contact's own
+    ``normal`` to within 0.1°: nothing to try)."""
+    _, _, tri = trimesh.proximity.closest_point(part.mesh, point[None])
+    facet = -np.asarray(part.mesh.face_normals[int(tri[0])], dtype=np.float64)
+    return None if facet @ normal > np.cos(np.radians(0.1)) else facet
+
+
+def _push(element: Element, reach: float, angle: float, tilt: float) -> np.ndarray:
+    """(3,) the element's unit push direction for a contact at ``reach`` and ``angle`` (degrees) from its hole."""
+    if element.direction == "up":
+        return np.array([0.0, 0.0, 1.0])
+    if element.direction == "down":
+        return np.array([0.0, 0.0, -1.0])
+    a, t = np.radians(angle), np.radians(tilt)
+    return np.array([np.cos(t) * np.cos(a), np.cos(t) * np.sin(a), np.sin(t)])
+
+
+def _clear_options(catalog, e_idx, h_i, reach, angle, tilt, hole_xy, point, normal, part, cfg, table) -> list[_Option]:
     """The preferred pairs (at most ``_OPTIONS``) whose body clears the part, in order of preference."""
     # a screen over every pair at once: a post whose axis runs through the part below its top
     # (one inside test per hole and height sample) cannot be clear; FCL decides the rest
@@ -548,17 +583,37 @@ def _clear_options(catalog, e_idx, h_i, reach, angle, tilt, hole_xy, point, norm
     inside = part.mesh.contains(samples).reshape(len(holes), len(z))
     screened = np.any(inside[inverse] & (z[None, :] < tops[:, None]), axis=1)
     out: list[_Option] = []
+    tols = _tolerance(table, cfg)
+    facet: list = []                   # the facet's normal under the contact, found once when needed
     for k in np.flatnonzero(~screened)[:_SCANNED]:
         element = catalog.elements[e_idx[k]]
         # a down clamp's arm may rise on its spindle over a wall between the hole and the contact
         lifts = [0.0] + ([element.spindle * (j + 1) / _LIFTS for j in range(_LIFTS)] if element.spindle > 0 else [])
+        found = None
         for lift in lifts:
             pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k], backoff=cfg.backoff,
                                     normal=normal, lift=lift, tilt=tilt[k])
             if not piece_hits_part(pieces, part):
-                out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]),
-                                   collision.bvh_model(trimesh.util.concatenate(list(pieces))), lift, float(tilt[k])))
+                found = (pieces, lift, None)
                 break
+        if found is None and element.swivel > 0 and element.tip != "sphere":
+            if not facet:
+                facet.append(_facet_normal(part, point, normal))
+            push = _push(element, float(reach[k]), float(angle[k]), float(tilt[k]))
+            axis = facet[0]
+            # the pad swivels onto the facet only within its swivel of the push
+            if axis is not None and axis @ push >= np.cos(np.radians(tols[e_idx[k]])) - 1e-9:
+                for lift in lifts:
+                    pieces = element_pieces(element, hole_xy[h_i[k]], point[2], reach[k], angle[k],
+                                            backoff=cfg.backoff, normal=axis, lift=lift, tilt=tilt[k])
+                    if not piece_hits_part(pieces, part):
+                        found = (pieces, lift, axis)
+                        break
+        if found is not None:
+            pieces, lift, axis = found
+            out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]),
+                               collision.bvh_model(trimesh.util.concatenate(list(pieces))), lift, float(tilt[k]),
+                               axis))
         if len(out) == _OPTIONS:
             break
     return out
