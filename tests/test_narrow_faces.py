@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pandas as pd
@@ -111,13 +112,14 @@ def test_a_pad_that_cannot_swivel_onto_the_facet_still_collides_in_words():
 
 @pytest.mark.slow
 def test_plate_holes_default_study_builds_a_fixture_that_obeys_the_catalogue(tmp_path, realparts_dir):
-    from shop_files import assert_obeys_catalog
+    from shop_files import assert_obeys_catalog, element_tips
 
     from fixturekit import StudyConfig, run_study
     from fixturekit.report import write_report
 
-    config = StudyConfig(units="mm").replace(**{"setup.up": "0,0,-1", "hardware.snap_top": 3,
-                                                "hardware.build_top": 3})
+    # its best pose (resting on its unfilleted face), no clamp-force refinement, two fixtures snapped
+    config = StudyConfig(units="mm").replace(**{"setup.up": "0,0,-1", "search.refine_rounds": 0,
+                                                "hardware.snap_top": 2, "hardware.build_top": 2})
     result = run_study(realparts_dir / "plate_holes.STL", config)
     write_report(result, tmp_path)
     layouts = pd.read_csv(tmp_path / "layouts.csv", low_memory=False)
@@ -125,3 +127,10 @@ def test_plate_holes_default_study_builds_a_fixture_that_obeys_the_catalogue(tmp
     assert bool(first["buildable"]), first["build_reason"]
     fx, bom = pd.read_csv(tmp_path / "fixture.csv"), pd.read_csv(tmp_path / "bom.csv")
     assert_obeys_catalog(fx, load_catalog(), 0.01 + 1e-3, bom)
+    # the elements' tips are rank 1's contacts mapped by setup.transform
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["hardware"]["catalog"] == "default_catalog.toml"
+    contacts = pd.read_csv(tmp_path / "contacts.csv", low_memory=False)
+    mine = contacts[contacts["layout_id"] == first["layout_id"]].sort_values("contact")
+    T = np.array(summary["setup"]["transform"])
+    np.testing.assert_allclose(element_tips(fx), mine[["x", "y", "z"]].to_numpy() @ T[:3, :3].T + T[:3, 3], atol=0.02)
