@@ -27,6 +27,7 @@ from fixturekit.config import HardwareConfig, resolve_lengths
 from fixturekit.errors import ConfigError
 from fixturekit.hardware.bodies import element_primitives
 from fixturekit.hardware.catalog import catalog_from_dict, load_catalog
+from fixturekit.hardware.placing import place_on_grid
 from fixturekit.hardware.realise import BUILDABLE, realise_contacts
 from fixturekit.report import write_report
 
@@ -182,3 +183,24 @@ def test_the_flange_is_located_in_a_v_with_a_pin_in_a_bolt_hole_and_built_checke
     sheet = (out / "setup.html").read_text()
     assert "<b>B: the round side, in a V" in sheet and "<b>C: the wall of a hole, on a pin" in sheet
     assert "Turn the part until datum <b>C</b>" in sheet
+
+
+def test_a_placement_takes_a_stop_before_a_pin_where_both_reach():
+    """One side contact on a flat face facing -x (inward normal +x): a pin's holder reaches it where
+    it is (moving 0 mm), a flat-padded stop only after the contact slides 2.5 mm along its face to a
+    hole straight behind it. The placement found first takes the stop: a pin counts a pitch."""
+    # a flat-padded stop: its hole straight behind the contact, which lands 2.5 mm off a hole's row
+    # in every offset tried (5 mm steps)
+    catalog = catalog_from_dict({"plate": PLATE, "element": [{**STOP, "tip": "flat"}, PIN]}, source="t.toml")
+    point, normal = np.array([[0.0, 2.5, 20.0]]), np.array([[1.0, 0.0, 0.0]])
+    wall = np.array([[0.0, -30.0, 0.0], [0.0, 30.0, 0.0], [0.0, 30.0, 40.0], [0.0, -30.0, 40.0]])
+    placements, why = place_on_grid(point, normal, ["locator"], catalog, HardwareConfig(), regions=[wall], keep=3)
+    assert placements, why
+    assert placements[0].element[0] == "T-STOP" and placements[0].moved[0] > 0
+    # the stop's hole is behind the contact within the ball's angle
+    p = placements[0].points[0]
+    holes = catalog.plate.holes()[1]
+    d = p[:2] - holes
+    reach = np.linalg.norm(d, axis=1)
+    fits = (reach >= 15.0 - 0.01) & (reach <= 40.0 + 0.01) & (np.abs(d[:, 1]) <= 0.01) & (d[:, 0] > 0)
+    assert fits.any()

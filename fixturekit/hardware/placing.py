@@ -626,8 +626,9 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     Returns
     -------
     placements : list of Placement
-        Least total move first (then the lower seat), the best of each (yaw, seat); only
-        placements where every contact has an element.
+        Least total move first (a pin counting one pitch, so that placements with fewer pins come
+        first), then the lower seat; the best of each (yaw, seat); only placements where every
+        contact has an element.
     reason : str
         "" when some placement was found, else why none was, in words.
     """
@@ -678,7 +679,9 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
             targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits, shapes=shapes,
                                                      outside=outside, insets=insets)
             reached |= np.isfinite(moved).any(axis=0)
-            total = moved.sum(axis=1)
+            # a placement that needs a pin where it could do with stops comes after: a pitch per pin
+            pins = (element >= 0) & table["pin"][np.maximum(element, 0)]
+            total = moved.sum(axis=1) + plate.pitch * pins.sum(axis=1)
             for k in np.flatnonzero(np.isfinite(total)):
                 found.append((float(total[k]), float(seat), yaw, offsets[on_plate][k], targets[k], moved[k],
                               element[k], n_rot))
