@@ -3,7 +3,7 @@
 to (the same targets, moves, elements and holes, bit for bit).
 
 One element at a time per contact, each element's positions, filters and tip check its own
-numpy pass: ``snap_points`` at ``fixturekit`` 943614e (with the locating pins).
+numpy pass: ``snap_points`` at ``fixturekit`` f3e7c94 (with the locating pins and each element's own inset).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from fixturekit.hardware.realise import _check_contacts, _config, _setting, _tab
 
 def snap_points_reference(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, catalog: Catalog, config=None,
                           *, limits: np.ndarray | None = None, outside: np.ndarray | None = None,
-                          shapes: list | None = None):
+                          shapes: list | None = None, insets: np.ndarray | None = None):
     """:func:`fixturekit.hardware.placing.snap_points` (same arguments, same returns), one element at a time."""
     cfg = _config(config)
     points = np.asarray(points, dtype=np.float64)
@@ -66,6 +66,8 @@ def snap_points_reference(points: np.ndarray, normals: np.ndarray, roles: np.nda
         # a pin last, and only where nothing else reaches (the realisation prefers a stop)
         for e in sorted(np.flatnonzero(usable[i]), key=lambda e: table["pin"][e]):
             lim = None if limits is None else limits[:, i]
+            if lim is not None and insets is not None and 0.5 * tip[e] > insets[i]:
+                lim = lim + (0.5 * tip[e] - insets[i]) * np.array([[1.0], [-1.0]])
             if table["pin"][e]:
                 cost, xyz = _pin_positions(p, hole_xy, table, e, tol)
                 cost[np.isfinite(moved[:, i])] = np.inf

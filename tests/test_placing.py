@@ -342,7 +342,7 @@ def test_a_side_contact_on_an_18_degree_slope_moves_along_the_face_not_off_it():
 def _random_snaps(rng, count: int):
     """Random snap_points problems on the shipped catalogue: up, down and side contacts (some on
     slopes a tilting element takes), P moved copies, and half the time the faces' limits, rasters
-    and the part's outline (the arguments place_on_grid passes)."""
+    and the part's outline, and half of those the insets (the arguments place_on_grid passes)."""
     from fixturekit.hardware.placing import _side, _tangent
     from fixturekit.hardware.realise import _table
 
@@ -376,6 +376,8 @@ def _random_snaps(rng, count: int):
                 shapes.append(None if rng.random() < 0.3 else (lo[None] + coords[:, i] - coords[0, i], cell, cells))
             kw["shapes"] = shapes
             kw["outside"] = rng.uniform(-60, 40, (P, len(hole_xy)))
+            if rng.random() < 0.5:           # the limits keep the smallest tip's inset: larger tips go further in
+                kw["insets"] = rng.uniform(0, 5, m)
         yield points, normals, roles, catalog, cfg, kw
 
 

@@ -89,7 +89,8 @@ def _rz(yaw: float) -> np.ndarray:
 
 
 def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, catalog: Catalog, config=None, *,
-                limits: np.ndarray | None = None, outside: np.ndarray | None = None, shapes: list | None = None):
+                limits: np.ndarray | None = None, outside: np.ndarray | None = None, shapes: list | None = None,
+                insets: np.ndarray | None = None):
     """Snap P copies of one layout (moved, not turned) to the grid, all at once.
 
     Why one long function: the contacts are snapped one after another on state that all of them
@@ -120,6 +121,10 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
         (negative inside): a side or down element's post, which rises past the part's underside,
         must stand clear of the part by its radius and ``element_clearance`` (up elements stand
         under the part).
+    insets : (m,) float, optional
+        How far ``limits`` already lie inside each contact's face, mm: an element whose tip's half
+        radius is larger keeps its tip that much further in (so a face narrower than one element's
+        pad still takes an element with a smaller one).
 
     Returns
     -------
@@ -173,7 +178,7 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
     kinds = [min((_ORDER[d] for d in table["direction"][usable[i]]), default=3) for i in range(m)]
     side = _side(normals, table, cfg)
     # where each contact could go does not depend on the others: all at once, then the contacts in turn
-    positions = _positions(points, hole_xy, normals, table, usable, setting, tan_tol, tol, limits)
+    positions = _positions(points, hole_xy, normals, table, usable, setting, tan_tol, tol, limits, tip, insets)
     for i in sorted(range(m), key=lambda k: (kinds[k], k)):
         es, cost, xyz = positions[i]
         best_hole = np.full(P, -1, dtype=np.int64)
@@ -210,7 +215,8 @@ def snap_points(points: np.ndarray, normals: np.ndarray, roles: np.ndarray, cata
 
 
 def _positions(points: np.ndarray, hole_xy: np.ndarray, normals: np.ndarray, table, usable: np.ndarray,
-               setting: np.ndarray, tan_tol: np.ndarray, tol: float, limits: np.ndarray | None) -> list[tuple]:
+               setting: np.ndarray, tan_tol: np.ndarray, tol: float, limits: np.ndarray | None, tip: np.ndarray,
+               insets: np.ndarray | None) -> list[tuple]:
     """Each contact's nearest positions in P positions for every element that fits it, one per hole:
     per contact (the elements ``es`` (E,), cost (E, P, H) in mm, inf where none; the positions
     (E, P, H, 3)), in the order of ``es``.
@@ -219,13 +225,19 @@ def _positions(points: np.ndarray, hole_xy: np.ndarray, normals: np.ndarray, tab
     that do not tilt together (:func:`_side_positions`), its pins (last: :func:`_pin_positions`)
     together; the tilting ones of every contact at their
     settings (``setting`` (m, E) degrees, :func:`_setting`) together (:func:`_tilted_positions`).
-    ``tan_tol`` (E,): the tan of each element's slack off the normal.
+    ``tan_tol`` (E,): the tan of each element's slack off the normal. With ``insets`` (m,) (see
+    :func:`snap_points`) an element whose tip's half radius ``tip`` (E,) exceeds its contact's
+    inset has the contact's ``limits`` that much further in, (E, P, 2, 2) per element.
     """
     out, tilted = [], []
     for i in range(len(normals)):
         # a pin last, and only where nothing else reaches (the realisation prefers a stop)
         es = np.array(sorted(np.flatnonzero(usable[i]), key=lambda e: table["pin"][e]), dtype=np.int64)
         p, lim = points[:, i], None if limits is None else limits[:, i]
+        if lim is not None and insets is not None:
+            grow = 0.5 * tip[es] > insets[i]
+            lim = np.where(grow[:, None, None, None], lim[None] + ((0.5 * tip[es] - insets[i])[:, None, None]
+                                                                   * np.array([[1.0], [-1.0]]))[:, None], lim[None])
         rel = p[:, None, :2] - hole_xy[None]               # (P, H, 2) from each hole to the contact
         cost = np.empty((len(es), len(p), len(hole_xy)))
         xyz = np.empty((*cost.shape, 3))
@@ -234,21 +246,28 @@ def _positions(points: np.ndarray, hole_xy: np.ndarray, normals: np.ndarray, tab
         flat = side & (setting[i, es] == 0)
         ring = ~side & ~pin
         if ring.any():
-            cost[ring], xyz[ring] = _ring_positions(p, hole_xy, table, es[ring], tol, lim)
+            cost[ring], xyz[ring] = _ring_positions(p, hole_xy, table, es[ring], tol, _elements_limits(lim, ring))
         if pin.any():
             cost[pin], xyz[pin] = _pin_positions(p, hole_xy, table, es[pin], tol)
         if flat.any():
-            cost[flat], xyz[flat] = _side_positions(p, rel, normals[i], table, es[flat], tan_tol[es[flat]], tol, lim)
+            cost[flat], xyz[flat] = _side_positions(p, rel, normals[i], table, es[flat], tan_tol[es[flat]], tol,
+                                                    _elements_limits(lim, flat))
         for g in np.flatnonzero(side & ~flat):
             e = es[g]
             tilted.append((cost, xyz, g, p, rel, normals[i], e, _tilted_slack(normals[i], setting[i, e], tan_tol[e]),
-                           float(setting[i, e]), lim))
+                           float(setting[i, e]), _elements_limits(lim, g)))
         out.append((es, cost, xyz))
     if tilted:
         for (cost, xyz, g, *_), (c, x) in zip(tilted, _tilted_positions([t[3:] for t in tilted], table, tol),
                                               strict=True):
             cost[g], xyz[g] = c, x
     return out
+
+
+def _elements_limits(lim: np.ndarray | None, which):
+    """A contact's limits for some of its elements: shared (P, 2, 2) as they are, per element
+    (E, P, 2, 2) those of ``which`` (a mask or an index)."""
+    return lim if lim is None or lim.ndim == 3 else lim[which]
 
 
 def _usable(normals: np.ndarray, roles: np.ndarray, table, cfg) -> np.ndarray:
@@ -310,8 +329,8 @@ def _side_frame(p: np.ndarray, rel: np.ndarray, normal: np.ndarray, h: np.ndarra
     w0, w1 = np.full_like(d0, -np.inf), np.full_like(d0, np.inf)
     if lim is not None:
         shift_t = lateral - (p[:, :2] @ t)[:, None]      # l - (tangent coordinate)
-        w0, w1 = lim[:, None, 0, 0] + shift_t, lim[:, None, 1, 0] + shift_t
-        zlo, zhi = np.maximum(zlo, lim[:, 0, 1]), np.minimum(zhi, lim[:, 1, 1])
+        w0, w1 = lim[..., 0, 0][..., None] + shift_t, lim[..., 1, 0][..., None] + shift_t
+        zlo, zhi = np.maximum(zlo, lim[..., 0, 1]), np.minimum(zhi, lim[..., 1, 1])
     return u, t, slope, d0, lateral, z0, zlo[..., None], zhi[..., None], w0, w1
 
 
@@ -437,9 +456,9 @@ def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, es: np.ndarray, t
     element's range.
     """
     h, r = table["h"][es], table["r"][es]                                  # (E, 2)
-    start = p[:, :2] if lim is None else np.clip(p[:, :2], lim[:, 0], lim[:, 1])
-    rel_in = start[:, None, :] - hole_xy[None]
-    d = np.hypot(rel_in[..., 0], rel_in[..., 1])     # (P, H)
+    start = p[:, :2] if lim is None else np.clip(p[:, :2], lim[..., 0, :], lim[..., 1, :])
+    rel_in = start[..., None, :] - hole_xy
+    d = np.hypot(rel_in[..., 0], rel_in[..., 1])     # (P, H), or (E, P, H) with limits per element
     r_star = np.clip(d, r[:, 0, None, None], r[:, 1, None, None])          # (E, P, H)
     safe = np.where(d > 0, d, 1.0)
     direction = np.where((d > 0)[..., None], rel_in / safe[..., None], np.array([1.0, 0.0]))
@@ -447,7 +466,7 @@ def _ring_positions(p: np.ndarray, hole_xy: np.ndarray, table, es: np.ndarray, t
     cost = np.linalg.norm(xy - p[:, None, :2], axis=-1)
     cost[(p[:, 2] < h[:, :1] - tol) | (p[:, 2] > h[:, 1:] + tol)] = np.inf
     if lim is not None:
-        cost[np.any((xy < lim[:, None, 0] - tol) | (xy > lim[:, None, 1] + tol), axis=-1)] = np.inf
+        cost[np.any((xy < lim[..., None, 0, :] - tol) | (xy > lim[..., None, 1, :] + tol), axis=-1)] = np.inf
     xyz = np.concatenate([xy, np.broadcast_to(p[:, None, 2:], (*xy.shape[:-1], 1))], axis=-1)
     return cost, xyz
 
@@ -716,7 +735,7 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         from their edges, :func:`_face_raster`: off an L-shaped face's notch and a face's holes).
         (To within a raster cell: the caller projects the snapped contacts back onto their faces.)
     inset : float
-        mm; each contact keeps at least half its elements' largest tip radius from the extent's edge.
+        mm; each contact keeps at least this, and half its element's tip radius, from the extent's edge.
     steps : int
         Offsets tried along each grid axis within one pitch.
     keep : int
@@ -725,8 +744,9 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     Returns
     -------
     placements : list of Placement
-        Least total move first (then the lower seat), the best of each (yaw, seat); only
-        placements where every contact has an element.
+        Least total move first (a pin counting one pitch, so that placements with fewer pins come
+        first), then the lower seat; the best of each (yaw, seat); only placements where every
+        contact has an element.
     reason : str
         "" when some placement was found, else why none was, in words.
     """
@@ -739,9 +759,11 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
     for i in np.flatnonzero(~usable.any(axis=1)):
         return [], direction_reason(i, normals[i], roles[i], table, cfg)
     # a tip stays half its radius inside its face's extent (a pad mostly on the face; a ball beside
-    # a wall would touch the wall): the projection onto the face decides the rest
+    # a wall would touch the wall): the projection onto the face decides the rest. The limits keep
+    # the smallest fitting tip's inset and snap_points each larger tip's own: the largest for all
+    # would refuse a narrow edge face (a 6 mm plate edge) an element with a small pad
     tips = np.array([e.tip_radius for e in catalog.elements])
-    insets = np.maximum(inset, [0.5 * float(tips[usable[i]].max()) for i in range(len(points))])
+    insets = np.maximum(inset, [0.5 * float(tips[usable[i]].min()) for i in range(len(points))])
     seats = np.unique(np.round(_seats(points, usable, table, cfg.position_tol), 9))
     if len(seats) == 0:
         return [], "no seat height puts every up and down contact within an element's height range"
@@ -774,9 +796,12 @@ def place_on_grid(points: np.ndarray, normals: np.ndarray, roles, catalog: Catal
         shapes = None if rasters is None else [
             None if r is None else (r[0][None] + moves[:, i, 0], r[1], r[2]) for i, r in enumerate(rasters)]
         targets, moved, element, _ = snap_points(moved_pts, n_rot, roles, catalog, cfg, limits=limits, shapes=shapes,
-                                                 outside=None if outside is None else np.tile(outside, (len(seats), 1)))
+                                                 outside=None if outside is None else np.tile(outside, (len(seats), 1)),
+                                                 insets=insets)
         reached |= np.isfinite(moved).any(axis=0)
-        total = moved.sum(axis=1)
+        # a placement that needs a pin where it could do with stops comes after: a pitch per pin
+        pins = (element >= 0) & table["pin"][np.maximum(element, 0)]
+        total = moved.sum(axis=1) + plate.pitch * pins.sum(axis=1)
         for k in np.flatnonzero(np.isfinite(total)):
             found.append((float(total[k]), float(shift[k, 2]), yaw, offsets[on_plate][k % n_off], targets[k], moved[k],
                           element[k], n_rot))
