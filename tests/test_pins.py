@@ -29,7 +29,9 @@ from fixturekit.hardware.bodies import element_primitives
 from fixturekit.hardware.catalog import catalog_from_dict, load_catalog
 from fixturekit.hardware.placing import place_on_grid
 from fixturekit.hardware.realise import BUILDABLE, realise_contacts
+from fixturekit.io.part import part_from_mesh
 from fixturekit.report import write_report
+from fixturekit.study.evaluate import Timer, evaluate_contacts
 
 PLATE = {"pitch": 50.0, "hole_diameter": 16.0, "size": [400.0, 300.0], "thickness": 20.0}
 PIN = {"id": "T-PIN-6", "role": "locator", "direction": "side", "pin": True, "height": [12.0, 90.0],
@@ -204,3 +206,20 @@ def test_a_placement_takes_a_stop_before_a_pin_where_both_reach():
     reach = np.linalg.norm(d, axis=1)
     fits = (reach >= 15.0 - 0.01) & (reach <= 40.0 + 0.01) & (np.abs(d[:, 1]) <= 0.01) & (d[:, 0] > 0)
     assert fits.any()
+
+
+def test_a_moved_contact_on_a_pinned_face_is_checked_for_a_pin_as_its_candidates_were():
+    """A layout given as contacts (a refined or snapped one) with a contact on a through hole's wall:
+    the fixel on its normal crosses the hole (COLLIDES or NO_ACCESS); on a face the study's pins use
+    (``pin_faces``) the pin from the plate reaches it, and the layout is accessible."""
+    part = part_from_mesh(_plate_with_holes(), name="holes.stl")
+    config = resolve_lengths(StudyConfig().replace(**{"fixel.tip_radius": 1.5, "fixel.length": 10.0}), 100.0)
+    wall, n = _wall((-30.0, 0.0), 5.0, 90.0, 7.5)
+    top = [np.array([x, y, 15.0]) for x, y in ((10.0, 20.0), (40.0, -20.0), (-40.0, -20.0))]
+    points = np.array([[wall, *top]])
+    normals = np.array([[n] + [np.array([0.0, 0.0, -1.0])] * 3])
+    face_id = np.array([[7, 1, 1, 1]])
+    args = (part, 8, points, normals, face_id, config, Timer(), np.zeros(0, dtype=np.int64), "refined")
+    without, _, _ = evaluate_contacts(*args)
+    pinned, _, _ = evaluate_contacts(*args, pin_faces=np.array([7]))
+    assert without.access_status[0] in ("COLLIDES", "NO_ACCESS") and pinned.access_status[0] == "OK"

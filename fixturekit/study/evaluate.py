@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from .. import status
-from ..access.checks import check_candidates, check_layouts
+from ..access.checks import check_candidates, check_layouts, pin_reach, with_pins
 from ..closure.ray_shooting import lp_attempts
 from ..config import StudyConfig
 from ..fixture.locating import locator_rank
@@ -139,11 +139,14 @@ class Evaluator:
 
 
 def evaluate_contacts(part, n_faces: int, points, normals, face_id, config: StudyConfig, timer: Timer,
-                      keep_free_triangles: np.ndarray, origin: str, workers: StudyWorkers | None = None):
+                      keep_free_triangles: np.ndarray, origin: str, workers: StudyWorkers | None = None,
+                      pin_faces=None):
     """Score and access-check layouts given as contacts (K, m, 3) off the candidate set.
 
     Returns ``(records, candidate set, origin)`` for :func:`fixturekit.study.tabulate.layout_tables`;
-    every contact gets the same per-candidate FCL checks as the candidates had.
+    every contact gets the same per-candidate FCL checks as the candidates had: on ``pin_faces``
+    (:attr:`RefineContext.pin_faces <fixturekit.study.refining.RefineContext>`) a contact the fixel
+    cannot reach is reached if a pin from the plate is (:func:`~fixturekit.access.checks.pin_reach`).
     """
     K, m, _ = points.shape
     flat_p = np.ascontiguousarray(points.reshape(-1, 3))
@@ -154,6 +157,10 @@ def evaluate_contacts(part, n_faces: int, points, normals, face_id, config: Stud
                             spacing=float("nan"), inset=0.0, usable=usable)
     with timer("access"):
         access = check_candidates(part.mesh, flat_p, flat_n, config, keep_free_triangles=keep_free_triangles)
+        if pin_faces is not None and len(pin_faces):
+            shut = np.flatnonzero(np.isin(contacts.face_id, pin_faces)
+                                  & np.isin(np.asarray(access.status), (status.COLLIDES, status.NO_ACCESS)))
+            access = with_pins(access, shut[pin_reach(part.mesh, flat_p[shut], flat_n[shut], config)])
     evaluator = Evaluator(contacts, access, config, timer, prune=False, workers=workers)
     evaluator(np.arange(K * m, dtype=np.int64).reshape(K, m))
     return evaluator.merged(), contacts, origin

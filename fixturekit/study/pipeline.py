@@ -150,9 +150,10 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
                 run = _scheme_records(ctx, cand_access, pose_config)
             if run.access is not None:
                 # its layouts stop the spin with a pin in a hole: those candidates are usable now
+                pinned = np.setdiff1d(np.flatnonzero(np.asarray(run.access.status) == status.OK), usable)
                 cand_access = run.access
                 usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
-                ctx = dataclasses.replace(ctx, usable=usable)
+                ctx = dataclasses.replace(ctx, usable=usable, pin_faces=np.unique(candidates.face_id[pinned]))
         score = _best_key(run.records, pose_config)
         tried.append({"up": list(pose.up), "source": pose.source, "probability": pose.probability,
                       "layouts": int(sum(len(r) for r, _, _ in run.records)),
@@ -318,7 +319,8 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     used = np.intersect1d(pins, built.layouts)
     if len(used):
         cand_access = with_pins(cand_access, used)
-        ctx = dataclasses.replace(ctx, usable=np.union1d(ctx.usable, used))
+        ctx = dataclasses.replace(ctx, usable=np.union1d(ctx.usable, used),
+                                  pin_faces=np.unique(candidates.face_id[used]))
     info = {"scheme": config.fixture.scheme, "datum_triples": built.triples, "layouts": len(built.layouts),
             "round_side": built.round_side,
             "refined": 0, "reason": built.reason, "clamp_lps": 0}
@@ -450,7 +452,7 @@ def _refine_fixtures(ctx: RefineContext, config: StudyConfig, layouts: np.ndarra
         return None, result.evaluated
     rec, contacts, origin = evaluate_contacts(ctx.part, len(ctx.faces.area), result.points[better],
                                               result.normals[better], result.face_id[better], config, ctx.timer,
-                                              ctx.keep_free_triangles, "refined", ctx.workers)
+                                              ctx.keep_free_triangles, "refined", ctx.workers, pin_faces=ctx.pin_faces)
     rec = rec.with_roles(roles[better])
     with ctx.timer("clamping"):
         rec = score_fixture(rec, result.points[better], result.normals[better], loads, config, workers=ctx.workers,

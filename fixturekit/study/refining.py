@@ -11,7 +11,7 @@ so a refined layout is reported only as what the exact checks say of it.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,6 +40,9 @@ class RefineContext:
     keep_free_triangles: np.ndarray
     timer: Timer
     workers: StudyWorkers
+    #: faces whose contacts a locating pin from the plate reaches (bolt holes a scheme's spin stop
+    #: uses): a refined or snapped contact on one is checked for a pin as its candidates were
+    pin_faces: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def refine_choice(outcome, candidates, config: StudyConfig) -> np.ndarray:
@@ -118,7 +121,7 @@ def refine_and_rescore(ctx: RefineContext, config: StudyConfig, points: np.ndarr
     kept = _take(result, keep)
     rec, contacts, origin = evaluate_contacts(ctx.part, len(ctx.faces.area), kept.points, kept.normals,
                                               kept.face_id, config, ctx.timer, ctx.keep_free_triangles,
-                                              "refined", ctx.workers)
+                                              "refined", ctx.workers, pin_faces=ctx.pin_faces)
     if roles is not None:
         rec = rec.with_roles(np.asarray(roles)[keep])
     return (rec, contacts, origin), kept

@@ -213,7 +213,7 @@ def snap_fixtures(ctx: RefineContext, config: StudyConfig, records: list, loads:
         return None, {}
     pts, nrm, fid, roles = np.stack(out_p), np.stack(out_n), np.stack(out_f), np.stack(out_r)
     rec, contacts, origin = evaluate_contacts(ctx.part, len(ctx.faces.area), pts, nrm, fid, config, ctx.timer,
-                                              ctx.keep_free_triangles, "snapped", ctx.workers)
+                                              ctx.keep_free_triangles, "snapped", ctx.workers, pin_faces=ctx.pin_faces)
     rec = rec.with_roles(roles)
     with ctx.timer("clamping"):
         rec = score_fixture(rec, pts, nrm, loads, config, workers=ctx.workers, symmetry=ctx.part.revolution)
