@@ -141,3 +141,12 @@ def locator_rank(points, normals):
     J = np.concatenate([n, np.cross(p - c, n) / s], axis=1)
     sv = np.linalg.svd(J, compute_uv=False)
     return int(np.sum(sv > 1e-3 * sv[0]))
+
+
+def files_closed_and_held(points, normals, roles, summary, clamp_forces, mu=0.3, sides=8):
+    """From a study's files: (closed, p) of its contacts by qhull, and whether the preloads
+    ``clamp_forces`` hold every load case of summary.json's ``loads`` (:func:`clamp_lp`)."""
+    closed, p = qhull_closure(points, normals, mu=mu, sides=sides)
+    loads = np.array([[*case["force"], *case["moment"]] for case in summary["loads"]])
+    _, _, held = clamp_lp(points, normals, roles, loads, mu=mu, sides=sides, fixed=clamp_forces)
+    return closed, p, bool(np.all(held))

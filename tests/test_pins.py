@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
-from independent import clamp_lp, qhull_closure
+from independent import files_closed_and_held, locator_rank
 from shop_files import assert_obeys_catalog, element_tips
 
 from fixturekit import StudyConfig, run_study
@@ -118,10 +118,6 @@ def test_a_hole_wall_gets_a_pin_and_a_flat_side_a_stop():
     assert r.hole_xy[1, 0] < side[0] and np.isclose(r.angle[1], 0.0, atol=10.0)
 
 
-def _jacobian(points, normals):
-    return np.concatenate([normals, np.cross(points, normals)], axis=1)
-
-
 def test_the_flange_is_located_in_a_v_with_a_pin_in_a_bolt_hole_and_built_checked_from_its_files(parts_dir, tmp_path):
     """The example flange (a disc of diameter 100 x 15, six bolt holes of diameter 10 on a 75 pitch
     circle) has no three flat datums. A default study with one pose and fewer layouts snapped and
@@ -164,14 +160,10 @@ def test_the_flange_is_located_in_a_v_with_a_pin_in_a_bolt_hole_and_built_checke
     assert away @ n_pin[:2] >= np.cos(np.radians(8.0))             # into the material, away from the hole's axis
     # it stops the spin: its normal has a lever about the flange's axis
     assert abs(np.cross(p_pin, n_pin)[2]) / np.linalg.norm(p_pin[:2]) >= np.sin(np.radians(5.0))
-    s = np.linalg.svd(_jacobian(pts[loc], nrm[loc]), compute_uv=False)
-    assert s[5] > 1e-3 * s[0]
-    closed, p = qhull_closure(pts, nrm, mu=config.mu, sides=config.cone_sides)
-    assert closed and p == pytest.approx(best["p"], rel=1e-5, abs=1e-7)
-    loads = np.array([[*case["force"], *case["moment"]] for case in summary["loads"]])
+    assert locator_rank(pts[loc], nrm[loc]) == 6
     forces = mine.loc[mine["role"] == "clamp", "clamp_force"].to_numpy(float)
-    _, _, held = clamp_lp(pts, nrm, roles, loads, mu=config.mu, sides=config.cone_sides, fixed=forces)
-    assert held.all()
+    closed, p, held = files_closed_and_held(pts, nrm, roles, summary, forces, mu=config.mu, sides=config.cone_sides)
+    assert closed and p == pytest.approx(best["p"], rel=1e-5, abs=1e-7) and held
     fx = pd.read_csv(out / "fixture.csv")
     catalog = load_catalog(None)
     assert_obeys_catalog(fx, catalog, 0.01 + 1e-3, pd.read_csv(out / "bom.csv"))

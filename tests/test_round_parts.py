@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import trimesh
-from independent import clamp_lp, qhull_closure
+from independent import clamp_lp, files_closed_and_held
 from scipy.linalg import null_space
 from shop_files import assert_obeys_catalog, element_tips
 
@@ -185,12 +185,10 @@ def test_a_standing_cylinder_is_located_in_a_v_and_built_checked_from_its_files(
     _, s, vt = np.linalg.svd(J)
     assert s[4] > 1e-2 * s[0]
     assert abs(float(vt[-1] @ _spin(np.zeros(3), Z))) == pytest.approx(1.0, abs=1e-6)
-    closed, p = qhull_closure(pts, nrm, mu=config.mu, sides=config.cone_sides)
-    assert closed and p == pytest.approx(best["p"], rel=1e-5, abs=1e-7)
-    loads = np.array([[*case["force"], *case["moment"]] for case in summary["loads"]])
     forces = mine.loc[mine["role"] == "clamp", "clamp_force"].to_numpy(float)
-    _, _, held = clamp_lp(pts, nrm, roles, loads, mu=config.mu, sides=config.cone_sides, fixed=forces)
-    assert held.all()
+    closed, p, held = files_closed_and_held(pts, nrm, roles, summary, forces, mu=config.mu, sides=config.cone_sides)
+    assert closed and p == pytest.approx(best["p"], rel=1e-5, abs=1e-7) and held
+    loads = np.array([[*case["force"], *case["moment"]] for case in summary["loads"]])
     status, least, _ = clamp_lp(pts, nrm, roles, loads, mu=config.mu, sides=config.cone_sides)
     assert status == 0 and best["min_clamp_force"] == pytest.approx(least, rel=0.01)
     fx = pd.read_csv(out / "fixture.csv")

@@ -150,10 +150,9 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
                 run = _scheme_records(ctx, cand_access, pose_config)
             if run.access is not None:
                 # its layouts stop the spin with a pin in a hole: those candidates are usable now
-                pinned = np.setdiff1d(np.flatnonzero(np.asarray(run.access.status) == status.OK), usable)
                 cand_access = run.access
                 usable = np.flatnonzero(np.asarray(cand_access.status) == status.OK)
-                ctx = dataclasses.replace(ctx, usable=usable, pin_faces=np.unique(candidates.face_id[pinned]))
+                ctx = dataclasses.replace(ctx, usable=usable, pin_faces=run.pin_faces)
         score = _best_key(run.records, pose_config)
         tried.append({"up": list(pose.up), "source": pose.source, "probability": pose.probability,
                       "layouts": int(sum(len(r) for r, _, _ in run.records)),
@@ -226,6 +225,8 @@ class _Run:
     placements: dict = field(default_factory=dict)
     #: the candidate access verdicts with the pins the scheme's layouts use (None: unchanged)
     access: object = None
+    #: the faces of those pins (:attr:`RefineContext.pin_faces`)
+    pin_faces: np.ndarray | None = None
 
 
 def _best_key(records: list, config: StudyConfig) -> float:
@@ -343,7 +344,7 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
             if refined is not None:
                 out.append(refined)
                 info["refined"] = len(refined[0])
-        return _Run(out, lp, scheme=info, access=cand_access if len(used) else None)
+        return _Run(out, lp, scheme=info, access=cand_access if len(used) else None, pin_faces=ctx.pin_faces)
     _, loads = load_wrenches(config, ctx.part)
     with ctx.timer("clamping"):
         rec = score_fixture(rec, candidates.points[built.layouts], candidates.normals[built.layouts], loads, config,
@@ -354,7 +355,7 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     fit = np.flatnonzero(keys < UNFIT)
     top = fit[np.argsort(keys[fit], kind="stable")[: min(sc.refine_top, _FIXTURE_REFINE_TOP)]]
     return _Run(out, lp, scheme=info, to_refine=(built.layouts[top], built.roles[top], loads),
-                access=cand_access if len(used) else None)
+                access=cand_access if len(used) else None, pin_faces=ctx.pin_faces)
 
 
 def _catalogs(config: StudyConfig) -> list:
