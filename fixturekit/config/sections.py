@@ -464,6 +464,13 @@ class SetupConfig:
     up: str = "auto"
     #: stable poses "auto" tries, most probable first
     poses: int = 3
+    #: a stable pose the part seldom rests in (probability under a quarter of the most probable
+    #: pose's: on its side) is set up only when its best fixture's total clamp force (or p) is at
+    #: most 1 - this share of the best pose it rests in often (0: the least force wins)
+    seldom_pose_margin: float = 0.2
+    #: poses refined and built in turn, best first, until one builds from the catalogue (1: only
+    #: the best; each more costs a refinement, a snap and a build where the first builds nothing)
+    build_poses: int = 1
     #: the workpiece material whose density gives the part's weight (one of MATERIALS);
     #: fixture.density or fixture.mass override it
     material: str = "steel"
@@ -482,6 +489,8 @@ class SetupConfig:
         if str(self.up).strip().lower() != "auto":
             parse_direction(self.up, "setup.up")
         check_int(self.poses, "setup.poses", low=1, high=12)
+        check_range(self.seldom_pose_margin, "setup.seldom_pose_margin", "[0, 1)")
+        check_int(self.build_poses, "setup.build_poses", low=1, high=12)
         check(self.material in MATERIALS, "setup.material",
               f"must be one of {', '.join(MATERIALS)}, got {self.material!r}")
         check_range(self.disturbance_force, "setup.disturbance_force", "[0, inf)", what="a force", unit="in N")

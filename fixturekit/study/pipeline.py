@@ -36,7 +36,7 @@ from .records import LayoutRecords
 from .refining import RefineContext, refine_and_rescore, refine_choice
 from .results import StudyResult
 from .seeds import best_layouts, extend_layouts, seed_contacts, snap_to_candidates
-from .setup import candidate_poses, setup_transform, with_pose
+from .setup import candidate_poses, pose_order, setup_transform, with_pose
 from .snapping import footprint, setup_mm, snap_fixtures
 from .tabulate import (
     faces_table,
@@ -130,7 +130,7 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
     poses = candidate_poses(part, config, faces)
     t_search = time.perf_counter()
     seeds = seed_contacts(part, faces, surface, seed_layouts) if seed_layouts is not None else {}
-    tried, best, lp = [], None, np.zeros(2, dtype=np.int64)
+    tried, runs, lp = [], [], np.zeros(2, dtype=np.int64)
     # the free scheme (a grasp) takes the first pose for its weight; a scheme tries each pose
     # every check but the baseplate's is the same in each pose: the candidates are checked once
     with timer("access"):
@@ -156,28 +156,31 @@ def _run_study(part_or_path, config: StudyConfig, progress, seed_layouts, pool: 
         score = _best_key(run.records, pose_config)
         tried.append({"up": list(pose.up), "source": pose.source, "probability": pose.probability,
                       "layouts": int(sum(len(r) for r, _, _ in run.records)),
-                      "best_key": None if not np.isfinite(score) else float(score)})
+                      "best_key": None if not np.isfinite(score) else float(score), "built": None})
         lp += run.lp
-        if best is None or score < best[0]:
-            best = (score, pose, pose_config, cand_access, usable, run, ctx)
-    _, pose, config, cand_access, usable, run, ctx = best
-    # only the chosen pose is refined (the poses are compared by their scheme layouts' best)
-    run = _refined_run(ctx, config, run)
-    timer.timings["search"] = time.perf_counter() - t_search
+        runs.append((score, pose, pose_config, cand_access, usable, run, ctx))
     # a broken solver is an error, not "no layout found"
     check_solver_health(int(lp[0]), int(lp[1]), config.closure)
-    # the catalogues in turn (the default, then the small-parts plate for a small part it cannot
-    # build, when something was ranked) until rank 1 is built: each snaps the best fixtures to its grid
-    staged, tried_catalogs = None, []
-    for k, catalog in enumerate(catalogs or [None]):
-        if k and (not _fits_small_plate(part, pose.up, catalog) or staged[1]["rank"].notna().sum() == 0):
+    # the poses in order (pose_order: the least clamp force, a pose the part seldom rests in only
+    # when clearly better); the first is refined and built, and the next when it builds nothing,
+    # up to setup.build_poses
+    order = pose_order([r[1] for r in runs], [r[0] for r in runs], config.setup.seldom_pose_margin)
+    chosen = None
+    for n, i in enumerate(order[: config.setup.build_poses]):
+        if n and not np.isfinite(runs[i][0]):
             break
-        stage = _fixture_stage(ctx, config, run, pose, catalog, t_search)
-        tried_catalogs.append(catalog)
-        if staged is None or stage[-1] is not None:
-            staged = stage
-        if stage[-1] is not None:
+        _, pose_i, config_i, access_i, usable_i, run_i, ctx_i = runs[i]
+        run_i = _refined_run(ctx_i, config_i, run_i)
+        timer.timings["search"] = time.perf_counter() - t_search
+        staged_i, catalogs_i = _build_stages(ctx_i, config_i, run_i, pose_i, catalogs, part, t_search)
+        built = staged_i[-1] is not None
+        if catalogs:
+            tried[i]["built"] = built
+        if chosen is None or built:
+            chosen = (pose_i, config_i, access_i, usable_i, ctx_i, staged_i, catalogs_i)
+        if built or not catalogs or staged_i[1]["rank"].notna().sum() == 0:
             break
+    pose, config, cand_access, usable, ctx, staged, tried_catalogs = chosen
     run, table, contacts, fixture_info, hardware, shop = staged
     if hardware is not None:
         hardware["catalogs_tried"] = [c.source for c in tried_catalogs]
@@ -356,6 +359,24 @@ def _scheme_records(ctx: RefineContext, cand_access, config: StudyConfig) -> _Ru
     top = fit[np.argsort(keys[fit], kind="stable")[: min(sc.refine_top, _FIXTURE_REFINE_TOP)]]
     return _Run(out, lp, scheme=info, to_refine=(built.layouts[top], built.roles[top], loads),
                 access=cand_access if len(used) else None, pin_faces=ctx.pin_faces)
+
+
+def _build_stages(ctx: RefineContext, config: StudyConfig, run: _Run, pose, catalogs: list, part, t_search: float):
+    """One pose's fixture stages with the catalogues in turn (the default, then the small-parts plate
+    for a small part it cannot build, when something was ranked) until rank 1 is built: each snaps
+    the best fixtures to its grid. (staged, the catalogues tried); staged[-1] (the shop) is None
+    unless rank 1 was built."""
+    staged, tried = None, []
+    for k, catalog in enumerate(catalogs or [None]):
+        if k and (not _fits_small_plate(part, pose.up, catalog) or staged[1]["rank"].notna().sum() == 0):
+            break
+        stage = _fixture_stage(ctx, config, run, pose, catalog, t_search)
+        tried.append(catalog)
+        if staged is None or stage[-1] is not None:
+            staged = stage
+        if stage[-1] is not None:
+            break
+    return staged, tried
 
 
 def _catalogs(config: StudyConfig) -> list:

@@ -2,7 +2,8 @@
 
 ``setup.up`` names it, or "auto" lets the study try the part's stable resting poses
 (:func:`trimesh.poses.compute_stable_poses`, most probable first) and keep the one whose fixture
-ranks best. :func:`setup_transform` is the 4x4 matrix from part coordinates to the set-up frame
+ranks best (:func:`pose_order`: a pose the part seldom rests in must be clearly better than one it
+rests in often, and the study builds the next pose when the first builds nothing). :func:`setup_transform` is the 4x4 matrix from part coordinates to the set-up frame
 (+z up, x and y on the plate, the origin under the centre of mass on the plane of the part's lowest
 point), which summary.json records.
 """
@@ -19,10 +20,12 @@ from ..errors import ConfigError
 from ..fixture.columns import setup_axes
 from ..geometry.candidates import keep_free_faces
 
-__all__ = ["Pose", "candidate_poses", "setup_transform", "with_pose"]
+__all__ = ["Pose", "candidate_poses", "pose_order", "setup_transform", "with_pose"]
 
 #: poses whose up directions are closer than this (degrees) are one pose
 _SAME_POSE_DEG = 5.0
+#: a stable pose is *seldom* when its probability is under this share of the most probable pose's
+_SELDOM_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,26 @@ def _named_primary_up(config: StudyConfig, faces) -> np.ndarray | None:
         return None
     f = max(ids, key=lambda k: faces.area[k])
     return -np.asarray(faces.normal[f], dtype=float) / np.linalg.norm(faces.normal[f])
+
+
+def pose_order(poses: list[Pose], keys, margin: float) -> list[int]:
+    """The poses' indices, the one to build first: least key (a fixture's total clamp force, or p),
+    a seldom pose's key counted ``1 / (1 - margin)`` times.
+
+    A part laid on its side rests there seldom (trimesh's probability of the pose, under a quarter
+    of the most probable one's); a shop sets it on a face it rests on often unless the other is
+    clearly better. So the idler riser, whose best fixture stands on its 12.7 mm edge at 385 N
+    against 400 N laid flat, is laid flat (with ``setup.seldom_pose_margin`` 0.2: 385 N is not
+    under 0.8 x 400 N). Poses without a fixture (key inf) come last, in the given order.
+    """
+    probs = [1.0 if pose.probability is None else float(pose.probability) for pose in poses]
+    top = max(probs, default=1.0)
+
+    def weighted(k: int) -> float:
+        key = float(keys[k])
+        return key / (1.0 - margin) if probs[k] < _SELDOM_SHARE * top and np.isfinite(key) else key
+
+    return sorted(range(len(poses)), key=lambda k: (weighted(k), k))
 
 
 def with_pose(config: StudyConfig, pose: Pose) -> StudyConfig:
