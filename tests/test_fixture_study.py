@@ -235,3 +235,26 @@ def test_no_scheme_clamp_pushes_up_from_under_the_part(parts_dir):
     assert len(clamps) and r.best is not None
     cos_primary = np.cos(np.radians(r.config.setup.primary_angle_deg))
     assert (clamps[["nx", "ny", "nz"]].to_numpy() @ up < cos_primary).all()
+
+
+def test_a_rank_1_beyond_the_error_limit_is_said_to_locate_poorly():
+    """The rear case's rank 1 moves the part 31.3 mm for +/-0.136 mm locators (230 tolerances, over
+    fixture.error_limit's 50): the first line says so, where 0.466 mm (4.5 tolerances) reads as usual."""
+    from fixturekit.study.tabulate import verdict
+
+    config = StudyConfig().replace(**{"fixture.tolerance": 0.136})
+    contacts = pd.DataFrame({"layout_id": [7] * 4, "contact": range(4), "face_id": [0, 0, 2, 5],
+                             "role": ["locator", "locator", "locator", "clamp"]})
+
+    def first_line(error):
+        table = pd.DataFrame({"layout_id": [7], "rank": [1.0], "locating_rank": [6], "clamp_holds": [True],
+                              "min_clamp_force": [476.0], "position_error": [error], "p": [0.479]})
+        return verdict(table, contacts, {"units": "mm", "loads": [{}] * 13}, config)
+
+    poor = first_line(31.3)
+    assert poor.startswith("Locates the part poorly (3-2-1 on faces 0, 2); ")
+    assert "position error 31.3 mm for +/-0.136 mm locators, 230 times their tolerance (over fixture.error_limit, 50)" \
+        in poor
+    good = first_line(0.466)
+    assert good.startswith("Locates the part (3-2-1 on faces 0, 2); ") and "poorly" not in good
+    assert "position error 0.466 mm for +/-0.136 mm locators; " in good and "times" not in good

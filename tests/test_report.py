@@ -813,3 +813,20 @@ def test_the_details_panel_reads_a_rounding_zero_as_zero():
                              for k, x in enumerate([5.6e-14, 40.0, 1e-6])])
     rows = report_html._layout_details(ranked, contacts)["3"]["contacts"]
     assert [r[3] for r in rows] == [0.0, 40.0, 1e-6] and {r[5] for r in rows} == {0.0} and rows[0][6] == 0.0
+
+
+def test_the_verdict_box_is_amber_for_a_fixture_that_cannot_be_built_or_locates_poorly():
+    """Green only for a part located, held and built; red where it is not located or not held."""
+    from fixturekit.report.html import verdict_class
+
+    built = ("Locates the part (3-2-1 on faces 2, 1, 0); holds the 13 load cases with 3 clamps, 284 N in total; "
+             "position error 0.466 mm for +/-0.104 mm locators; force closure p = 0.259. Built from "
+             "default_catalog.toml: 9 elements on the baseplate grid (setup.html, fixture.csv, bom.csv).")
+    assert verdict_class(built) == "good"
+    assert verdict_class(built.split(" Built from")[0]) == "good"          # no catalogue: no build asked
+    unbuilt = built.split(" Built from")[0] + " Not buildable from default_catalog.toml: its contacts are off the grid."
+    assert verdict_class(unbuilt) == "mixed"
+    assert verdict_class(built.replace("Locates the part (", "Locates the part poorly (")) == "mixed"
+    assert verdict_class("Does not locate the part (3-2-1 on faces 0, 2, 5: locator rank 5); ...") == "bad"
+    assert verdict_class(built.replace("holds the 13 load cases", "does not hold the 13 load cases")) == "bad"
+    assert verdict_class("No fixture found: no layout is accessible and force closure") == "bad"

@@ -31,7 +31,7 @@ from .writers import json_text
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["CATEGORY_TEXT", "VIEWER_FILE", "VIEWER_VERSION", "render_report", "viewer_script"]
+__all__ = ["CATEGORY_TEXT", "VIEWER_FILE", "VIEWER_VERSION", "render_report", "verdict_class", "viewer_script"]
 
 #: the vendored viewer (fixturekit/report/assets/)
 VIEWER_FILE = "model-viewer-umd.min.js"
@@ -197,13 +197,22 @@ def _hardware_line(hardware: dict | None) -> str:
             + (f"; not buildable: {why}" if why else "") + ".</span>")
 
 
+def verdict_class(verdict: str) -> str:
+    """The verdict box's colour: "bad" (red) for a part not located or not held, "mixed" (amber) for
+    one located and held but not buildable from the catalogue or located poorly, else "good"."""
+    text = str(verdict)
+    if text.startswith(("Does not", "No fixture")) or "does not hold" in text:
+        return "bad"
+    if text.startswith("Locates the part poorly") or " Not buildable from " in text:
+        return "mixed"
+    return "good"
+
+
 def _verdict(summary: dict, layouts: pd.DataFrame, units: str) -> str:
     best = summary.get("best")
     if best and summary.get("verdict") and summary.get("config", {}).get("fixture", {}).get("scheme") != "free":
         # the study's answer in words first (what a shop needs to know), then the closure figures
-        good = not str(summary["verdict"]).startswith(("Does not", "No fixture")) and \
-            "does not hold" not in str(summary["verdict"])
-        return (f'<div class="verdict {"good" if good else "bad"}" id="verdict"><strong>{esc(summary["verdict"])}</strong>'
+        return (f'<div class="verdict {verdict_class(summary["verdict"])}" id="verdict"><strong>{esc(summary["verdict"])}</strong>'
                 f'<br><span class="muted">Layout #{int(best["layout_id"])}: '
                 + (f'p &le; {esc(fmt_value(best["p"]))} (below the LP\'s certified accuracy)' if best.get("p_is_bound")
                    else f'p = {esc(fmt_value(best["p"]))}, safety factor {esc(fmt_value(best["safety_factor"]))}')

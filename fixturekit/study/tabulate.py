@@ -210,10 +210,6 @@ def _round_down(value: float) -> float:
     return float(np.floor(value / scale) * scale)
 
 
-def _num(value: float) -> str:
-    return f"{value:.3g}"
-
-
 def _collides_advice(counts: dict, config: StudyConfig) -> str:
     """What to change when every candidate's fixel collides: the clearance the bodies do keep, or a slimmer body."""
     u, fx, need = config.units, config.fixel, config.access.part_clearance
@@ -415,7 +411,8 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
 
     For example "Locates the part (3-2-1 on faces 3, 7, 12); holds the 13 load cases with 3
     clamps, 410 N in total; position error 0.012 mm for +/-0.01 mm locators; force closure
-    p = 0.23."
+    p = 0.23." A rank 1 whose position error exceeds ``fixture.error_limit`` tolerances "Locates
+    the part poorly", and the position error says how many tolerances it is.
     """
     units = summary.get("units", config.units)
     ranked = table[table["rank"].notna()].sort_values("rank")
@@ -445,7 +442,7 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
     if pd.notna(lrank) and int(lrank) == 6 and spin:
         parts.append(f"Locates the part ({where}; its spin about its axis, which moves no surface, is left free)")
     elif pd.notna(lrank) and int(lrank) == 6:
-        parts.append(f"Locates the part ({where})")
+        parts.append(f"Locates the part{' poorly' if _locates_poorly(row, config) else ''} ({where})")
     elif pd.notna(lrank):
         free = str(row.get("free_motions") or "").split(";")[0].strip()
         parts.append(f"Does not locate the part ({where}: locator rank {int(lrank)}"
@@ -462,12 +459,22 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
         parts.append(f"does not hold the {n_cases} load cases with {n_clamps} clamp{'s' if n_clamps != 1 else ''}")
     err = row.get("position_error")
     if pd.notna(err) and config.fixture.tolerance is not None:
-        parts.append(f"position error {_num(float(err))} {units} for +/-{_num(float(config.fixture.tolerance))} "
-                     f"{units} locators")
+        tol = float(config.fixture.tolerance)
+        parts.append(f"position error {_num(float(err))} {units} for +/-{_num(tol)} {units} locators"
+                     + (f", {float(err) / tol:.0f} times their tolerance (over fixture.error_limit, "
+                        f"{_num(config.fixture.error_limit)})" if _locates_poorly(row, config) else ""))
     p = float(row["p"])
     parts.append(f"force closure p <= {_num(p)}" if bool(row.get("p_is_bound", False)) else
                  f"force closure p = {_num(p)}")
     return "; ".join(parts) + "." + _hardware_sentence(row, summary.get("hardware"))
+
+
+def _locates_poorly(row, config: StudyConfig) -> bool:
+    """Whether the layout's worst-case position error exceeds ``fixture.error_limit`` locator
+    tolerances (the fixture ranking puts such layouts after those that locate well; when rank 1 is
+    one, none locates well)."""
+    err, tol = row.get("position_error"), config.fixture.tolerance
+    return bool(pd.notna(err) and tol and float(err) > config.fixture.error_limit * float(tol))
 
 
 def rank1_build(table: pd.DataFrame, hardware: dict | None) -> dict | None:
