@@ -91,3 +91,21 @@ def test_the_next_pose_is_built_only_when_the_first_builds_nothing(plate, monkey
     assert tried2[first]["built"] is False and tried2[1 - first]["built"] is True
     assert _pose_key(again.summary["setup"]["up"]) == _pose_key(tried2[1 - first]["up"])
     assert again.summary["hardware"]["rank_1"]["buildable"] and again.shop is not None
+
+
+def test_the_idler_riser_is_laid_flat_though_its_edge_is_a_little_lighter(realparts_dir):
+    """Standing on its 12.7 mm edge (trimesh's probability 0.046) its best fixture holds at 385 N,
+    laid flat (0.44) at 400 N: not 20% lighter, so the study lays it flat."""
+    quick = StudyConfig(units="in").replace(**{"search.refine_rounds": 0, "hardware.build_top": 0})
+    setup = fk.run_study(realparts_dir / "idler_riser.STL", quick).summary["setup"]
+    tried = setup["poses_tried"]
+    probs = np.array([t["probability"] for t in tried])
+    keys = np.array([t["best_key"] for t in tried], dtype=float)
+    edge = int(np.argmin(probs))
+    assert probs[edge] < 0.25 * probs.max() and keys[edge] == keys.min()      # the seldom pose is the lightest
+    chosen = [k for k, t in enumerate(tried) if _pose_key(t["up"]) == _pose_key(setup["up"])]
+    assert chosen != [edge] and abs(setup["up"][2]) > 0.99                      # laid flat: up is the part's z
+    assert keys[chosen[0]] == keys[np.arange(len(keys)) != edge].min()
+    # with no margin the edge would come first
+    poses = [Pose(tuple(t["up"]), t["source"], t["probability"]) for t in tried]
+    assert pose_order(poses, keys, 0.0)[0] == edge and pose_order(poses, keys, 0.2)[0] == chosen[0]
