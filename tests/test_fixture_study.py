@@ -258,3 +258,19 @@ def test_a_rank_1_beyond_the_error_limit_is_said_to_locate_poorly():
     good = first_line(0.466)
     assert good.startswith("Locates the part (3-2-1 on faces 0, 2); ") and "poorly" not in good
     assert "position error 0.466 mm for +/-0.136 mm locators; " in good and "times" not in good
+
+
+def test_the_first_line_gives_lengths_in_the_report_unit_whatever_the_parts():
+    """The idler riser is drawn in inches: its first line gives the position error in mm, as its
+    files and its page do (report.units); with report.units = "in" in inches."""
+    from fixturekit.study.tabulate import verdict
+
+    contacts = pd.DataFrame({"layout_id": [3] * 2, "contact": range(2), "face_id": [0, 4],
+                             "role": ["locator", "clamp"]})
+    table = pd.DataFrame({"layout_id": [3], "rank": [1.0], "locating_rank": [6], "clamp_holds": [True],
+                          "min_clamp_force": [363.0], "position_error": [0.0144], "p": [0.302]})
+    inches = StudyConfig(units="in").replace(**{"fixture.tolerance": 0.00402})
+    line = verdict(table, contacts, {"units": "in", "loads": [{}] * 13}, inches)
+    assert "position error 0.366 mm for +/-0.102 mm locators; " in line
+    line = verdict(table, contacts, {"units": "in", "loads": [{}] * 13}, inches.replace(**{"report.units": "in"}))
+    assert "position error 0.0144 in for +/-0.00402 in locators; " in line

@@ -14,7 +14,7 @@ import pandas as pd
 
 from .. import __version__, status
 from ..access.fixels import contact_radius
-from ..config import StudyConfig
+from ..config import UNITS, StudyConfig
 from ..fixture.locating import assign_roles
 from ..geometry.candidates import face_widths
 from ..planning.search import STOP_REASONS
@@ -412,9 +412,12 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
     For example "Locates the part (3-2-1 on faces 3, 7, 12); holds the 13 load cases with 3
     clamps, 410 N in total; position error 0.012 mm for +/-0.01 mm locators; force closure
     p = 0.23." A rank 1 whose position error exceeds ``fixture.error_limit`` tolerances "Locates
-    the part poorly", and the position error says how many tolerances it is.
+    the part poorly", and the position error says how many tolerances it is. Lengths are in
+    ``report.units`` (mm by default), whatever unit the part is in.
     """
-    units = summary.get("units", config.units)
+    # lengths in the report's unit, as every file and the page give them (the part's may be inches)
+    units = config.report.units
+    to_report = UNITS[summary.get("units", config.units)] / UNITS[units]
     ranked = table[table["rank"].notna()].sort_values("rank")
     if ranked.empty:
         why = summary.get("note") or "no layout is accessible and force closure"
@@ -460,7 +463,7 @@ def verdict(table: pd.DataFrame, contacts: pd.DataFrame, summary: dict, config: 
     err = row.get("position_error")
     if pd.notna(err) and config.fixture.tolerance is not None:
         tol = float(config.fixture.tolerance)
-        parts.append(f"position error {_num(float(err))} {units} for +/-{_num(tol)} {units} locators"
+        parts.append(f"position error {_num(float(err) * to_report)} {units} for +/-{_num(tol * to_report)} {units} locators"
                      + (f", {float(err) / tol:.0f} times their tolerance (over fixture.error_limit, "
                         f"{_num(config.fixture.error_limit)})" if _locates_poorly(row, config) else ""))
     p = float(row["p"])
