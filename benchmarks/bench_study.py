@@ -47,7 +47,7 @@ Usage::
     python benchmarks/bench_study.py [--part NAME ...] [--quick] [--no-convergence]
         [--no-invariance] [--no-random] [--no-workers] [--seeds 0,1,2] [--scale 8]
         [--workers-parts 4] [--workers-only] [--workers-scheme 3-2-1|free] [--max-layouts N]
-        [--out FILE.json]
+        [--set NAME=VALUE ...] [--ceiling-loops N] [--out FILE.json]
 
 Writes ``benchmarks/results/study.json``.
 """
@@ -72,6 +72,7 @@ import trimesh
 
 import fixturekit
 from fixturekit import StudyConfig, run_study, score_layouts
+from fixturekit.config import apply_sets, parse_sets
 from fixturekit.errors import FixturekitError
 
 HERE = Path(__file__).resolve().parent
@@ -279,6 +280,10 @@ def main() -> int:
     parser.add_argument("--workers-scheme", default=StudyConfig().fixture.scheme,
                         help="fixture.scheme of section 5 (default: the default study's)")
     parser.add_argument("--max-layouts", type=int, help="override search.max_layouts (smoke tests)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a configuration field of every study (smoke tests; repeatable)")
+    parser.add_argument("--ceiling-loops", type=int, default=CEILING_LOOPS,
+                        help="busy-loop iterations of the machine's ceiling in section 5 (smoke tests)")
     parser.add_argument("--out", default=str(HERE / "results" / "study.json"))
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
@@ -293,6 +298,8 @@ def main() -> int:
     base = StudyConfig().replace(**{"fixture.scheme": "free"})
     if args.max_layouts:
         base = base.replace(**{"search.max_layouts": args.max_layouts})
+    sets = parse_sets(args.set, several=False)
+    base = apply_sets(base, sets)
     load_before = os.getloadavg()
     t_start = time.perf_counter()
     # one-time costs (imports, the LP's compilation) are paid by a small study outside the timings
@@ -353,7 +360,7 @@ def main() -> int:
         workers_base = StudyConfig().replace(**{"fixture.scheme": args.workers_scheme})
         if args.max_layouts:
             workers_base = workers_base.replace(**{"search.max_layouts": args.max_layouts})
-        workers = bench_workers(chosen, workers_base)
+        workers = bench_workers(chosen, apply_sets(workers_base, sets), args.ceiling_loops)
 
     summary = report(runs, ok_runs, args, workers, seeds)
     out = Path(args.out)
@@ -414,7 +421,11 @@ def spin(n: int) -> int:
     return x
 
 
-def machine_ceiling(n: int = 4_000_000) -> float:
+#: the busy loop's iterations of the machine's ceiling (``--ceiling-loops``)
+CEILING_LOOPS = 4_000_000
+
+
+def machine_ceiling(n: int = CEILING_LOOPS) -> float:
     """The speed-up two of a study's workers get on work with no hand-off to speak of: two busy
     loops one after the other (here) and side by side (on the workers). A shared machine, or one
     whose scheduler gives each session a fixed share (autogroup), gives less than 2x to anyone."""
@@ -489,9 +500,9 @@ def same_tables(tables1, tables2) -> tuple[bool, float | None]:
     return identical, float_diff
 
 
-def bench_workers(chosen: list[tuple[str, Path, str]], base: StudyConfig) -> dict:
+def bench_workers(chosen: list[tuple[str, Path, str]], base: StudyConfig, loops: int = CEILING_LOOPS) -> dict:
     """workers=2 against workers=1 per part and per stage (no time limit: the same work on both)."""
-    ceiling = machine_ceiling()
+    ceiling = machine_ceiling(loops)
     print(f"workers: the machine gives two busy loops {ceiling:.2f}x side by side (the ceiling)", file=sys.stderr)
     rows = []
     for label, path, units in chosen:
@@ -521,7 +532,7 @@ def bench_workers(chosen: list[tuple[str, Path, str]], base: StudyConfig) -> dic
         b = sum(x["timings_2"].get(k, 0.0) for x in rows)
         per_stage[k] = {"workers_1_s": a, "workers_2_s": b, "speedup": a / b if b > 0 else None,
                         "note": STAGE_NOTES.get(k, "")}
-    ceiling_after = machine_ceiling()   # a shared machine's load changes: before and after
+    ceiling_after = machine_ceiling(loops)   # a shared machine's load changes: before and after
     return {"scheme": base.fixture.scheme, "machine_ceiling": (ceiling + ceiling_after) / 2,
             "machine_ceiling_before_after": [ceiling, ceiling_after], "rows": rows, "stages": per_stage,
             "total_1_s": t1, "total_2_s": t2, "speedup": t1 / t2 if t2 else None,

@@ -40,8 +40,11 @@ def test_bench_closure_gives_every_method_the_same_warm_up(tmp_path):
 
 def test_bench_study_runs_every_quality_section_on_a_tiny_case(tmp_path):
     out = tmp_path / "study.json"
-    _run("bench_study.py", "--part", "ingot", "--max-layouts", 300, "--seeds", "0", "--scale", 2,
-         "--workers-parts", 1, "--workers-scheme", "free", "--out", out)
+    # tiny: 100 layouts, one refined layout of 4 rounds, a short busy loop for the machine's ceiling
+    # (what is checked is that every section runs and agrees, not what it measures)
+    _run("bench_study.py", "--part", "ingot", "--max-layouts", 100, "--seeds", "0", "--scale", 2,
+         "--workers-parts", 1, "--workers-scheme", "free", "--set", "search.refine_top=1",
+         "--set", "search.refine_rounds=4", "--ceiling-loops", 200_000, "--out", out)
     doc = json.loads(out.read_text())
     run = doc["runs"][0]
     assert {"default", "random", "convergence", "invariance"} <= set(run)
