@@ -481,12 +481,14 @@ EXAMPLE_BLOCK = Path(__file__).resolve().parents[1] / "parts" / "block_pocket_ho
 
 @pytest.fixture(scope="module")
 def built_study(tmp_path_factory):
-    """The default study of the example block (80 x 60 x 30 mm, a pocket and holes), its report written."""
+    """The default study of the example block (80 x 60 x 30 mm, a pocket and holes), its report
+    written; the best 2 fixtures snapped and 3 built (8 and 10 by default: the same rank 1, and
+    buildable layouts and others to order)."""
     import fixturekit as fk
     from fixturekit.report import write_report
 
     out = tmp_path_factory.mktemp("built")
-    result = fk.run_study(EXAMPLE_BLOCK)
+    result = fk.run_study(EXAMPLE_BLOCK, fk.StudyConfig().replace(**{"hardware.snap_top": 2, "hardware.build_top": 3}))
     write_report(result, out)
     return result, out
 

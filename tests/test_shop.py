@@ -105,7 +105,10 @@ def test_a_bad_catalogue_is_one_line_naming_the_file_and_exit_2(case, how, parts
         toml.write_text(f"[hardware]\ncatalog = {json.dumps(str(path))}\n")
         given = ["--config", toml]
     part = parts_dir / "block_pocket_holes.stl"
-    for command in (["study", part], ["batch", part, parts_dir / "ingot.stl"], ["sweep", part, "--set", "mu=0.2,0.3"]):
+    # the sweep's variants in this process (--workers 1): with --set each fails on its own, and
+    # starting worker processes for that costs seconds
+    for command in (["study", part], ["batch", part, parts_dir / "ingot.stl"],
+                    ["sweep", part, "--set", "mu=0.2,0.3", "--workers", "1"]):
         out = tmp_path / "out"
         code, stdout, err = call(capsys, *command, "--out", out, *given)
         if command[0] == "sweep" and how == "--set":
