@@ -170,9 +170,10 @@ def test_more_friction_never_raises_p(realparts_dir, tmp_path):
                     'refine_rounds = 0\nmax_seconds = 120.0\n[fixture]\nscheme = "free"\nanalysis_top = 0\n')
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # --workers 1: these second-long studies in the command's process (two spawned workers cost more)
     proc = subprocess.run([sys.executable, "-m", "fixturekit", "sweep", str(realparts_dir / "7_8ths_cube.stl"),
                            "--out", str(out), "--set", "mu=0.2,0.5", "--set", "contacts=4,5",
-                           "--workers", "2", "--config", str(toml)],
+                           "--workers", "1", "--config", str(toml)],
                           capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr
     table = pd.read_csv(out / "sweep.csv")
@@ -205,7 +206,9 @@ def test_a_friction_sweep_is_monotone_by_warm_starts_and_reruns_nothing(realpart
     # (no fixture analysis: it does not touch p or the ranking by p)
     config = GRASP.replace(units="in").replace(contacts=3, max_layouts=1000, starts=2, refine_top=2, analysis_top=0)
     grid = {"mu": [0.2, 0.4, 0.6]}
-    table = run_sweep(realparts_dir / "angle_block.STL", grid, config, out_dir=tmp_path / "s", workers=2)
+    # in this process (workers=1): two spawned workers cost more than these studies gain on them
+    # (test_run_sweep_rows_folders_and_page runs a sweep on worker processes)
+    table = run_sweep(realparts_dir / "angle_block.STL", grid, config, out_dir=tmp_path / "s", workers=1)
     assert (table["status"] == "ok").all()
     tie = config.ranking.p_tie
     best = np.maximum(table["best_p"].to_numpy(), tie)
@@ -218,7 +221,7 @@ def test_a_friction_sweep_is_monotone_by_warm_starts_and_reruns_nothing(realpart
         layouts = pd.read_csv(tmp_path / "s" / row["variant"] / "layouts.csv")
         # layouts.csv holds 6 significant digits (tables.FLOAT_DIGITS)
         assert layouts.loc[layouts["rank"] == 1, "p"].iloc[0] == pytest.approx(row["best_p"], rel=1e-5)
-    again = run_sweep(realparts_dir / "angle_block.STL", grid, config, out_dir=tmp_path / "s", workers=2)
+    again = run_sweep(realparts_dir / "angle_block.STL", grid, config, out_dir=tmp_path / "s", workers=1)
     assert again["cached"].all()
     np.testing.assert_array_equal(again["best_p"].to_numpy(), table["best_p"].to_numpy())
 
