@@ -181,9 +181,9 @@ def held_out_study(tmp_path_factory):
     logger = logging.getLogger("fixturekit")
     saved = (list(logger.handlers), logger.level, logger.propagate)
     try:
-        # the best 4 fixtures snapped and 6 built (8 and 10 by default): the catalogue is the point
+        # the best 2 fixtures snapped and 3 built (8 and 10 by default): the catalogue is the point
         code = main(["study", str(INCH_BLOCK), "--out", str(out), "--catalog", str(HELD_OUT), "--clamps", "1", "-q",
-                     "--set", "hardware.snap_top=4", "--set", "hardware.build_top=6"])
+                     "--set", "hardware.snap_top=2", "--set", "hardware.build_top=3"])
     finally:
         logger.handlers[:], logger.level, logger.propagate = saved
     assert code == 0
@@ -437,9 +437,9 @@ def test_a_study_tasks_fixture_figures_are_its_summary_jsons(tmp_path):
     is what its summary.json says: locates, built, elements, total clamp force, position error."""
     from fixturekit.runs.tasks import study_task
 
-    # no clamp refinement: what is checked is the record against the files
+    # no clamp refinement, 2 fixtures snapped and 3 built: what is checked is the record against the files
     config = _config("study", INCH_BLOCK, "--out", tmp_path, "--catalog", HELD_OUT, "--clamps", "1",
-                     "--set", "search.refine_rounds=0")
+                     "--set", "search.refine_rounds=0", "--set", "hardware.snap_top=2", "--set", "hardware.build_top=3")
     record = study_task(str(INCH_BLOCK), config.to_dict(), str(tmp_path))
     assert record["status"] == "ok", record["error"]
     summary = json.loads((tmp_path / "summary.json").read_text())
