@@ -39,7 +39,7 @@ from scipy.spatial import cKDTree
 
 from ..closure.ray_shooting import ray_shooting_batch, ray_shooting_gradient
 from ..closure.wrenches import primitive_wrenches
-from ..geometry.candidates import _distance_to_segments, face_vertex_normals
+from ..geometry.candidates import face_vertex_normals
 
 __all__ = ["FaceSurface", "RefineOutcome", "refine_layouts"]
 
@@ -81,6 +81,19 @@ class FaceSurface:
         self._trees: dict[int, cKDTree] = {}
         self._segments = [np.asarray(mesh.vertices, dtype=np.float64)[b] for b in faces.boundary]
         self._guards: dict[int, tuple[cKDTree, np.ndarray]] = {}
+        # every face's triangles and boundary segments end to end (face f's are [start[f], start[f + 1])),
+        # so that one pass over (point, triangle) and (point, segment) pairs serves every face at once
+        self._tri_order = order
+        self._tri_start = start
+        segments = np.concatenate([s.reshape(-1, 2, 3) for s in self._segments]) if self._segments else \
+            np.zeros((0, 2, 3))
+        self._seg_start = np.concatenate([[0], np.cumsum([len(s) for s in self._segments])]).astype(np.int64)
+        self._seg_a = segments[:, 0]
+        self._seg_d = segments[:, 1] - segments[:, 0]
+        dd = np.einsum("ij,ij->i", self._seg_d, self._seg_d)
+        self._seg_dd = np.where(dd > 0, dd, 1.0)
+        self._inward = -np.asarray(faces.normal, dtype=np.float64)
+        self._planar = np.asarray(faces.kind) == "planar"
 
     def guarded(self, points: np.ndarray, face_id: np.ndarray, usable: np.ndarray) -> FaceSurface:
         """A copy that also refuses points whose nearest candidate on their face is not usable.
@@ -103,17 +116,53 @@ class FaceSurface:
             out._guards[int(f)] = (cKDTree(points[rows]), np.asarray(usable, dtype=bool)[rows])
         return out
 
-    def _candidates_triangles(self, face: int, points: np.ndarray) -> np.ndarray:
-        """(k, t) triangle indices of the face to test for each point."""
-        tris = self._tris[face]
-        if len(tris) <= _BRUTE_TRIANGLES:
-            return np.broadcast_to(tris, (len(points), len(tris)))
-        tree = self._trees.get(face)
-        if tree is None:
-            tree = cKDTree(self.triangles[tris].mean(axis=1))
-            self._trees[face] = tree
-        _, near = tree.query(points, k=min(_NEAR_TRIANGLES, len(tris)))
-        return tris[np.atleast_2d(near)]
+    def _triangle_pairs(self, points: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The triangles to test for each point, as (point, triangle) pairs grouped by point.
+
+        A face of at most ``_BRUTE_TRIANGLES`` triangles is searched whole, a larger one at the
+        ``_NEAR_TRIANGLES`` triangles whose centroids are nearest the point (each point's in order).
+
+        Returns
+        -------
+        first : (k + 1,) int
+            Point i's pairs are ``[first[i], first[i + 1])``.
+        triangle : (P,) int
+        """
+        counts = np.diff(self._tri_start)[face]
+        large = counts > _BRUTE_TRIANGLES
+        counts = np.where(large, np.minimum(counts, _NEAR_TRIANGLES), counts)
+        first = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        # the brute faces' pairs: the face's triangles in order (the large faces' are written below)
+        local = np.arange(first[-1]) - np.repeat(first[:-1], counts)
+        triangle = self._tri_order[np.minimum(np.repeat(self._tri_start[face], counts) + local, len(self._tri_order) - 1)]
+        for f in np.unique(face[large]):
+            rows = np.flatnonzero(face == f)
+            tris = self._tris[f]
+            tree = self._trees.get(int(f))
+            if tree is None:
+                tree = cKDTree(self.triangles[tris].mean(axis=1))
+                self._trees[int(f)] = tree
+            _, near = tree.query(points[rows], k=min(_NEAR_TRIANGLES, len(tris)))
+            near = near.reshape(len(rows), -1)
+            triangle[first[rows][:, None] + np.arange(near.shape[1])] = tris[near]
+        return first, triangle
+
+    def _edge_distance(self, points: np.ndarray, face: np.ndarray) -> np.ndarray:
+        """(k,) least distance from each point to its face's boundary segments (inf for a face without)."""
+        counts = np.diff(self._seg_start)[face]
+        out = np.full(len(points), np.inf)
+        has = counts > 0
+        if not has.any():
+            return out
+        counts = counts[has]
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        segment = np.repeat(self._seg_start[face[has]], counts) + np.arange(counts.sum()) - np.repeat(first, counts)
+        rel = np.repeat(points[has], counts, axis=0) - self._seg_a[segment]
+        d = self._seg_d[segment]
+        t = np.clip(np.einsum("ij,ij->i", rel, d) / self._seg_dd[segment], 0.0, 1.0)
+        gap = rel - t[:, None] * d
+        out[has] = np.sqrt(np.minimum.reduceat(np.einsum("ij,ij->i", gap, gap), first))
+        return out
 
     def project(self, points: np.ndarray, face: np.ndarray):
         """The nearest points of the given faces, their inward normals, and whether they may hold a contact.
@@ -135,38 +184,39 @@ class FaceSurface:
         """
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         face = np.asarray(face, dtype=np.int64).reshape(-1)
-        out = np.empty_like(points)
+        k = len(points)
+        if k == 0:
+            return np.empty_like(points), np.full_like(points, np.nan), np.zeros(0, dtype=bool)
+        first, triangle = self._triangle_pairs(points, face)
+        owner = np.repeat(np.arange(k), np.diff(first))
+        q = points[owner]
+        closest = trimesh.triangles.closest_point(self.triangles[triangle], q)
+        dist = np.linalg.norm(closest - q, axis=1)
+        # each point's nearest pair, the first of equals (and the first NaN where there is one, as argmin)
+        nan = np.isnan(dist)
+        low = np.minimum.reduceat(dist, first[:-1])
+        hits = np.flatnonzero((dist == low[owner]) | nan)
+        best = hits[np.searchsorted(hits, first[:-1])]
+        tri, p = triangle[best], closest[best]
         normals = np.full_like(points, np.nan)
-        ok = np.zeros(len(points), dtype=bool)
+        planar = self._planar[face]
+        normals[planar] = self._inward[face[planar]]
+        curved = np.flatnonzero(~planar)
+        if len(curved):
+            bary = trimesh.triangles.points_to_barycentric(self.triangles[tri[curved]], p[curved])
+            bary = np.clip(bary, 0.0, 1.0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                n = -np.einsum("ij,ijk->ik", bary, self.corner_normals[tri[curved]])
+                n /= np.linalg.norm(n, axis=1, keepdims=True)
+            normals[curved] = n
+        inside = self._edge_distance(p, face) >= self.inset
         for f in np.unique(face):
-            rows = np.flatnonzero(face == f)
-            cand = self._candidates_triangles(int(f), points[rows])            # (k, t)
-            k, t = cand.shape
-            flat = cand.reshape(-1)
-            q = np.repeat(points[rows], t, axis=0)
-            closest = trimesh.triangles.closest_point(self.triangles[flat], q).reshape(k, t, 3)
-            dist = np.linalg.norm(closest - points[rows][:, None, :], axis=2)
-            best = np.argmin(dist, axis=1)
-            tri = cand[np.arange(k), best]
-            p = closest[np.arange(k), best]
-            if self.faces.kind[f] == "planar":
-                n = np.repeat(-np.asarray(self.faces.normal[f])[None], k, axis=0)
-            else:
-                bary = trimesh.triangles.points_to_barycentric(self.triangles[tri], p)
-                bary = np.clip(bary, 0.0, 1.0)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    n = -np.einsum("ij,ijk->ik", bary, self.corner_normals[tri])
-                    n /= np.linalg.norm(n, axis=1, keepdims=True)
-            segments = self._segments[f]
-            inside = (_distance_to_segments(p, segments) >= self.inset) if len(segments) else \
-                np.ones(k, dtype=bool)
             guard = self._guards.get(int(f))
             if guard is not None:
-                _, nearest = guard[0].query(p)
-                inside &= guard[1][nearest]
-            out[rows], normals[rows] = p, n
-            ok[rows] = inside & np.isfinite(n).all(axis=1)
-        return out, normals, ok
+                rows = np.flatnonzero(face == f)
+                _, nearest = guard[0].query(p[rows])
+                inside[rows] &= guard[1][nearest]
+        return p, normals, inside & np.isfinite(normals).all(axis=1)
 
 
 @dataclass(frozen=True)
