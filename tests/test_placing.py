@@ -84,7 +84,7 @@ def test_a_rest_button_does_not_snap_into_the_faces_hole():
 def _box_option(element: int, hole: int, lo) -> _Option:
     box = trimesh.creation.box(extents=(10.0, 10.0, 10.0))
     box.apply_translation(np.asarray(lo, dtype=float) + 5.0)
-    return _Option(element, hole, 0.0, 0.0, collision.bvh_model(box))
+    return _Option(element, hole, 0.0, 0.0, (box,))
 
 
 def test_the_arrangement_backs_off_a_first_choice_that_blocks_another_contact():
@@ -93,12 +93,12 @@ def test_the_arrangement_backs_off_a_first_choice_that_blocks_another_contact():
     # (contact 0 first: two options each, the lower index first) leaves contact 1 nothing.
     options = {0: [_box_option(0, 0, (0, 0, 0)), _box_option(0, 1, (40, 0, 0))],
                1: [_box_option(1, 2, (5, 0, 0)), _box_option(1, 3, (8, 0, 0))]}
-    greedy_blocked = all(collision.distance_many(options[0][0].model, np.eye(4)[None], o.model)[0][0] < 1.0
+    greedy_blocked = all(collision.distance_many(options[0][0].model(), np.eye(4)[None], o.model())[0][0] < 1.0
                          for o in options[1])
     assert greedy_blocked
     chosen, stuck = _arrange(options, clearance=1.0)
     assert chosen == {0: 1, 1: 0} and stuck == {}
-    gap = collision.distance_many(options[0][1].model, np.eye(4)[None], options[1][0].model)[0][0]
+    gap = collision.distance_many(options[0][1].model(), np.eye(4)[None], options[1][0].model())[0][0]
     assert gap >= 1.0
 
 

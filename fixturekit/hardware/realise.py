@@ -35,7 +35,7 @@ first choice of one contact may take the hole, or the room, the only choice of a
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
@@ -535,7 +535,7 @@ def _post_tops(elements: list[Element], height: float, reach: np.ndarray, tilt: 
 @dataclass(eq=False)
 class _Option:
     """One (element, hole) pair that realises a contact: catalogue index, hole index, reach (mm),
-    angle (degrees), the BVH model of its body (None without a part), a down clamp's lift (mm), a
+    angle (degrees), the convex pieces of its body (None without a part), a down clamp's lift (mm), a
     tilting side element's setting (degrees) and, where a swivel pad sits on the facet under the
     contact rather than on the contact's normal, that facet's inward normal."""
 
@@ -543,10 +543,18 @@ class _Option:
     hole: int
     reach: float
     angle: float
-    model: collision.Model | None
+    pieces: tuple | None
     lift: float = 0.0
     tilt: float = 0.0
     pad_normal: np.ndarray | None = None
+    _model: collision.Model | None = field(default=None, init=False, repr=False)
+
+    def model(self) -> collision.Model:
+        """The BVH model of the body, built when the arrangement first compares it with another
+        option (most options are never compared: the first that fits is usually taken)."""
+        if self._model is None:
+            self._model = collision.bvh_model(trimesh.util.concatenate(list(self.pieces)))
+        return self._model
 
 
 def _hole_reason(i: int, fits: np.ndarray, table, nearest: float, cfg) -> str:
@@ -618,9 +626,8 @@ def _clear_options(catalog, e_idx, h_i, reach, angle, tilt, hole_xy, point, norm
                         break
         if found is not None:
             pieces, lift, axis = found
-            out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]),
-                               collision.bvh_model(trimesh.util.concatenate(list(pieces))), lift, float(tilt[k]),
-                               axis))
+            out.append(_Option(int(e_idx[k]), int(h_i[k]), float(reach[k]), float(angle[k]), tuple(pieces), lift,
+                               float(tilt[k]), axis))
         if len(out) == _OPTIONS:
             break
     return out
@@ -641,11 +648,11 @@ def _arrange(options: dict[int, list[_Option]], clearance: float) -> tuple[dict[
         oa, ob = options[i][a], options[j][b]
         if oa.hole == ob.hole:
             return False
-        if oa.model is None or ob.model is None:
+        if oa.pieces is None or ob.pieces is None:
             return True
         key = (i, a, j, b) if i < j else (j, b, i, a)
         if key not in clear:
-            clear[key] = collision.distance_many(oa.model, np.eye(4)[None], ob.model)[0][0] >= clearance
+            clear[key] = collision.distance_many(oa.model(), np.eye(4)[None], ob.model())[0][0] >= clearance
         return clear[key]
 
     best: dict[int, int] = {}
