@@ -85,6 +85,11 @@ def main():
         panel.folder.setText(os.path.join(OUT, "study"))
         panel.scheme.setCurrentIndex(panel.scheme.findText("free"))   # a 5-fixel search with its progress
         panel.contacts.setValue(5)
+        # a smaller search than the default (what the panel does with its progress and result is the
+        # same): the panel's options and headless.py's --set options
+        panel_options = panel.options
+        panel.options = lambda: {**panel_options(), "set": ["search.max_layouts=1500", "search.refine_top=2",
+                                                             "fixture.analysis_top=10"]}
         # the study runs in a QProcess: the event loop keeps turning (a timer ticks) meanwhile
         ticks = []
         timer = QtCore.QTimer()
