@@ -474,8 +474,9 @@ def test_malformed_part_fails_and_the_others_finish(realparts_dir, tmp_path):
     truncated.write_bytes(data[: len(data) // 2])
     good = [str(realparts_dir / "7_8ths_cube.stl"), str(realparts_dir / "20mm-xyz-cube.stl")]
     out = tmp_path / "out"
+    # --workers 1: the parts in the command's process (the kill -9 test below runs a batch on workers)
     proc = subprocess.run([sys.executable, "-m", "fixturekit", "batch", good[0], str(truncated), good[1],
-                           "--out", str(out), "--workers", "2", "--config", str(_small_toml(tmp_path))],
+                           "--out", str(out), "--workers", "1", "--config", str(_small_toml(tmp_path))],
                           capture_output=True, text=True, env=_env(), timeout=600)
     assert proc.returncode == 1, proc.stderr
     table = pd.read_csv(out / "batch.csv", keep_default_na=False)
@@ -519,8 +520,9 @@ def test_kill_9_mid_batch_then_rerun_finishes_each_part_once(realparts_dir, tmp_
     n = 4
     paths = _real_parts(realparts_dir, tmp_path / "in", n)
     out = tmp_path / "out"
-    argv = [sys.executable, "-m", "fixturekit", "--quiet", "batch", *paths, "--out", str(out),
-            "--workers", "2", "--config", str(_small_toml(tmp_path))]  # a second or two a part
+    batch = [sys.executable, "-m", "fixturekit", "--quiet", "batch", *paths, "--out", str(out),
+             "--config", str(_small_toml(tmp_path))]  # a second or two a part
+    argv = [*batch, "--workers", "2"]
     with (tmp_path / "killed.log").open("w") as log:
         proc = subprocess.Popen(argv, env=_env(), stdout=subprocess.DEVNULL, stderr=log, start_new_session=True)
     db = out / ".fixturekit" / "store.sqlite"
@@ -543,7 +545,8 @@ def test_kill_9_mid_batch_then_rerun_finishes_each_part_once(realparts_dir, tmp_
     assert 1 <= before < n
     assert not (out / "batch.csv").exists()
 
-    rerun = subprocess.run(argv, env=_env(), capture_output=True, text=True, timeout=600)
+    # the rerun in the command's process (--workers 1): what is left of the batch, each part once
+    rerun = subprocess.run([*batch, "--workers", "1"], env=_env(), capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     rows = _store_rows(out)
     assert len(rows) == n and rows["status"].eq("ok").all() and rows["staging"].isna().all()
