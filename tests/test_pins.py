@@ -126,7 +126,8 @@ def test_the_flange_is_located_in_a_v_with_a_pin_in_a_bolt_hole_and_built_checke
     is force closure (qhull) and held by its preloads (HiGHS), fixture.csv and bom.csv obey the
     default catalogue, the tips are where setup.transform puts the contacts, and the pin fits
     its bolt hole."""
-    config = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 0, "hardware.snap_top": 3,
+    # the best fixture snapped (3 snap no more of the flange's: rank 1 is a scheme layout either way), 4 built
+    config = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 0, "hardware.snap_top": 1,
                                       "hardware.build_top": 4})
     out = tmp_path / "out"
     write_report(run_study(parts_dir / "flange.stl", config), out)

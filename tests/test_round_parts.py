@@ -154,8 +154,9 @@ def test_a_standing_cylinder_is_located_in_a_v_and_built_checked_from_its_files(
     mesh.apply_translation([0.0, 0.0, 20.0])
     path = tmp_path / "cylinder.stl"
     mesh.export(path)
-    # one pose, no clamp refinement, the best 3 snapped and 4 built: what is checked is rank 1
-    config = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 0, "hardware.snap_top": 3,
+    # one pose, no clamp refinement, the best snapped and 4 built: what is checked is rank 1 (the same
+    # scheme layout with 3 snapped)
+    config = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 0, "hardware.snap_top": 1,
                                       "hardware.build_top": 4})
     out = tmp_path / "out"
     write_report(run_study(path, config), out)
