@@ -610,7 +610,9 @@ def test_the_best_layout_is_exported_as_a_fixture_assembly(tmp_path, parts_dir):
     from fixturekit import StudyConfig, run_study
     from fixturekit.report import FIXTURE_FILES, write_report
 
-    result = run_study(parts_dir / "ingot.stl", StudyConfig().replace(max_layouts=1500, scheme="free"))
+    # what is checked is rank 1's assembly: 2 layouts refined and 5 analysed (8 and 50 by default)
+    result = run_study(parts_dir / "ingot.stl", StudyConfig().replace(max_layouts=1500, scheme="free", refine_top=2,
+                                                                      analysis_top=5))
     paths = write_report(result, tmp_path / "out")
     assert {paths["fixture_glb"].name, paths["fixture_stl"].name} == set(FIXTURE_FILES.values())
     scene = trimesh.load(paths["fixture_glb"])
