@@ -126,7 +126,7 @@ def test_the_flange_is_located_in_a_v_with_a_pin_in_a_bolt_hole_and_built_checke
     is force closure (qhull) and held by its preloads (HiGHS), fixture.csv and bom.csv obey the
     default catalogue, the tips are where setup.transform puts the contacts, and the pin fits
     its bolt hole."""
-    # the best fixture snapped (3 snap no more of the flange's: rank 1 is a scheme layout either way), 4 built
+    # the best fixture snapped (rank 1 is a scheme layout either way), 4 built
     config = StudyConfig().replace(**{"setup.poses": 1, "search.refine_rounds": 0, "hardware.snap_top": 1,
                                       "hardware.build_top": 4})
     out = tmp_path / "out"
@@ -135,6 +135,9 @@ def test_the_flange_is_located_in_a_v_with_a_pin_in_a_bolt_hole_and_built_checke
     assert summary["verdict"].startswith("Locates the part (3-2-1 on faces "), summary["verdict"]
     assert "a V on the round side (face " in summary["verdict"] and "the spin stopped on face " in summary["verdict"]
     assert "Built from default_catalog.toml" in summary["verdict"]
+    # the best fixture snaps onto the grid: its underside contacts, by the bore and the bolt holes,
+    # are taken in from the edge the raster let them near (FaceSurface.pull_in; before, none snapped)
+    assert summary["hardware"]["snapped"] >= 1
     layouts = pd.read_csv(out / "layouts.csv", low_memory=False)
     contacts = pd.read_csv(out / "contacts.csv", low_memory=False)
     best = layouts[layouts["rank"] == 1].iloc[0]

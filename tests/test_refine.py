@@ -17,6 +17,7 @@ from configs import GRASP
 from fixturekit import load_part, ray_shooting_batch, run_study, segment_faces
 from fixturekit.closure.ray_shooting import ray_shooting_gradient
 from fixturekit.closure.wrenches import primitive_wrenches
+from fixturekit.io.part import part_from_mesh
 from fixturekit.planning.refine import FaceSurface, refine_layouts
 from fixturekit.study.check import check_layouts_given
 
@@ -186,3 +187,27 @@ def test_ties_at_p_zero_are_ranked_by_epsilon(tmp_path):
         support = np.max(u @ W, axis=1)
         assert support.min() >= row["epsilon"] - 1e-9
         assert support.min() <= row["epsilon"] * 1.5
+
+
+def test_pull_in_takes_a_point_by_a_faces_edge_to_the_inset_and_leaves_the_others():
+    """A 100 x 60 x 40 box: a point on its bottom face 0.3 insets from one edge goes in to 1.05
+    insets (the projection then takes it); one by a corner ends in from both edges; one well inside,
+    and one on a face without a boundary segment near, do not move."""
+    part = part_from_mesh(trimesh.creation.box((100.0, 60.0, 40.0)), name="box")
+    faces = segment_faces(part)
+    inset = 4.0
+    surface = FaceSurface(part.mesh, faces, inset)
+    pts = np.array([[10.0, -30.0 + 0.3 * inset, -20.0],            # by the y = -30 edge
+                    [-50.0 + 1.0, -30.0 + 2.0, -20.0],             # by the corner (-50, -30)
+                    [0.0, 0.0, -20.0]])                            # well inside
+    _, _, tri = part.mesh.nearest.on_surface(pts)
+    face = faces.triangle_face[tri]
+    assert len(set(face.tolist())) == 1
+    _, _, ok = surface.project(pts, face)
+    assert ok.tolist() == [False, False, True]
+    pulled = surface.pull_in(pts, face)
+    _, _, ok = surface.project(pulled, face)
+    assert ok.all()
+    np.testing.assert_allclose(pulled[0], [10.0, -30.0 + 1.05 * inset, -20.0], atol=1e-9)
+    assert pulled[1][0] >= -50.0 + inset - 1e-9 and pulled[1][1] >= -30.0 + inset - 1e-9 and pulled[1][2] == -20.0
+    np.testing.assert_array_equal(pulled[2], pts[2])

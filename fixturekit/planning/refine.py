@@ -164,6 +164,51 @@ class FaceSurface:
         out[has] = np.sqrt(np.minimum.reduceat(np.einsum("ij,ij->i", gap, gap), first))
         return out
 
+    def _edge_away(self, points: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(k,) each point's least distance to its face's boundary segments and (k, 3) the unit vector
+        from the nearest segment point to it (distance inf and a zero vector for a face without)."""
+        counts = np.diff(self._seg_start)[face]
+        dist, away = np.full(len(points), np.inf), np.zeros_like(points)
+        has = np.flatnonzero(counts > 0)
+        if not len(has):
+            return dist, away
+        counts = counts[has]
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        segment = np.repeat(self._seg_start[face[has]], counts) + np.arange(counts.sum()) - np.repeat(first, counts)
+        rel = np.repeat(points[has], counts, axis=0) - self._seg_a[segment]
+        d = self._seg_d[segment]
+        t = np.clip(np.einsum("ij,ij->i", rel, d) / self._seg_dd[segment], 0.0, 1.0)
+        gap = rel - t[:, None] * d
+        sq = np.einsum("ij,ij->i", gap, gap)
+        low = np.minimum.reduceat(sq, first)
+        owner = np.repeat(np.arange(len(has)), counts)
+        hits = np.flatnonzero(sq == low[owner])
+        best = hits[np.searchsorted(hits, first)]
+        dist[has] = np.sqrt(low)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = gap[best] / dist[has][:, None]
+        away[has] = np.where(np.isfinite(unit), unit, 0.0)
+        return dist, away
+
+    def pull_in(self, points: np.ndarray, face: np.ndarray, rounds: int = 3) -> np.ndarray:
+        """Points on their faces moved in from the edge: each one nearer its face's boundary than the
+        inset goes away from the nearest boundary point to 1.05 insets, and back onto its face.
+
+        Snapping rasters a face in cells (:func:`fixturekit.hardware.placing._face_raster`), so a
+        snapped contact may land a fraction of a cell nearer the edge than :meth:`project` allows;
+        this takes it that far in (a few rounds, for a corner). (k, 3) points.
+        """
+        p = np.array(points, dtype=np.float64).reshape(-1, 3)
+        face = np.asarray(face, dtype=np.int64).reshape(-1)
+        for _ in range(rounds):
+            dist, away = self._edge_away(p, face)
+            near = (dist < self.inset) & (np.abs(away).sum(axis=1) > 0)
+            if not near.any():
+                break
+            p[near] += (1.05 * self.inset - dist[near])[:, None] * away[near]
+            p[near] = self.project(p[near], face[near])[0]
+        return p
+
     def project(self, points: np.ndarray, face: np.ndarray):
         """The nearest points of the given faces, their inward normals, and whether they may hold a contact.
 

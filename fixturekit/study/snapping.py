@@ -83,6 +83,9 @@ def _onto_grid(surface, T: np.ndarray, inverse: np.ndarray, target: np.ndarray, 
     for _ in range(_ROUNDS):
         projected, normals, ok = surface.project(_apply(inverse, target), face_id)
         if not ok.all():
+            # a contact snapped a fraction of a raster cell too near its face's edge goes that far in
+            projected, normals, ok = surface.project(surface.pull_in(projected, face_id), face_id)
+        if not ok.all():
             return None
         plate_n = normals @ T[:3, :3].T
         plate_n /= np.linalg.norm(plate_n, axis=1, keepdims=True)
