@@ -147,13 +147,14 @@ class FaceSurface:
             triangle[first[rows][:, None] + np.arange(near.shape[1])] = tris[near]
         return first, triangle
 
-    def _edge_distance(self, points: np.ndarray, face: np.ndarray) -> np.ndarray:
-        """(k,) least distance from each point to its face's boundary segments (inf for a face without)."""
+    def _segment_gaps(self, points: np.ndarray, face: np.ndarray):
+        """Each point's (point, boundary segment) pairs on its face: (the points that have segments
+        (k,) bool, the first pair of each (n,), the gap from each pair's nearest segment point to
+        its point (P, 3), its square (P,)), or None where no point's face has a segment."""
         counts = np.diff(self._seg_start)[face]
-        out = np.full(len(points), np.inf)
         has = counts > 0
         if not has.any():
-            return out
+            return None
         counts = counts[has]
         first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         segment = np.repeat(self._seg_start[face[has]], counts) + np.arange(counts.sum()) - np.repeat(first, counts)
@@ -161,27 +162,27 @@ class FaceSurface:
         d = self._seg_d[segment]
         t = np.clip(np.einsum("ij,ij->i", rel, d) / self._seg_dd[segment], 0.0, 1.0)
         gap = rel - t[:, None] * d
-        out[has] = np.sqrt(np.minimum.reduceat(np.einsum("ij,ij->i", gap, gap), first))
+        return has, first, gap, np.einsum("ij,ij->i", gap, gap)
+
+    def _edge_distance(self, points: np.ndarray, face: np.ndarray) -> np.ndarray:
+        """(k,) least distance from each point to its face's boundary segments (inf for a face without)."""
+        out = np.full(len(points), np.inf)
+        pairs = self._segment_gaps(points, face)
+        if pairs is not None:
+            has, first, _, sq = pairs
+            out[has] = np.sqrt(np.minimum.reduceat(sq, first))
         return out
 
     def _edge_away(self, points: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(k,) each point's least distance to its face's boundary segments and (k, 3) the unit vector
         from the nearest segment point to it (distance inf and a zero vector for a face without)."""
-        counts = np.diff(self._seg_start)[face]
         dist, away = np.full(len(points), np.inf), np.zeros_like(points)
-        has = np.flatnonzero(counts > 0)
-        if not len(has):
+        pairs = self._segment_gaps(points, face)
+        if pairs is None:
             return dist, away
-        counts = counts[has]
-        first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-        segment = np.repeat(self._seg_start[face[has]], counts) + np.arange(counts.sum()) - np.repeat(first, counts)
-        rel = np.repeat(points[has], counts, axis=0) - self._seg_a[segment]
-        d = self._seg_d[segment]
-        t = np.clip(np.einsum("ij,ij->i", rel, d) / self._seg_dd[segment], 0.0, 1.0)
-        gap = rel - t[:, None] * d
-        sq = np.einsum("ij,ij->i", gap, gap)
+        has, first, gap, sq = pairs
         low = np.minimum.reduceat(sq, first)
-        owner = np.repeat(np.arange(len(has)), counts)
+        owner = np.repeat(np.arange(len(first)), np.diff(np.append(first, len(sq))))
         hits = np.flatnonzero(sq == low[owner])
         best = hits[np.searchsorted(hits, first)]
         dist[has] = np.sqrt(low)
